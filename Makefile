@@ -1,0 +1,31 @@
+# grnfactory developer entry points. `make demo` and `make test` set themselves up on a fresh machine.
+PYTHON ?= python3.11
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+DEMO   ?= out/demo
+
+.PHONY: install demo test bench clean
+
+$(STAMP): pyproject.toml constraints.txt
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -c constraints.txt -e '.[dev]'
+	@touch $(STAMP)
+
+install: $(STAMP)
+
+demo: $(STAMP)
+	$(PY) -m grnfactory.demo $(DEMO)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+bench: $(STAMP)
+	$(PY) bench/generate.py
+	$(PY) bench/geometry.py
+	$(PY) bench/annotate.py
+	$(PY) bench/inference.py
+
+clean:
+	rm -rf out .pytest_cache

@@ -1,0 +1,3 @@
+from grnfactory.cli import main
+
+main()

@@ -1,0 +1,30 @@
+"""Shared CLI pieces: error mapping and option decorators written once."""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, Callable
+
+import click
+
+from grnfactory.errors import GrnFactoryError
+
+
+def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Turn GrnFactoryError into click's one-line ``Error: …`` and exit code 1."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except GrnFactoryError as exc:
+            raise click.ClickException(str(exc)) from None
+
+    return wrapper
+
+
+workers_option = click.option(
+    "--workers", "-j", type=click.IntRange(min=0), default=1, show_default=True,
+    help="Worker processes; 0 runs inline in this process. Output does not depend on it.",
+)
+seed_option = click.option("--seed", type=int, default=None, help="Override the recipe's seed(s).")

@@ -1,0 +1,1 @@
+"""Dataset layout and IO: scene shards, label shards, manifests."""
