@@ -160,3 +160,24 @@ def write_label_shard(path: Path, annotations: Iterable[ObjectAnnotation]) -> di
 def read_label_shard(path: Path) -> list[ObjectAnnotation]:
     table = read_shard(path, LABELS_SCHEMA_NAME, LABELS_SCHEMA_VERSION)
     return table_to_annotations(table, source=str(path))
+
+
+def label_shard_paths(root: Path, robot: str, split: str | None = None) -> list[Path]:
+    """Finished label shards of ``robot`` (and ``split``), in split then shard order."""
+    from grnfactory.dataset import layout
+
+    d = layout.labels_dir(Path(root), robot)
+    splits = layout.SPLITS if split is None else (split,)
+    paths: list[Path] = []
+    for s in splits:
+        paths += sorted(d.glob(f"labels-{s}-*.parquet"))
+    return paths
+
+
+def iter_annotations(root: Path, robot: str, split: str | None = None):
+    """Every annotation record of ``robot`` in a dataset directory (one shard in memory at a time)."""
+    paths = label_shard_paths(root, robot, split)
+    if not paths:
+        raise DatasetError(f"{root}: no label shards for robot {robot!r}{'' if split is None else f' and split {split!r}'}")
+    for p in paths:
+        yield from read_label_shard(p)

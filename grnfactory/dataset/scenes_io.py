@@ -1,0 +1,94 @@
+"""Scene shards: the explicit Arrow schema of :class:`~grnfactory.scene.Scene` rows.
+
+Schema ``grnfactory.scenes`` version 1 (documented in ``schemas/scene.schema.json``): one row per
+scene, its objects as an ordered list of structs (base first, movable last).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Iterable, Iterator
+
+import pyarrow as pa
+
+from grnfactory.dataset import layout
+from grnfactory.dataset.shards import read_shard, with_version, write_shard
+from grnfactory.errors import DatasetError, SceneError
+from grnfactory.scene import Scene
+
+SCENES_SCHEMA_NAME = "grnfactory.scenes"
+SCENES_SCHEMA_VERSION = 1
+
+_OBJECT = pa.struct(
+    [
+        pa.field("id", pa.string(), nullable=False),
+        pa.field("kind", pa.string(), nullable=False),
+        pa.field("dimensions", pa.list_(pa.float64(), 3), nullable=False),
+        pa.field("pose", pa.list_(pa.float64(), 4), nullable=False),
+        pa.field("abs_pose", pa.list_(pa.float64(), 4), nullable=False),
+        pa.field("frame_id", pa.string(), nullable=False),
+        pa.field("fixed", pa.bool_(), nullable=False),
+        pa.field("support", pa.bool_(), nullable=False),
+        pa.field("structure", pa.string()),
+        pa.field("placement", pa.string()),
+    ]
+)
+
+SCENES_SCHEMA: pa.Schema = with_version(
+    pa.schema(
+        [
+            pa.field("scene_id", pa.string(), nullable=False),
+            pa.field("recipe", pa.string(), nullable=False),
+            pa.field("robot", pa.string(), nullable=False),
+            pa.field("split", pa.string(), nullable=False),
+            pa.field("index", pa.int64(), nullable=False),
+            pa.field("seed", pa.int64(), nullable=False),
+            pa.field("objects", pa.list_(_OBJECT), nullable=False),
+        ]
+    ),
+    SCENES_SCHEMA_NAME,
+    SCENES_SCHEMA_VERSION,
+)
+
+
+def scenes_to_table(scenes: Iterable[Scene]) -> pa.Table:
+    return pa.Table.from_pylist([s.to_dict() for s in scenes], schema=SCENES_SCHEMA)
+
+
+def table_to_scenes(table: pa.Table, source: str = "<table>") -> list[Scene]:
+    missing = [f.name for f in SCENES_SCHEMA if f.name not in table.column_names]
+    if missing:
+        raise DatasetError(f"{source}: missing scene columns {missing}")
+    try:
+        return [Scene.from_dict(d) for d in table.to_pylist()]
+    except SceneError as exc:
+        raise DatasetError(f"{source}: {exc}") from None
+
+
+def write_scene_shard(path: Path, scenes: Iterable[Scene]) -> dict[str, Any]:
+    """Write one scene shard atomically; returns the manifest entry (file, rows, sha256, bytes)."""
+    return write_shard(path, scenes_to_table(scenes))
+
+
+def read_scene_shard(path: Path) -> list[Scene]:
+    return table_to_scenes(read_shard(path, SCENES_SCHEMA_NAME, SCENES_SCHEMA_VERSION), source=str(path))
+
+
+def scene_shard_paths(root: Path, split: str | None = None) -> list[Path]:
+    """Finished scene shards of ``split`` (or all splits), in split then shard order."""
+    splits = layout.SPLITS if split is None else (split,)
+    paths: list[Path] = []
+    for s in splits:
+        d = layout.scenes_dir(root, s)
+        if d.is_dir():
+            paths += sorted(d.glob(f"scenes-{s}-*.parquet"))
+    return paths
+
+
+def iter_scenes(root: Path, split: str | None = None) -> Iterator[Scene]:
+    """Every scene of a dataset directory (one shard in memory at a time)."""
+    paths = scene_shard_paths(Path(root), split)
+    if not paths:
+        raise DatasetError(f"{root}: no scene shards{'' if split is None else f' for split {split!r}'}")
+    for p in paths:
+        yield from read_scene_shard(p)
