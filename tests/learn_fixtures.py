@@ -7,7 +7,7 @@ permutation's direction. Rule per movable object and grasp type (10 candidates e
 
 - approach point of a side = centre + n·(half extent along n + 0.08), n the face normal in the world
   (Front +x, Left +y, Rear −x, Right −y of the object frame, Top +z);
-- IK feasible iff that point is within 0.85 m of (0, 0, 0.3) and ≥ 0.25 m from the z axis;
+- IK feasible iff that point is within 0.75 m of (0, 0, 0.3) and ≥ 0.25 m from the z axis;
 - a candidate (a symmetric set of points across the face) is obstructed by every other non-base,
   non-support box that contains its approach point (oriented-box test);
 - feasible iff IK feasible and some candidate is unobstructed. Scenes with ``index % 7 == 3`` get
@@ -85,7 +85,7 @@ def label_object(scene: Scene, oid: str) -> ObjectAnnotation:
         n_local = np.array(NORMALS[g], dtype=float)
         n = rot @ n_local
         reach = c + n * (float(np.abs(n_local) @ half) + 0.08)
-        ik = np.linalg.norm(reach - [0, 0, 0.3]) < 0.85 and np.hypot(reach[0], reach[1]) >= 0.25
+        ik = np.linalg.norm(reach - [0, 0, 0.3]) < 0.75 and np.hypot(reach[0], reach[1]) >= 0.25
         # 10 candidates: 5 along each of the two in-face local axes (a set symmetric under turns)
         axes = [a for a in range(3) if n_local[a] == 0]
         pts = []

@@ -1,0 +1,104 @@
+"""What ``grnfactory train / eval / predict`` do, as library functions (the CLI only parses and prints)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Callable
+
+import torch
+
+from grnfactory.errors import ModelError
+from grnfactory.learn.checkpoint import load_checkpoint
+from grnfactory.learn.evaluate import evaluate
+from grnfactory.learn.metrics import format_table
+from grnfactory.learn.models import ModelConfig
+from grnfactory.learn.predict import draw_prediction, load_scene_file, predict_scene
+from grnfactory.learn.store import load_store
+from grnfactory.learn.train import BASELINE_STAGES, GRN_STAGES, TrainConfig, Trainer
+
+
+def resolve_device(device: str) -> str:
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise ModelError("--device cuda: no CUDA device is available (this torch build or machine has none)")
+    if not (device == "cpu" or device.startswith("cuda")):
+        raise ModelError(f"unknown device {device!r}; use cpu or cuda")
+    return device
+
+
+def train_command(dataset: Path, robot: str, out: Path, *, model: str = "grn", stages: str | None = None,
+                  epochs: int | None = None, batch_size: int | None = None, lr: float | None = None,
+                  val_split: str | None = "val", train_split: str = "train", attention: str = "sum", augment: bool = True,
+                  init: Path | None = None, limit: int | None = None, device: str = "cpu", threads: int | None = None,
+                  seed: int = 0, progress: bool = True, log: Callable[[str], None] = print) -> Path:
+    """Load the splits, train, and return the final checkpoint path."""
+    device = resolve_device(device)
+    if threads is not None:
+        torch.set_num_threads(threads)
+    all_stages = GRN_STAGES if model == "grn" else BASELINE_STAGES
+    chosen = tuple(s.strip() for s in stages.split(",") if s.strip()) if stages else all_stages
+    # the paper uses a 256-wide GO module for PR2 (App. A)
+    mcfg = ModelConfig(model=model, attention=attention, go_hidden=256 if robot.startswith("pr2") else 512)
+    cfg = TrainConfig(model=mcfg, stages=chosen, seed=seed, augment=augment, device=device).with_overrides(epochs, batch_size, lr)
+    if init is None and chosen[0] != all_stages[0]:
+        prev = all_stages[all_stages.index(chosen[0]) - 1]
+        init = Path(out) / f"{model}-{prev}.pt"
+        if not init.is_file():
+            raise ModelError(f"stage {chosen[0]!r} needs the {prev!r} stage first: {init} not found (or pass --init)")
+    train = load_store(dataset, robot, train_split, progress=progress, limit=limit)
+    val = load_store(dataset, robot, val_split, progress=progress) if val_split else None
+    s = train.summary()
+    log(f"train: {s['scenes']} scenes, {s['labelled_objects']} labelled objects, {s['edges']} edges"
+        + (f"; val: {val.n_scenes} scenes" if val else "; no validation split"))
+    return Trainer(cfg, train, val, out, progress=progress, init=init, log=log).run()
+
+
+def eval_command(checkpoints: list[Path], dataset: Path, *, split: str = "test", robot: str | None = None,
+                 markdown: Path | None = None, json_out: Path | None = None, batch_size: int = 256,
+                 device: str = "cpu", progress: bool = True) -> str:
+    """Evaluate each checkpoint on ``dataset``/``split``; return the text table (and write MD/JSON)."""
+    device = resolve_device(device)
+    loaded = [(p, *load_checkpoint(p, device)) for p in checkpoints]
+    robots = {meta["dataset"].get("robot") for _, _, meta in loaded}
+    if robot is None:
+        if len(robots) != 1:
+            raise ModelError(f"checkpoints were trained for different robots {sorted(map(str, robots))}; pass --robot")
+        robot = robots.pop()
+    store = load_store(dataset, robot, split, progress=progress)
+    results: dict[str, dict[str, Any]] = {}
+    names = [meta["model_config"].model for _, _, meta in loaded]
+    for (path, model, meta), name in zip(loaded, names):
+        label = {"grn": "GRN", "mlp": "MLP", "fgcn": "F-GCN", "fgat": "F-GAT"}[name]
+        if names.count(name) > 1:
+            label += f" ({Path(path).stem})"
+        m = evaluate(model, store, batch_size, device=device, progress=progress)
+        m["checkpoint"] = str(path)
+        m["trained_on_fingerprint"] = meta["dataset"].get("fingerprint")
+        results[label] = m
+    cov = store.summary()["go_coverage"]
+    foot = f"{store.n_scenes} scenes of {dataset} split {split!r}, robot {robot}" + (
+        f"; {100 * cov:.1f}% of the labelled obstruction mass lies on graph edges" if cov is not None else "")
+    table = format_table(results) + foot + "\n"
+    if markdown is not None:
+        Path(markdown).write_text(format_table(results, markdown=True) + "\n" + foot + "\n")
+    if json_out is not None:
+        Path(json_out).write_text(json.dumps({"dataset": str(dataset), "split": split, "robot": robot,
+                                              "fingerprint": store.fingerprint(), "summary": store.summary(),
+                                              "results": results}, indent=2, default=str) + "\n")
+    return table
+
+
+def predict_command(checkpoint: Path, scene_path: Path, out: Path, *, png: Path | None = None,
+                    obstruction_threshold: float = 0.1, device: str = "cpu") -> dict[str, Any]:
+    model, meta = load_checkpoint(checkpoint, resolve_device(device))
+    model.to("cpu")
+    scene = load_scene_file(scene_path)
+    robot = meta["dataset"].get("robot")
+    pred = predict_scene(model, scene, robot=robot, obstruction_threshold=obstruction_threshold)
+    pred["model"] = meta["model_config"].model
+    pred["checkpoint"] = str(checkpoint)
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    Path(out).write_text(json.dumps(pred, indent=2) + "\n")
+    if png is not None:
+        draw_prediction(scene, pred, png, title=f"{scene.scene_id} — {pred['model'].upper()} ({robot})")
+    return pred
