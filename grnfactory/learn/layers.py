@@ -101,7 +101,10 @@ class GOEdgeRegressor(MessagePassing):
     r"""Grasp obstruction per edge (paper eq. 4): :math:`\rho(u, v) = \mathrm{HardTanh}_0^1(\mathrm{MLP}([x_u \| x_v]))`
     for every edge :math:`v \to u`, the **target first** (as the published code).
 
-    A 4-layer MLP (4 Linear layers, ReLU between), hidden ``hidden``.
+    A 4-layer MLP (4 Linear layers, ReLU between), hidden ``hidden``. In training mode the clamp
+    passes gradients straight through (value clamped, gradient of the identity): a plain HardTanh
+    has zero gradient below 0, and with unnormalised inputs many pairs start there, so a positive
+    ratio could never be learned ("dead" outputs). The forward value is the same in both modes.
 
     Shapes: ``x`` [N, 7], ``edge_index`` [2, E] → [E, 5] in [0, 1]; :meth:`pairs` takes [M,7], [M,7] → [M,5].
     """
@@ -117,4 +120,8 @@ class GOEdgeRegressor(MessagePassing):
         return self.pairs(x_i, x_j)
 
     def pairs(self, x_target: Tensor, x_source: Tensor) -> Tensor:
-        return F.hardtanh(self.mlp(torch.cat([x_target, x_source], dim=-1)), 0.0, 1.0)
+        z = self.mlp(torch.cat([x_target, x_source], dim=-1))
+        clamped = F.hardtanh(z, 0.0, 1.0)
+        if self.training:
+            return z + (clamped - z).detach()
+        return clamped
