@@ -1,0 +1,266 @@
+"""``generate_dataset``: a recipe into sharded scene Parquet files plus a manifest written last.
+
+Layout: :mod:`grnfactory.dataset.layout`. The run's specification (recipe, seed, split sizes, shard
+size) is written first to ``DIR/generate.json``; a rerun with another specification is refused, so
+data is never overwritten. A rerun with the same one resumes: stale temporaries are removed, every
+finished shard is read back and checked (ids and recipe) and kept, the rest are generated. Workers
+(spawn/forkserver) generate whole shards as Arrow tables; the parent alone writes them, atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import platform
+import sys
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+from grnfactory.dataset import layout
+from grnfactory.dataset.scenes_io import (
+    SCENES_SCHEMA_NAME,
+    SCENES_SCHEMA_VERSION,
+    read_scene_shard,
+    scenes_to_table,
+)
+from grnfactory.dataset.shards import remove_stale_temporaries, sha256_of, write_atomic_json, write_shard
+from grnfactory.errors import DatasetError, GrnFactoryError
+from grnfactory.generate.sampler import generate_scene, scene_seed
+from grnfactory.recipes import Recipe
+
+MANIFEST_SCHEMA_NAME = "grnfactory.manifest"
+MANIFEST_SCHEMA_VERSION = 1
+SPEC_FILE = "generate.json"
+
+
+@dataclass(frozen=True)
+class ShardTask:
+    """Scenes ``start`` .. ``stop - 1`` of ``split`` into shard number ``shard``."""
+
+    split: str
+    shard: int
+    start: int
+    stop: int
+    seed: int | None
+
+
+@dataclass(frozen=True)
+class Manifest:
+    """The typed view of ``manifest.json`` (``data`` is the JSON object itself)."""
+
+    data: dict[str, Any]
+
+    @property
+    def recipe(self) -> Recipe:
+        return Recipe.from_dict(self.data["recipe"], source="manifest.json:recipe")
+
+    @property
+    def splits(self) -> dict[str, dict[str, Any]]:
+        return self.data["splits"]
+
+    def shard_entries(self, split: str) -> list[dict[str, Any]]:
+        return list(self.data["splits"][split]["shards"])
+
+    @property
+    def n_scenes(self) -> int:
+        return int(self.data["counts"]["scenes"])
+
+
+def read_manifest(root: Path) -> Manifest:
+    """Read ``DIR/manifest.json``; DatasetError if missing or not JSON (the schema is checked by validate)."""
+    path = layout.manifest_path(Path(root))
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: no manifest (generation unfinished, or not a grnfactory dataset)") from None
+    except json.JSONDecodeError as exc:
+        raise DatasetError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(data, dict) or data.get("schema") != MANIFEST_SCHEMA_NAME:
+        raise DatasetError(f"{path}: not a {MANIFEST_SCHEMA_NAME!r} file")
+    return Manifest(data)
+
+
+def package_versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for dist in ("grnfactory", "numpy", "pyarrow", "python-fcl", "click"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            if dist == "grnfactory":
+                from grnfactory import __version__
+
+                out[dist] = __version__
+    return out
+
+
+# --- workers (module level: picklable under spawn/forkserver) -------------------------------------
+_WORKER_RECIPE: Recipe | None = None
+
+
+def _init_worker(recipe_dict: dict[str, Any], source: str) -> None:
+    global _WORKER_RECIPE
+    _WORKER_RECIPE = Recipe.from_dict(recipe_dict, source=source)
+
+
+def _make_shard(recipe: Recipe, task: ShardTask):  # -> (ShardTask, pa.Table | None, str | None)
+    try:
+        scenes = [generate_scene(recipe, task.split, i, task.seed) for i in range(task.start, task.stop)]
+    except GrnFactoryError as exc:
+        return task, None, str(exc)
+    return task, scenes_to_table(scenes), None
+
+
+def _work(task: ShardTask):
+    assert _WORKER_RECIPE is not None
+    return _make_shard(_WORKER_RECIPE, task)
+
+
+# --- the driver -----------------------------------------------------------------------------------
+def run_spec(recipe: Recipe, splits: Iterable[str], n_scenes: int | None, seed: int | None, shard_size: int) -> dict[str, Any]:
+    """What a run produces; two runs with equal specs produce identical shards."""
+    out: dict[str, Any] = {"recipe": recipe.to_dict(), "seed": seed, "shard_size": shard_size, "splits": {}}
+    for s in splits:
+        if s not in recipe.splits:
+            raise DatasetError(f"recipe {recipe.name!r} has no split {s!r} (it has {', '.join(recipe.splits)})")
+        n = recipe.splits[s].scenes if n_scenes is None else n_scenes
+        out["splits"][s] = {"scenes": int(n), "seed": int(recipe.splits[s].seed if seed is None else seed)}
+    return out
+
+
+def _check_spec(root: Path, spec: dict[str, Any]) -> None:
+    path = root / SPEC_FILE
+    if path.exists():
+        old = json.loads(path.read_text(encoding="utf-8"))
+        if old != spec:
+            diff = [k for k in ("recipe", "seed", "shard_size", "splits") if old.get(k) != spec.get(k)]
+            raise DatasetError(
+                f"{root}: already holds a dataset generated with a different {', '.join(diff) or 'specification'} "
+                f"(see {SPEC_FILE}); refusing to mix or overwrite it: use another --out directory"
+            )
+        return
+    if root.exists() and any(p.name != SPEC_FILE for p in root.iterdir()):
+        raise DatasetError(f"{root}: directory is not empty and holds no {SPEC_FILE}; refusing to write into it")
+    write_atomic_json(path, spec)
+
+
+def _finished_entry(path: Path, recipe: Recipe, task: ShardTask) -> dict[str, Any] | None:
+    """The manifest row of an existing shard if it is complete and is exactly ``task``, else None."""
+    try:
+        scenes = read_scene_shard(path)
+    except DatasetError:
+        return None
+    ids = [s.scene_id for s in scenes]
+    if ids != [f"scene_{i}" for i in range(task.start, task.stop)] or any(
+        s.recipe != recipe.name or s.split != task.split for s in scenes
+    ):
+        return None
+    return _entry(path, task, len(scenes), sum(len(s.movable) for s in scenes))
+
+
+def _entry(path: Path, task: ShardTask, rows: int, movable: int) -> dict[str, Any]:
+    return {"file": f"{layout.SCENES_DIR}/{task.split}/{path.name}", "rows": rows, "first_index": task.start,
+            "last_index": task.stop - 1, "movable_objects": movable, "sha256": sha256_of(path),
+            "bytes": path.stat().st_size}
+
+
+def generate_dataset(
+    recipe: Recipe,
+    out: Path,
+    splits: Iterable[str] | None = None,
+    n_scenes: int | None = None,
+    workers: int = 1,
+    seed: int | None = None,
+    shard_size: int | None = None,
+    progress: bool = True,
+    log: Callable[[str], None] | None = None,
+) -> Manifest:
+    """Generate (or resume) a dataset into ``out``; returns the manifest written last.
+
+    ``splits`` defaults to all of the recipe's; ``n_scenes`` overrides each split's size; ``seed``
+    overrides the splits' seeds; ``workers=0`` runs inline. Output does not depend on ``workers``.
+    """
+    from tqdm import tqdm
+
+    root = Path(out)
+    splits = list(recipe.splits) if splits is None else list(splits)
+    k = recipe.shard_size if shard_size is None else int(shard_size)
+    if k < 1:
+        raise DatasetError(f"shard size must be >= 1, got {k}")
+    spec = run_spec(recipe, splits, n_scenes, seed, k)
+    _check_spec(root, spec)
+    for p in remove_stale_temporaries(root):
+        if log:
+            log(f"removed stale temporary {p}")
+
+    entries: dict[tuple[str, int], dict[str, Any]] = {}
+    todo: list[ShardTask] = []
+    for s in splits:
+        n = spec["splits"][s]["scenes"]
+        for j, start in enumerate(range(0, n, k)):
+            task = ShardTask(s, j, start, min(n, start + k), seed)
+            path = layout.scene_shard_path(root, s, j)
+            entry = _finished_entry(path, recipe, task) if path.exists() else None
+            if entry is not None:
+                entries[(s, j)] = entry
+            else:
+                if path.exists() and log:
+                    log(f"regenerating incomplete shard {path}")
+                todo.append(task)
+
+    done = sum(e["rows"] for e in entries.values())
+    total = sum(spec["splits"][s]["scenes"] for s in splits)
+    bar = tqdm(total=total, initial=done, unit="scene", desc=f"generate {recipe.name}", disable=not progress,
+               file=sys.stderr)
+
+    def write(result) -> None:  # noqa: ANN001 - (ShardTask, Table | None, str | None)
+        task, table, error = result
+        if error is not None:
+            raise DatasetError(error)
+        path = layout.scene_shard_path(root, task.split, task.shard)
+        write_shard(path, table)
+        movable = sum(1 for objs in table.column("objects").to_pylist() for o in objs if not o["fixed"])
+        entries[(task.split, task.shard)] = _entry(path, task, table.num_rows, movable)
+        bar.update(table.num_rows)
+
+    try:
+        if workers == 0 or len(todo) <= 1:
+            for task in todo:
+                write(_make_shard(recipe, task))
+        else:
+            methods = multiprocessing.get_all_start_methods()
+            ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+            with ctx.Pool(min(workers, len(todo)), initializer=_init_worker,
+                          initargs=(recipe.to_dict(), recipe.source)) as pool:
+                for result in pool.imap_unordered(_work, todo):
+                    write(result)
+    finally:
+        bar.close()
+
+    manifest = {
+        "schema": MANIFEST_SCHEMA_NAME,
+        "schema_version": MANIFEST_SCHEMA_VERSION,
+        "kind": "scenes",
+        "scene_schema": {"name": SCENES_SCHEMA_NAME, "version": SCENES_SCHEMA_VERSION},
+        "recipe_name": recipe.name,
+        "robot": recipe.robot,
+        "recipe": recipe.to_dict(),
+        "seed": seed,
+        "shard_size": k,
+        "counts": {
+            "scenes": total,
+            "movable_objects": sum(e["movable_objects"] for e in entries.values()),
+            "shards": len(entries),
+            "per_split": {s: spec["splits"][s]["scenes"] for s in splits},
+        },
+        "package_versions": package_versions(),
+        "splits": {
+            s: {"scenes": spec["splits"][s]["scenes"], "seed": spec["splits"][s]["seed"],
+                "first_scene_seed": scene_seed(recipe, s, 0, seed),
+                "shards": [entries[key] for key in sorted(entries) if key[0] == s]}
+            for s in splits
+        },
+    }
+    write_atomic_json(layout.manifest_path(root), manifest)
+    return Manifest(manifest)

@@ -1,0 +1,445 @@
+"""Recipes: scene distributions written by people as TOML files, loaded into frozen dataclasses.
+
+A recipe states every generation parameter explicitly (paper §5.1, App. B): the robot, the number of
+movable boxes, how many structures of which types, how many obstacles, dimension ranges per object
+class and per structure type, the placement-mode mix, the workspace and the robot's keep-out volume,
+the split sizes with one seed each, and the bounded number of tries. Units: metres and radians.
+
+Validation happens at construction: an unknown key, a missing key, a wrong type or an impossible range
+raises :class:`~grnfactory.errors.RecipeError` naming the file and the dotted key, e.g.
+``recipes/x.toml: structures.rack.gap: impossible range [0.3, 0.2] (min > max)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from grnfactory.errors import RecipeError
+
+#: the directory of built-in recipes (repository root ``recipes/``)
+RECIPES_DIR = Path(__file__).resolve().parent.parent / "recipes"
+STRUCTURE_TYPES: tuple[str, ...] = ("rack", "bar", "basket", "counter")
+RACK_HOLDERS: tuple[str, ...] = ("sides", "corners")
+SPLIT_NAMES: tuple[str, ...] = ("train", "val", "test")
+
+
+class Range(tuple):
+    """A closed float interval ``(lo, hi)``; written ``[lo, hi]`` in TOML."""
+
+    @property
+    def lo(self) -> float:
+        return self[0]
+
+    @property
+    def hi(self) -> float:
+        return self[1]
+
+
+class IntRange(Range):
+    """A closed integer interval ``(lo, hi)``."""
+
+
+Vec3 = tuple[float, float, float]
+
+
+def _pos(**kw: Any) -> Any:
+    """Field metadata: values must be > 0 (dimensions, counts of tries)."""
+    return field(metadata={"min": 0.0, "strict": True, **kw})
+
+
+def _nonneg(**kw: Any) -> Any:
+    return field(metadata={"min": 0.0, "strict": False, **kw})
+
+
+def _any(**kw: Any) -> Any:
+    return field(metadata=kw)
+
+
+# --------------------------------------------------------------------------------------------------
+# the recipe model
+# --------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SplitSpec:
+    """One split: how many scenes and the seed they derive from."""
+
+    scenes: int = _nonneg()
+    seed: int = _nonneg()
+
+
+@dataclass(frozen=True)
+class BaseSpec:
+    """The fixed ground/platform box the robot stands on; its top face is z = 0."""
+
+    dimensions: Vec3 = _pos()
+
+
+@dataclass(frozen=True)
+class WorkspaceSpec:
+    """Where objects may be (robot base frame, m / rad).
+
+    Every corner of every object lies within ``|x|, |y| <= half_extent_xy`` and ``z <= z_max``.
+    Structure centres are sampled at a horizontal distance ``structure_radius`` from the origin and a
+    bearing within ``angle``; movable box centres must lie at a horizontal distance ``movable_radius``
+    from the origin (the recipe's statement of the robot's reach, with some boxes deliberately beyond).
+    """
+
+    half_extent_xy: float = _pos()
+    z_max: float = _pos()
+    structure_radius: Range = _nonneg()
+    movable_radius: Range = _nonneg()
+    angle: Range = _any()
+
+
+@dataclass(frozen=True)
+class KeepOutSpec:
+    """The axis-aligned volume the robot base/column occupies: no object may intrude on it."""
+
+    min: Vec3 = _any()
+    max: Vec3 = _any()
+
+
+@dataclass(frozen=True)
+class MovableSpec:
+    """The movable boxes: exactly ``count`` per scene, full extents sampled per axis."""
+
+    count: int = _nonneg()
+    length: Range = _pos()
+    width: Range = _pos()
+    height: Range = _pos()
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """Free-standing fixed boxes ``obstacle<k>`` resting on a support surface."""
+
+    min: int = _nonneg()
+    max: int = _nonneg()
+    length: Range = _pos()
+    width: Range = _pos()
+    height: Range = _pos()
+
+
+@dataclass(frozen=True)
+class RackSpec:
+    """Shelves separated by ``gap`` (clear height between boards), held at the sides or corners.
+
+    ``depth`` is along the structure's local x (towards the robot), ``width`` along local y;
+    ``bottom`` is the clear height under the lowest shelf.
+    """
+
+    depth: Range = _pos()
+    width: Range = _pos()
+    shelves: IntRange = _pos()
+    gap: Range = _pos()
+    thickness: Range = _pos()
+    bottom: Range = _nonneg()
+    holder_thickness: Range = _pos()
+    holders: tuple[str, ...] = _any(choices=RACK_HOLDERS)
+
+
+@dataclass(frozen=True)
+class BarSpec:
+    """L-shape: a top board at ``height`` (its top face) carried by one holder at one end."""
+
+    depth: Range = _pos()
+    width: Range = _pos()
+    height: Range = _pos()
+    thickness: Range = _pos()
+    holder_thickness: Range = _pos()
+
+
+@dataclass(frozen=True)
+class BasketSpec:
+    """A floor board standing on the base with four walls around it."""
+
+    depth: Range = _pos()
+    width: Range = _pos()
+    floor_thickness: Range = _pos()
+    wall_height: Range = _pos()
+    wall_thickness: Range = _pos()
+
+
+@dataclass(frozen=True)
+class CounterSpec:
+    """A large block standing on the base; its top is a support surface."""
+
+    depth: Range = _pos()
+    width: Range = _pos()
+    height: Range = _pos()
+
+
+@dataclass(frozen=True)
+class StructuresSpec:
+    """How many structures (``min``..``max``) of which ``types``; one section per listed type."""
+
+    min: int = _nonneg()
+    max: int = _nonneg()
+    types: tuple[str, ...] = _any(choices=STRUCTURE_TYPES)
+    rack: RackSpec | None = None
+    bar: BarSpec | None = None
+    basket: BasketSpec | None = None
+    counter: CounterSpec | None = None
+
+
+@dataclass(frozen=True)
+class PlacementSpec:
+    """The placement-mode mix (relative weights) and the proximity neighbourhood (m, edge to edge)."""
+
+    random: float = _nonneg()
+    proximity: float = _nonneg()
+    underneath: float = _nonneg()
+    proximity_gap: Range = _nonneg()
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """A scene distribution. ``source`` is the file it came from (not part of equality)."""
+
+    name: str
+    description: str
+    robot: str
+    shard_size: int = _pos()
+    max_tries: int = _pos()
+    max_scene_tries: int = _pos()
+    splits: dict[str, SplitSpec] = _any()
+    base: BaseSpec = _any()
+    workspace: WorkspaceSpec = _any()
+    keepout: KeepOutSpec = _any()
+    movable: MovableSpec = _any()
+    structures: StructuresSpec = _any()
+    obstacles: ObstacleSpec = _any()
+    placement: PlacementSpec = _any()
+    source: str = field(default="<dict>", compare=False)
+
+    def __post_init__(self) -> None:
+        _check_recipe(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A plain dict in the TOML layout (``from_dict`` inverts it); None sections are dropped."""
+        return _to_plain(self, top=True)
+
+    @staticmethod
+    def from_dict(d: dict[str, Any], source: str = "<dict>") -> "Recipe":
+        return _build(Recipe, d, source, "", extra={"source": source})
+
+    def split_sizes(self) -> dict[str, int]:
+        return {s: spec.scenes for s, spec in self.splits.items()}
+
+
+# --------------------------------------------------------------------------------------------------
+# construction with validation
+# --------------------------------------------------------------------------------------------------
+def _err(source: str, key: str, msg: str) -> RecipeError:
+    return RecipeError(f"{source}: {key}: {msg}")
+
+
+def _type_name(v: Any) -> str:
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "a list",
+            dict: "a table"}.get(type(v), type(v).__name__)
+
+
+def _number(v: Any, source: str, key: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise _err(source, key, f"expected a number, got {_type_name(v)} ({v!r})")
+    if not math.isfinite(v):
+        raise _err(source, key, f"expected a finite number, got {v!r}")
+    return float(v)
+
+
+def _integer(v: Any, source: str, key: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise _err(source, key, f"expected an integer, got {_type_name(v)} ({v!r})")
+    return int(v)
+
+
+def _check_min(value: float, meta: Any, source: str, key: str) -> None:
+    if "min" not in meta:
+        return
+    lo, strict = meta["min"], meta["strict"]
+    if (strict and value <= lo) or (not strict and value < lo):
+        raise _err(source, key, f"must be {'>' if strict else '>='} {lo:g}, got {value:g}")
+
+
+def _convert(tp: Any, v: Any, meta: Any, source: str, key: str) -> Any:
+    origin = typing.get_origin(tp)
+    if tp is float:
+        out = _number(v, source, key)
+        _check_min(out, meta, source, key)
+        return out
+    if tp is int:
+        out = _integer(v, source, key)
+        _check_min(out, meta, source, key)
+        return out
+    if tp is str:
+        if not isinstance(v, str):
+            raise _err(source, key, f"expected a string, got {_type_name(v)} ({v!r})")
+        return v
+    if tp in (Range, IntRange):
+        conv = _integer if tp is IntRange else _number
+        if not isinstance(v, list) or len(v) != 2:
+            raise _err(source, key, f"expected a range [min, max], got {v!r}")
+        lo, hi = conv(v[0], source, key), conv(v[1], source, key)
+        if lo > hi:
+            raise _err(source, key, f"impossible range [{v[0]}, {v[1]}] (min > max)")
+        _check_min(lo, meta, source, key)
+        return tp((lo, hi))
+    if tp == Vec3:
+        if not isinstance(v, list) or len(v) != 3:
+            raise _err(source, key, f"expected a list of 3 numbers, got {v!r}")
+        out3 = tuple(_number(x, source, key) for x in v)
+        for x in out3:
+            _check_min(x, meta, source, key)
+        return out3
+    if origin is tuple:  # tuple[str, ...] of choices
+        if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+            raise _err(source, key, f"expected a list of strings, got {v!r}")
+        choices = meta.get("choices", ())
+        for x in v:
+            if x not in choices:
+                raise _err(source, key, f"unknown value {x!r}; known: {', '.join(choices)}")
+        if len(set(v)) != len(v):
+            raise _err(source, key, "duplicate values")
+        return tuple(v)
+    if origin is dict:  # the splits table
+        if not isinstance(v, dict):
+            raise _err(source, key, f"expected a table, got {_type_name(v)}")
+        out: dict[str, SplitSpec] = {}
+        for name, sub in v.items():
+            if name not in SPLIT_NAMES:
+                raise _err(source, f"{key}.{name}", f"unknown split; known: {', '.join(SPLIT_NAMES)}")
+            out[name] = _build(SplitSpec, sub, source, f"{key}.{name}")
+        if not out:
+            raise _err(source, key, "at least one split is required")
+        return {s: out[s] for s in SPLIT_NAMES if s in out}
+    if dataclasses.is_dataclass(tp):
+        return _build(tp, v, source, key)
+    if origin in (typing.Union, getattr(__import__("types"), "UnionType")):
+        inner = [a for a in typing.get_args(tp) if a is not type(None)][0]
+        return None if v is None else _convert(inner, v, meta, source, key)
+    raise TypeError(f"unsupported recipe field type {tp!r}")  # programming error, not user input
+
+
+def _build(cls: Any, table: Any, source: str, prefix: str, extra: dict[str, Any] | None = None) -> Any:
+    """Build dataclass ``cls`` from a TOML table, naming ``source`` and the dotted key on any error."""
+    where = prefix or "<top level>"
+    if not isinstance(table, dict):
+        raise _err(source, where, f"expected a table, got {_type_name(table)}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.name != "source"}
+    for k in table:
+        if k not in fields:
+            raise _err(source, f"{prefix}.{k}" if prefix else k, "unknown key")
+    kwargs: dict[str, Any] = dict(extra or {})
+    for name, f in fields.items():
+        key = f"{prefix}.{name}" if prefix else name
+        if name not in table:
+            if f.default is None:
+                kwargs[name] = None
+                continue
+            raise _err(source, key, "missing key")
+        kwargs[name] = _convert(hints[name], table[name], f.metadata, source, key)
+    try:
+        return cls(**kwargs)
+    except RecipeError:
+        raise
+
+
+def _check_recipe(r: Recipe) -> None:
+    """Cross-field checks: counts within ranges, listed structure types have a section, etc."""
+    src = r.source
+    if not r.name or any(c.isspace() for c in r.name):
+        raise _err(src, "name", f"must be a non-empty word, got {r.name!r}")
+    if r.structures.min > r.structures.max:
+        raise _err(src, "structures", f"impossible range min={r.structures.min} > max={r.structures.max}")
+    if r.obstacles.min > r.obstacles.max:
+        raise _err(src, "obstacles", f"impossible range min={r.obstacles.min} > max={r.obstacles.max}")
+    if r.structures.max > 0 and not r.structures.types:
+        raise _err(src, "structures.types", "structures.max > 0 needs at least one type")
+    for t in r.structures.types:
+        if getattr(r.structures, t) is None:
+            raise _err(src, f"structures.{t}", f"missing section ({t!r} is listed in structures.types)")
+    for t in STRUCTURE_TYPES:
+        if getattr(r.structures, t) is not None and t not in r.structures.types:
+            raise _err(src, f"structures.{t}", f"section given but {t!r} is not in structures.types")
+    p = r.placement
+    if p.random + p.proximity + p.underneath <= 0:
+        raise _err(src, "placement", "the placement weights sum to 0")
+    covering = r.structures.max > 0 and any(t in r.structures.types for t in ("rack", "bar"))
+    if p.underneath > 0 and not covering:
+        raise _err(src, "placement.underneath", "needs structures of type 'rack' or 'bar' (nothing to be underneath)")
+    if r.structures.rack is not None and not r.structures.rack.holders:
+        raise _err(src, "structures.rack.holders", "needs at least one of sides, corners")
+    ws = r.workspace
+    if ws.angle.lo < -math.pi - 1e-9 or ws.angle.hi > math.pi + 1e-9:
+        raise _err(src, "workspace.angle", f"must lie within [-pi, pi], got [{ws.angle.lo}, {ws.angle.hi}]")
+    for i, axis in enumerate("xyz"):
+        if r.keepout.min[i] > r.keepout.max[i]:
+            raise _err(src, "keepout", f"impossible box: min {axis} {r.keepout.min[i]} > max {axis} {r.keepout.max[i]}")
+    if ws.half_extent_xy * 2 > min(r.base.dimensions[:2]) + 1e-9:
+        raise _err(src, "workspace.half_extent_xy", "the workspace is larger than the base")
+
+
+def _to_plain(obj: Any, top: bool = False) -> Any:
+    if dataclasses.is_dataclass(obj):
+        out = {}
+        for f in dataclasses.fields(obj):
+            if f.name == "source":
+                continue
+            v = getattr(obj, f.name)
+            if v is None:
+                continue
+            out[f.name] = _to_plain(v)
+        return out
+    if isinstance(obj, dict):
+        return {k: _to_plain(v) for k, v in obj.items()}
+    if isinstance(obj, tuple):
+        return [_to_plain(v) for v in obj]
+    return obj
+
+
+# --------------------------------------------------------------------------------------------------
+# loading
+# --------------------------------------------------------------------------------------------------
+def recipe_path(name_or_path: str | Path) -> Path:
+    """A built-in recipe name (``panda-3d-4``) or a path to a ``.toml`` file."""
+    s = str(name_or_path)
+    p = Path(s)
+    if p.suffix == ".toml" or "/" in s or p.is_file():
+        if not p.is_file():
+            raise RecipeError(f"{s}: no such recipe file")
+        return p
+    builtin = RECIPES_DIR / f"{s}.toml"
+    if not builtin.is_file():
+        known = ", ".join(r.stem for r in sorted(RECIPES_DIR.glob("*.toml")))
+        raise RecipeError(f"unknown recipe {s!r}; known: {known}")
+    return builtin
+
+
+def load_recipe(name_or_path: str | Path) -> Recipe:
+    """Load and validate a recipe by built-in name or path. Raises RecipeError naming file and key."""
+    path = recipe_path(name_or_path)
+    source = _display(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise RecipeError(f"{source}: not valid TOML ({exc})") from None
+    return Recipe.from_dict(data, source=source)
+
+
+def _display(path: Path) -> str:
+    """Built-in recipes are named relative to the repository root, user files as given."""
+    try:
+        return str(path.resolve().relative_to(RECIPES_DIR.parent))
+    except ValueError:
+        return str(path)
+
+
+def list_recipes() -> list[Recipe]:
+    """Every built-in recipe, sorted by name."""
+    return [load_recipe(p) for p in sorted(RECIPES_DIR.glob("*.toml"))]
