@@ -92,3 +92,13 @@ def iter_scenes(root: Path, split: str | None = None) -> Iterator[Scene]:
         raise DatasetError(f"{root}: no scene shards{'' if split is None else f' for split {split!r}'}")
     for p in paths:
         yield from read_scene_shard(p)
+
+
+def find_scene(root: Path, scene_id: str, split: str | None = None) -> Scene:
+    """The scene ``scene_id`` (of ``split``, or of the first split that has it); DatasetError if absent."""
+    for s in (layout.SPLITS if split is None else (split,)):
+        for p in scene_shard_paths(Path(root), s):
+            for scene in read_scene_shard(p):
+                if scene.scene_id == scene_id:
+                    return scene
+    raise DatasetError(f"{root}: no scene {scene_id!r}{'' if split is None else f' in split {split!r}'}")

@@ -1,0 +1,31 @@
+"""``grnfactory show``: one scene of a dataset as a PNG."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from grnfactory.cli.common import handle_errors
+
+
+@click.command("show")
+@click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--scene", "scene_id", required=True, help="Scene id, e.g. scene_0.")
+@click.option("--split", type=click.Choice(["train", "val", "test"]), default=None,
+              help="Split to look in (default: the first split holding the id).")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="PNG to write.")
+@click.option("--elev", type=float, default=28.0, show_default=True, help="View elevation (deg).")
+@click.option("--azim", type=float, default=-62.0, show_default=True, help="View azimuth (deg).")
+@handle_errors
+def command(root: Path, scene_id: str, split: str | None, out: Path, elev: float, azim: float) -> None:
+    """Draw scene ID of dataset ROOT to a PNG: fixed and movable boxes in different colours, robot base marked.
+
+    Example: grnfactory show data/p4 --scene scene_0 --split test --out scene.png
+    """
+    from grnfactory.dataset.scenes_io import find_scene
+    from grnfactory.generate.render import render_scene
+
+    scene = find_scene(root, scene_id, split)
+    render_scene(scene, out, view=(elev, azim))
+    click.echo(f"wrote {out}")

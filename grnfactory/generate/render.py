@@ -1,0 +1,80 @@
+"""Draw one scene as a 3D PNG (matplotlib, Agg): fixed parts in muted colours, movable boxes bright."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from grnfactory.scene import ObjectKind, Scene
+
+_FIXED = {ObjectKind.BASE: "#d9d4c7", ObjectKind.STRUCTURE: "#b08a5a", ObjectKind.OBSTACLE: "#5b6770"}
+_SUPPORT = "#caa472"
+
+
+def box_faces(x: float, y: float, z: float, yaw: float, dims: tuple[float, float, float]) -> list[np.ndarray]:
+    """The 6 faces of an upright box, each [4,3] (m)."""
+    hx, hy, hz = (d / 2 for d in dims)
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = np.array([[sx * hx, sy * hy, sz * hz] for sz in (-1, 1) for sy in (-1, 1) for sx in (-1, 1)])
+    rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    v = local @ rot.T + (x, y, z)
+    idx = [(0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5)]
+    return [v[list(f)] for f in idx]
+
+
+def render_scene(scene: Scene, out: Path, view: tuple[float, float] = (28.0, -62.0), extent: float | None = None) -> Path:
+    """Write a PNG of ``scene`` to ``out``; ``view`` is (elevation, azimuth) in degrees."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    fig = plt.figure(figsize=(8, 7), dpi=110)
+    ax = fig.add_subplot(projection="3d")
+    cmap = plt.get_cmap("tab10")
+    movable = [o for o in scene.objects if not o.fixed]
+    if extent is None:
+        pts = np.array([(o.abs_pose.x, o.abs_pose.y) for o in scene.objects[1:]] or [(1.0, 1.0)])
+        extent = float(max(0.6, np.abs(pts).max() + 0.2))
+    for o in scene.objects:
+        p = o.abs_pose
+        if o.kind is ObjectKind.BASE:  # draw only the top of the base, cropped to the view
+            dims = (2 * extent, 2 * extent, 1e-3)
+            faces = box_faces(0.0, 0.0, -5e-4, 0.0, dims)
+            ax.add_collection3d(Poly3DCollection(faces, facecolor=_FIXED[o.kind], edgecolor="none", alpha=0.35))
+            continue
+        if o.fixed:
+            colour = _SUPPORT if (o.support and o.kind is ObjectKind.STRUCTURE) else _FIXED[o.kind]
+            alpha = 0.45 if o.kind is ObjectKind.STRUCTURE else 0.8
+        else:
+            colour, alpha = cmap(movable.index(o) % 10), 0.95
+        faces = box_faces(p.x, p.y, p.z, p.yaw, o.dimensions)
+        ax.add_collection3d(Poly3DCollection(faces, facecolor=colour, edgecolor="#333333", linewidths=0.3, alpha=alpha))
+        if not o.fixed:
+            ax.text(p.x, p.y, p.z + o.dimensions[2] / 2 + 0.03, o.id.replace("object", "o"), fontsize=7, ha="center")
+    # the robot base: a vertical marker at the origin and an arrow along +x (the way it faces)
+    ax.plot([0, 0], [0, 0], [0, 0.35], color="black", linewidth=3)
+    ax.scatter([0], [0], [0], color="black", s=60, marker="o", depthshade=False)
+    ax.quiver(0, 0, 0.02, 0.25, 0, 0, color="red", arrow_length_ratio=0.25, linewidth=2)
+    ax.text(0, 0, 0.42, f"robot ({scene.robot})", fontsize=8, ha="center")
+    ax.set_xlim(-extent, extent)
+    ax.set_ylim(-extent, extent)
+    zmax = max(0.8, max(o.abs_pose.z + o.dimensions[2] / 2 for o in scene.objects[1:]) if len(scene) > 1 else 0.8)
+    ax.set_zlim(0, zmax)
+    ax.set_box_aspect((2 * extent, 2 * extent, zmax))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.view_init(*view)
+    n_fixed = len(scene) - len(movable)
+    ax.set_title(f"{scene.recipe} · {scene.split} · {scene.scene_id}\n{len(movable)} movable (colours), "
+                 f"{n_fixed} fixed (brown: support surfaces, grey: obstacles)", fontsize=10)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out)
+    plt.close(fig)
+    return out
