@@ -13,15 +13,16 @@ from grnfactory.cli.common import handle_errors
 @click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--no-scenes", is_flag=True, help="Skip the per-scene invariants (files and manifest only).")
 @click.option("--max-problems", type=click.IntRange(min=1), default=50, show_default=True, help="Problems to print.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
 @handle_errors
-def command(root: Path, no_scenes: bool, max_problems: int) -> None:
+def command(root: Path, no_scenes: bool, max_problems: int, quiet: bool) -> None:
     """Check dataset ROOT; prints each problem (naming the shard) and exits 1 if there is any.
 
     Example: grnfactory validate data/p4
     """
     from grnfactory.generate.validate import validate_dataset
 
-    problems = validate_dataset(root, check_scenes=not no_scenes, progress=True)
+    problems = validate_dataset(root, check_scenes=not no_scenes, progress=not quiet)
     for p in problems[:max_problems]:
         click.echo(p)
     if problems:
