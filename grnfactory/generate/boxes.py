@@ -19,8 +19,10 @@ CONTACT_EPS = 1e-5  # m; see the module docstring
 def footprint_corners(x: float, y: float, yaw: float, hx: float, hy: float) -> np.ndarray:
     """The 4 corners [4,2] (m) of a box footprint centred at (x, y) with half extents (hx, hy)."""
     c, s = math.cos(yaw), math.sin(yaw)
-    local = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
-    return local @ np.array([[c, s], [-s, c]]) + (x, y)
+    # explicit arithmetic, not a matmul: BLAS calls on tiny arrays are slow and spin up BLAS threads
+    ax, ay, bx, by = c * hx, s * hx, -s * hy, c * hy
+    return np.array([[x + ax + bx, y + ay + by], [x - ax + bx, y - ay + by],
+                     [x - ax - bx, y - ay - by], [x + ax - bx, y + ay - by]])
 
 
 def inside_rect(points: np.ndarray, x: float, y: float, yaw: float, hx: float, hy: float, tol: float = 1e-9) -> bool:

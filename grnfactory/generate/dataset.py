@@ -9,8 +9,10 @@ finished shard is read back and checked (ids and recipe) and kept, the rest are 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing
+import os
 import platform
 import sys
 from dataclasses import dataclass
@@ -104,17 +106,34 @@ def _init_worker(recipe_dict: dict[str, Any], source: str) -> None:
     _WORKER_RECIPE = Recipe.from_dict(recipe_dict, source=source)
 
 
-def _make_shard(recipe: Recipe, task: ShardTask):  # -> (ShardTask, pa.Table | None, str | None)
+def _make_shard(recipe: Recipe, task: ShardTask):  # -> (ShardTask, pa.Table | None, n_movable, error | None)
     try:
         scenes = [generate_scene(recipe, task.split, i, task.seed) for i in range(task.start, task.stop)]
     except GrnFactoryError as exc:
-        return task, None, str(exc)
-    return task, scenes_to_table(scenes), None
+        return task, None, 0, str(exc)
+    return task, scenes_to_table(scenes), sum(len(s.movable) for s in scenes), None
 
 
 def _work(task: ShardTask):
     assert _WORKER_RECIPE is not None
     return _make_shard(_WORKER_RECIPE, task)
+
+
+@contextlib.contextmanager
+def _single_threaded_children():
+    """Workers are one process per core: keep BLAS/OpenMP in them to one thread (set before they start;
+    threaded BLAS in every worker oversubscribes the cores and made 2 workers slower than 1)."""
+    keys = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+    old = {k: os.environ.get(k) for k in keys}
+    os.environ.update({k: "1" for k in keys})
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 # --- the driver -----------------------------------------------------------------------------------
@@ -214,13 +233,12 @@ def generate_dataset(
     bar = tqdm(total=total, initial=done, unit="scene", desc=f"generate {recipe.name}", disable=not progress,
                file=sys.stderr)
 
-    def write(result) -> None:  # noqa: ANN001 - (ShardTask, Table | None, str | None)
-        task, table, error = result
+    def write(result) -> None:  # noqa: ANN001 - (ShardTask, Table | None, int, str | None)
+        task, table, movable, error = result
         if error is not None:
             raise DatasetError(error)
         path = layout.scene_shard_path(root, task.split, task.shard)
         write_shard(path, table)
-        movable = sum(1 for objs in table.column("objects").to_pylist() for o in objs if not o["fixed"])
         entries[(task.split, task.shard)] = _entry(path, task, table.num_rows, movable)
         bar.update(table.num_rows)
 
@@ -231,8 +249,8 @@ def generate_dataset(
         else:
             methods = multiprocessing.get_all_start_methods()
             ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
-            with ctx.Pool(min(workers, len(todo)), initializer=_init_worker,
-                          initargs=(recipe.to_dict(), recipe.source)) as pool:
+            with _single_threaded_children(), ctx.Pool(min(workers, len(todo)), initializer=_init_worker,
+                                                        initargs=(recipe.to_dict(), recipe.source)) as pool:
                 for result in pool.imap_unordered(_work, todo):
                     write(result)
     finally:
