@@ -16,7 +16,10 @@ $(STAMP): pyproject.toml constraints.txt
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m grnfactory.demo $(DEMO)
+	$(PY) -m grnfactory generate --recipe demo --out $(DEMO) --workers 2
+	$(PY) -m grnfactory validate $(DEMO)
+	$(PY) -m grnfactory show $(DEMO) --scene scene_0 --split train --out $(DEMO)/scene_0.png
+	@echo "demo outputs: scenes $(DEMO)/scenes/, manifest $(DEMO)/manifest.json, picture $(DEMO)/scene_0.png"
 
 test: $(STAMP)
 	$(PY) -m pytest -q

@@ -189,12 +189,15 @@ class StructuresSpec:
 
 @dataclass(frozen=True)
 class PlacementSpec:
-    """The placement-mode mix (relative weights) and the proximity neighbourhood (m, edge to edge)."""
+    """The placement-mode mix (relative weights), the proximity neighbourhood (m, edge to edge), and
+    ``base_weight``: the weight of the base among the support surfaces a random placement (or an
+    obstacle) picks from, each structure surface weighing 1 (low for robots that reach the floor badly)."""
 
     random: float = _nonneg()
     proximity: float = _nonneg()
     underneath: float = _nonneg()
     proximity_gap: Range = _nonneg()
+    base_weight: float = _nonneg()
 
 
 @dataclass(frozen=True)

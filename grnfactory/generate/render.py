@@ -11,6 +11,8 @@ from grnfactory.scene import ObjectKind, Scene
 
 _FIXED = {ObjectKind.BASE: "#d9d4c7", ObjectKind.STRUCTURE: "#b08a5a", ObjectKind.OBSTACLE: "#5b6770"}
 _SUPPORT = "#caa472"
+#: approximate base footprint of each robot family (m), drawn as the robot marker
+_ROBOT_BASE = {"panda": (0.2, 0.2, 0.3), "pr2": (0.66, 0.66, 0.35)}
 
 
 def box_faces(x: float, y: float, z: float, yaw: float, dims: tuple[float, float, float]) -> list[np.ndarray]:
@@ -32,7 +34,7 @@ def render_scene(scene: Scene, out: Path, view: tuple[float, float] = (28.0, -62
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    fig = plt.figure(figsize=(8, 7), dpi=110)
+    fig = plt.figure(figsize=(9, 7.5), dpi=120)
     ax = fig.add_subplot(projection="3d")
     cmap = plt.get_cmap("tab10")
     movable = [o for o in scene.objects if not o.fixed]
@@ -41,30 +43,31 @@ def render_scene(scene: Scene, out: Path, view: tuple[float, float] = (28.0, -62
         extent = float(max(0.6, np.abs(pts).max() + 0.2))
     for o in scene.objects:
         p = o.abs_pose
-        if o.kind is ObjectKind.BASE:  # draw only the top of the base, cropped to the view
-            dims = (2 * extent, 2 * extent, 1e-3)
-            faces = box_faces(0.0, 0.0, -5e-4, 0.0, dims)
-            ax.add_collection3d(Poly3DCollection(faces, facecolor=_FIXED[o.kind], edgecolor="none", alpha=0.35))
+        if o.kind is ObjectKind.BASE:  # the floor pane shows it (a polygon would hide what stands on it)
+            ax.zaxis.set_pane_color((0.85, 0.83, 0.78, 0.6))
+            ax.xaxis.set_pane_color((0.97, 0.97, 0.97, 0.3))
+            ax.yaxis.set_pane_color((0.97, 0.97, 0.97, 0.3))
             continue
         if o.fixed:
             colour = _SUPPORT if (o.support and o.kind is ObjectKind.STRUCTURE) else _FIXED[o.kind]
-            alpha = 0.45 if o.kind is ObjectKind.STRUCTURE else 0.8
+            alpha = 0.35 if o.kind is ObjectKind.STRUCTURE else 0.85
         else:
-            colour, alpha = cmap(movable.index(o) % 10), 0.95
+            colour, alpha = cmap(movable.index(o) % 10), 1.0
         faces = box_faces(p.x, p.y, p.z, p.yaw, o.dimensions)
         ax.add_collection3d(Poly3DCollection(faces, facecolor=colour, edgecolor="#333333", linewidths=0.3, alpha=alpha))
         if not o.fixed:
             ax.text(p.x, p.y, p.z + o.dimensions[2] / 2 + 0.03, o.id.replace("object", "o"), fontsize=7, ha="center")
     # the robot base: a vertical marker at the origin and an arrow along +x (the way it faces)
-    ax.plot([0, 0], [0, 0], [0, 0.35], color="black", linewidth=3)
-    ax.scatter([0], [0], [0], color="black", s=60, marker="o", depthshade=False)
-    ax.quiver(0, 0, 0.02, 0.25, 0, 0, color="red", arrow_length_ratio=0.25, linewidth=2)
-    ax.text(0, 0, 0.42, f"robot ({scene.robot})", fontsize=8, ha="center")
+    bl, bw, bh = _ROBOT_BASE.get(scene.robot.split("_")[0], (0.2, 0.2, 0.3))
+    ax.add_collection3d(Poly3DCollection(box_faces(-0.02, 0.0, bh / 2, 0.0, (bl, bw, bh)), facecolor="#111111",
+                                         edgecolor="black", linewidths=0.5, alpha=0.7))
+    ax.quiver(bl / 2, 0, 0.02, 0.25, 0, 0, color="red", arrow_length_ratio=0.3, linewidth=2.5)
+    ax.text(0, 0, bh + 0.06, f"robot base ({scene.robot}), facing +x", fontsize=8, ha="center", color="black", zorder=10)
     ax.set_xlim(-extent, extent)
     ax.set_ylim(-extent, extent)
     zmax = max(0.8, max(o.abs_pose.z + o.dimensions[2] / 2 for o in scene.objects[1:]) if len(scene) > 1 else 0.8)
     ax.set_zlim(0, zmax)
-    ax.set_box_aspect((2 * extent, 2 * extent, zmax))
+    ax.set_box_aspect((2 * extent, 2 * extent, zmax), zoom=1.12)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
@@ -74,7 +77,7 @@ def render_scene(scene: Scene, out: Path, view: tuple[float, float] = (28.0, -62
                  f"{n_fixed} fixed (brown: support surfaces, grey: obstacles)", fontsize=10)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.02, top=0.92)
     fig.savefig(out)
     plt.close(fig)
     return out

@@ -190,6 +190,17 @@ class _SceneBuilder:
         z = s.top + dims[2] / 2
         return self._in_workspace(x, y, z, yaw, dims) and self._free(x, y, z, yaw, dims)
 
+    def _random_surface(self) -> _Surface:
+        """A support surface: the base weighs ``placement.base_weight``, every other surface 1."""
+        wb = self.r.placement.base_weight
+        n_other = len(self.surfaces) - 1
+        if n_other == 0:
+            return self.base_surface
+        u = self.rng.random() * (wb + n_other)
+        if u < wb:
+            return self.base_surface
+        return self.surfaces[1 + min(int(u - wb), n_other - 1)]
+
     def _choose_mode(self) -> Placement:
         p = self.r.placement
         weights = np.array([p.random, p.proximity if self._neighbours() else 0.0, p.underneath if self._usable_covers() else 0.0])
@@ -205,11 +216,18 @@ class _SceneBuilder:
         need = self.r.movable.height.lo + UNDERNEATH_HEADROOM
         return [c for c in self.covers if c[2] >= need]
 
-    def _surface_of(self, rec: _Rec) -> _Surface:
-        for s in self.surfaces:
-            if s.id == rec.frame:
-                return s
-        return self.base_surface
+    def _surface_near(self, rec: _Rec) -> _Surface:
+        """Where a box placed next to ``rec`` stands: a movable neighbour's own support; for a structure
+        part, the base (weight ``placement.base_weight``) or one of that structure's surfaces (weight 1)."""
+        if rec.structure is None:
+            for s in self.surfaces:
+                if s.id == rec.frame:
+                    return s
+            return self.base_surface
+        own = [s for s in self.surfaces if s.id.startswith(rec.structure + "_")]
+        wb = self.r.placement.base_weight
+        u = self.rng.random() * (wb + len(own))
+        return self.base_surface if u < wb or not own else own[min(int(u - wb), len(own) - 1)]
 
     def add_movable(self, k: int) -> None:
         dims = self._sample_dims(self.r.movable)
@@ -218,12 +236,12 @@ class _SceneBuilder:
         for _ in range(self.r.max_tries):
             yaw = float(-math.pi + 2 * math.pi * self.rng.random())
             if mode is Placement.RANDOM:
-                s = self.surfaces[int(self.rng.integers(len(self.surfaces)))]
+                s = self._random_surface()
                 x, y = self._point_on(s)
             elif mode is Placement.PROXIMITY:
                 nbrs = self._neighbours()
                 nb = nbrs[int(self.rng.integers(len(nbrs)))]
-                s = self._surface_of(nb)
+                s = self._surface_near(nb)
                 x, y = self._beside(nb, yaw, dims, gap.lo + (gap.hi - gap.lo) * self.rng.random())
             else:
                 covers = self._usable_covers()
@@ -264,7 +282,7 @@ class _SceneBuilder:
         dims = self._sample_dims(self.r.obstacles)
         for _ in range(self.r.max_tries):
             yaw = float(-math.pi + 2 * math.pi * self.rng.random())
-            s = self.surfaces[int(self.rng.integers(len(self.surfaces)))]
+            s = self._random_surface()
             x, y = self._point_on(s)
             if self._accept(s, x, y, yaw, dims):
                 z = s.top + dims[2] / 2
