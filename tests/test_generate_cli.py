@@ -67,17 +67,19 @@ def test_resume_after_simulated_interruption(tmp_path):
 
 
 @pytest.mark.slow
-def test_resume_after_sigkill(tmp_path):
+@pytest.mark.parametrize("sig,workers", [(signal.SIGKILL, "0"), (signal.SIGINT, "2")])
+def test_resume_after_kill_or_interrupt(tmp_path, sig, workers):
     ref, out = tmp_path / "ref", tmp_path / "out"
-    args = ["--recipe", "panda-3d-4", "--split", "test", "--scenes", "1500", "--shard-size", "25", "--quiet", "--workers", "0"]
+    args = ["--recipe", "panda-3d-4", "--split", "test", "--scenes", "1500", "--shard-size", "25", "--quiet",
+            "--workers", workers]
     cmd = [sys.executable, "-m", "grnfactory", "generate", "--out", str(out), *args]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     shard_dir = out / "scenes" / "test"
     deadline = time.time() + 60
     while time.time() < deadline and len(list(shard_dir.glob("*.parquet"))) < 3:
         time.sleep(0.01)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    os.kill(proc.pid, sig)
+    assert proc.wait(timeout=30) != 0
     n_before = len(list(shard_dir.glob("*.parquet")))
     assert not (out / "manifest.json").exists(), "killed before the end"
     assert 3 <= n_before < 60
