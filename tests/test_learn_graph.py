@@ -167,3 +167,17 @@ def test_labels_and_masks():
 def test_label_for_unknown_object_is_rejected():
     with pytest.raises(DatasetError, match="label row for 'counter0_top', which is not a movable object"):
         build_graph(hand_scene(), {"counter0_top": _row("counter0_top", _types())})
+
+
+def test_generated_scenes_build_graphs_that_follow_the_rule():
+    from grnfactory.generate import generate_scene
+    from grnfactory.recipes import load_recipe
+
+    for name, split in (("panda-3d-4", "train"), ("panda-3d-20", "test")):
+        recipe = load_recipe(name)
+        for i in range(3):
+            s = generate_scene(recipe, split, i)
+            g = build_graph(s)
+            got = {(int(a), int(b), int(k)) for (a, b), k in zip(g.edge_index.T, g.edge_kind)}
+            assert got == _reference_edges(s)
+            assert int((g.edge_kind == EDGE_SELF).sum()) == len(s.movable)
