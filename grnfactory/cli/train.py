@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors, seed_option
+from grnfactory.cli.common import handle_errors
 
 
 @click.command("train")
@@ -29,17 +29,17 @@ from grnfactory.cli.common import handle_errors, seed_option
 @click.option("--limit", type=click.IntRange(min=1), default=None, help="Use only the first N labelled training scenes.")
 @click.option("--device", default="cpu", show_default=True, help="cpu, or cuda where a GPU exists.")
 @click.option("--threads", type=click.IntRange(min=1), default=None, help="torch CPU threads (default: torch's choice).")
-@seed_option
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the initial weights, shuffling and augmentation.")
 @click.option("--quiet", is_flag=True, help="No progress bars or per-epoch lines.")
 @handle_errors
 def command(dataset: Path, robot: str, out: Path, model: str, stages: str | None, epochs: int | None, batch_size: int | None,
             lr: float | None, val_split: str, train_split: str, attention: str, no_augment: bool, init: Path | None,
-            limit: int | None, device: str, threads: int | None, seed: int | None, quiet: bool) -> None:
-    """Train on DATASET's TRAIN_SPLIT labels for ROBOT; write checkpoints to --out."""
+            limit: int | None, device: str, threads: int | None, seed: int, quiet: bool) -> None:
+    """Train on the --train-split labels of --robot in DATASET; write checkpoints to --out."""
     from grnfactory.learn.runner import train_command
 
     final = train_command(dataset, robot, out, model=model, stages=stages, epochs=epochs, batch_size=batch_size, lr=lr,
                           val_split=None if val_split == "none" else val_split, train_split=train_split, attention=attention,
                           augment=not no_augment, init=init, limit=limit, device=device, threads=threads,
-                          seed=0 if seed is None else seed, progress=not quiet, log=(lambda m: None) if quiet else click.echo)
+                          seed=seed, progress=not quiet, log=(lambda m: None) if quiet else click.echo)
     click.echo(f"wrote {final}")
