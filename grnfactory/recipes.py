@@ -66,10 +66,13 @@ def _any(**kw: Any) -> Any:
 # --------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class SplitSpec:
-    """One split: how many scenes and the seed they derive from."""
+    """One split: how many scenes and the seed they derive from; unpacks as ``(scenes, seed)``."""
 
     scenes: int = _nonneg()
     seed: int = _nonneg()
+
+    def __iter__(self):  # noqa: ANN204 - so that ``n, seed = recipe.splits["train"]`` works
+        return iter((self.scenes, self.seed))
 
 
 @dataclass(frozen=True)

@@ -142,3 +142,16 @@ def test_help_imports_no_heavy_backend():
             "print(sorted(m for m in ('fcl', 'pybullet', 'ompl', 'torch') if m in sys.modules))")
     res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert res.stdout.strip() == "[]", res.stderr
+
+
+def test_library_api_generate_dataset_and_validate(tmp_path):
+    from grnfactory.generate import generate_dataset
+    from grnfactory.generate.dataset import read_manifest
+    from grnfactory.generate.validate import validate_dataset
+
+    recipe = load_recipe("demo")
+    m = generate_dataset(recipe, tmp_path / "d", splits=["val"], n_scenes=3, workers=0, progress=False)
+    assert m.recipe == recipe and m.n_scenes == 3 and read_manifest(tmp_path / "d") == m
+    assert validate_dataset(tmp_path / "d") == []
+    with pytest.raises(Exception, match=r"recipe 'panda-3d-20' has no split 'train' \(it has test\)"):
+        generate_dataset(load_recipe("panda-3d-20"), tmp_path / "e", splits=["train"], progress=False)

@@ -28,6 +28,8 @@ def test_builtins_load_with_paper_split_sizes():
     tt = load_recipe("panda-tabletop-4")
     assert tt.structures.max == 0 and tt.placement.underneath == 0
     assert load_recipe("pr2-3d-4").robot == "pr2_right"
+    n, seed = load_recipe("demo").splits["train"]
+    assert (n, seed) == (8, 101)
     seeds = [s.seed for r in list_recipes() for s in r.splits.values()]
     assert len(seeds) == len(set(seeds)), "every split has its own seed"
 
