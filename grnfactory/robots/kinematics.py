@@ -1,0 +1,154 @@
+"""Vectorised forward kinematics over a URDF tree (numpy only).
+
+The tree is collapsed once: every link pose is ``M[k] @ C`` where ``M[k]`` is the frame right after
+planning joint ``k`` (or the root for links that no planning joint moves) and ``C`` a constant.
+Non-planning joints (fingers, the other arm, the head) are frozen at given values, mimic joints
+follow their leader. So FK of B configurations costs ``dof`` batched 4x4 products plus one batched
+product per requested link.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from grnfactory.errors import RobotError
+from grnfactory.robots.urdf import UrdfJoint, UrdfModel
+
+
+def _joint_motion(joint: UrdfJoint, value: float) -> np.ndarray:
+    """4x4 motion of one joint at ``value`` (rad or m), in the joint frame."""
+    return _joint_motion_batch(joint.type, joint.axis, np.array([value]))[0]
+
+
+def _joint_motion_batch(jtype: str, axis: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """[B,4,4] motions of a joint for values [B]."""
+    B = values.shape[0]
+    T = np.zeros((B, 4, 4))
+    T[:, 3, 3] = 1.0
+    if jtype in ("revolute", "continuous"):
+        x, y, z = axis
+        c, s = np.cos(values), np.sin(values)
+        C = 1.0 - c
+        T[:, 0, 0] = c + x * x * C
+        T[:, 0, 1] = x * y * C - z * s
+        T[:, 0, 2] = x * z * C + y * s
+        T[:, 1, 0] = y * x * C + z * s
+        T[:, 1, 1] = c + y * y * C
+        T[:, 1, 2] = y * z * C - x * s
+        T[:, 2, 0] = z * x * C - y * s
+        T[:, 2, 1] = z * y * C + x * s
+        T[:, 2, 2] = c + z * z * C
+    elif jtype == "prismatic":
+        T[:, 0, 0] = T[:, 1, 1] = T[:, 2, 2] = 1.0
+        T[:, :3, 3] = axis[None, :] * values[:, None]
+    elif jtype == "fixed":
+        T[:, 0, 0] = T[:, 1, 1] = T[:, 2, 2] = 1.0
+    else:
+        raise RobotError(f"unsupported joint type {jtype!r}")
+    return T
+
+
+class KinematicTree:
+    """FK of a URDF with some joints planned and the others frozen.
+
+    Args:
+        model: the parsed URDF.
+        planning_joints: names of the planned joints, in configuration order.
+        frozen: values (rad/m) of other movable joints; absent ones are 0 clipped into limits.
+            Mimic joints follow their leader's (planned or frozen) value.
+
+    Attributes:
+        link_names: every link of the URDF, in topological order (root first).
+        link_frame: [L] index of the moving frame each link hangs from (-1 = root/static).
+        link_offset: [L,4,4] constant transform from that moving frame to the link.
+        joint_parent_frame: [dof] moving frame each planning joint hangs from (-1 = root).
+        joint_offset: [dof,4,4] constant transform from that frame to the joint origin.
+    """
+
+    def __init__(self, model: UrdfModel, planning_joints: tuple[str, ...], frozen: dict[str, float]) -> None:
+        self.model = model
+        self.planning_joints = tuple(planning_joints)
+        for j in planning_joints:
+            if j not in model.joints or model.joints[j].type == "fixed":
+                raise RobotError(f"{model.name}: no movable joint {j!r}")
+        pidx = {j: i for i, j in enumerate(planning_joints)}
+        values: dict[str, float] = {}
+        for name, j in model.joints.items():
+            if j.type == "fixed" or name in pidx or j.mimic is not None:
+                continue
+            v = float(frozen.get(name, 0.0))
+            if j.type != "continuous" and j.lower is not None and j.upper is not None and j.lower <= j.upper:
+                v = min(max(v, j.lower), j.upper)
+            values[name] = v
+        for name, j in model.joints.items():
+            if j.mimic is not None:
+                lead, mult, off = j.mimic
+                if lead in pidx:
+                    raise RobotError(f"{model.name}: mimic of a planning joint {lead!r} is not supported")
+                values[name] = mult * values.get(lead, 0.0) + off
+        self.frozen_values = values
+
+        # topological order
+        children: dict[str, list[str]] = {}
+        for j in model.joints.values():
+            children.setdefault(j.parent, []).append(j.name)
+        order = [model.root]
+        frame_of = {model.root: -1}
+        offset_of = {model.root: np.eye(4)}
+        jp_frame = [0] * len(planning_joints)
+        jp_off = [np.eye(4)] * len(planning_joints)
+        stack = [model.root]
+        while stack:
+            link = stack.pop(0)
+            for jn in children.get(link, []):
+                j = model.joints[jn]
+                base_off = offset_of[link] @ j.origin
+                if jn in pidx:
+                    k = pidx[jn]
+                    jp_frame[k] = frame_of[link]
+                    jp_off[k] = base_off
+                    frame_of[j.child] = k
+                    offset_of[j.child] = np.eye(4)
+                else:
+                    motion = _joint_motion(j, values.get(jn, 0.0)) if j.type != "fixed" else np.eye(4)
+                    frame_of[j.child] = frame_of[link]
+                    offset_of[j.child] = base_off @ motion
+                order.append(j.child)
+                stack.append(j.child)
+        # planning joints must come in an order where each one's parent frame is computed first
+        for k, f in enumerate(jp_frame):
+            if f >= k:
+                raise RobotError(f"{model.name}: planning joints must be listed root to tip")
+        self.link_names: tuple[str, ...] = tuple(order)
+        self.link_index = {n: i for i, n in enumerate(order)}
+        self.link_frame = np.array([frame_of[n] for n in order], dtype=np.int64)
+        self.link_offset = np.stack([offset_of[n] for n in order])
+        self.joint_parent_frame = np.array(jp_frame, dtype=np.int64)
+        self.joint_offset = np.stack(jp_off)
+        self._types = [model.joints[j].type for j in planning_joints]
+        self._axes = [model.joints[j].axis for j in planning_joints]
+
+    @property
+    def dof(self) -> int:
+        return len(self.planning_joints)
+
+    def frames(self, q: np.ndarray) -> np.ndarray:
+        """Moving frames [B, dof+1, 4, 4] in the root frame: entry k (< dof) is the frame right after
+        planning joint k; the last entry is the root (identity), so frame index -1 selects it."""
+        q = np.atleast_2d(np.asarray(q, dtype=np.float64))
+        if q.shape[1] != self.dof:
+            raise RobotError(f"configuration has {q.shape[1]} values, robot has {self.dof} joints")
+        B = q.shape[0]
+        F = np.empty((B, self.dof + 1, 4, 4))
+        F[:, self.dof] = np.eye(4)
+        for k in range(self.dof):
+            parent = F[:, self.joint_parent_frame[k]]
+            M = _joint_motion_batch(self._types[k], self._axes[k], q[:, k])
+            F[:, k] = parent @ (self.joint_offset[k] @ M)
+        return F
+
+    def link_poses(self, q: np.ndarray, links: np.ndarray | None = None) -> np.ndarray:
+        """Poses [B, L, 4, 4] of ``links`` (indices into link_names; all by default)."""
+        F = self.frames(q)
+        idx = np.arange(len(self.link_names)) if links is None else np.asarray(links)
+        return F[:, self.link_frame[idx]] @ self.link_offset[idx][None]
