@@ -76,8 +76,14 @@ def test_yaw_is_wrapped_and_frame_transform_applies():
         node_features(s, bad)
 
 
-def test_panda_planning_frame_is_identity():
-    assert planning_frame("panda") is None
+def test_planning_frame_hook():
+    assert planning_frame("panda") is None  # identity: scenes are already in the panda base frame
+    from grnfactory.robots import get_robot
+
+    t = planning_frame("pr2_right")
+    assert t is not None and np.allclose(t, get_robot("pr2_right").scene_to_planning_frame)
+    s = make_scene(np.random.default_rng(2), 0)
+    assert node_features(s, t)[:, 3:6] == pytest.approx(node_features(s)[:, 3:6] + t[:3, 3])
 
 
 def _reference_edges(scene: Scene) -> set[tuple[int, int, int]]:
