@@ -60,9 +60,9 @@ class StageSpec:
 #: GPU; fewer epochs want more, smaller steps, hence the smaller batches and the larger lr.
 DEFAULT_SPECS: dict[str, StageSpec] = {
     "ik": StageSpec(epochs=50, batch_size=512, lr=1e-3),
-    "go": StageSpec(epochs=20, batch_size=1024, lr=1e-3),
-    "agf": StageSpec(epochs=20, batch_size=32, lr=3e-4),
-    "joint": StageSpec(epochs=10, batch_size=32, lr=1e-4),
+    "go": StageSpec(epochs=25, batch_size=1024, lr=1e-3),
+    "agf": StageSpec(epochs=25, batch_size=32, lr=3e-4),
+    "joint": StageSpec(epochs=15, batch_size=32, lr=1e-4),
     "f": StageSpec(epochs=20, batch_size=32, lr=3e-4),
 }
 
