@@ -19,6 +19,7 @@ SMALL = ["--epochs", "1", "--batch-size", "4", "--threads", "1", "--quiet"]
 def trained(tmp_path_factory):
     root = write_dataset(tmp_path_factory.mktemp("cli") / "ds", {"train": 10, "val": 4, "test": 6}, seed=2, n_fixed=6)
     out = root.parent / "ck"
+    threads = torch.get_num_threads()  # --threads 1 below sets the process-wide count; restored after
     runner = CliRunner()
     r = runner.invoke(main, ["train", str(root), "--robot", "panda", "--out", str(out), *SMALL])
     assert r.exit_code == 0, r.output
@@ -26,7 +27,8 @@ def trained(tmp_path_factory):
     for model in ("mlp", "fgcn", "fgat"):
         r = runner.invoke(main, ["train", str(root), "--robot", "panda", "--out", str(out), "--model", model, *SMALL])
         assert r.exit_code == 0, r.output
-    return root, out
+    yield root, out
+    torch.set_num_threads(threads)
 
 
 def test_train_writes_stage_checkpoints_and_logs(trained):

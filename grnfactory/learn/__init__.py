@@ -10,7 +10,8 @@ This is the only package that imports torch and torch_geometric. Modules:
 - :mod:`~grnfactory.learn.layers` — PyG MessagePassing layers (EdgeGATv2Conv, the GO edge MLP).
 - :mod:`~grnfactory.learn.models` — IK, GO, AGF, GRN, and the MLP / F-GCN / F-GAT baselines.
 - :mod:`~grnfactory.learn.metrics`, :mod:`~grnfactory.learn.checkpoint`, :mod:`~grnfactory.learn.train`,
-  :mod:`~grnfactory.learn.evaluate`, :mod:`~grnfactory.learn.predict`.
+  :mod:`~grnfactory.learn.evaluate`, :mod:`~grnfactory.learn.predict`, :mod:`~grnfactory.learn.runner` (what the
+  CLI commands do).
 
 Importing this package imports nothing heavy; the submodules import torch.
 """
