@@ -21,9 +21,13 @@ from pathlib import Path
 from typing import Any
 
 from grnfactory.errors import RecipeError
+from grnfactory.resources import recipes_dir
 
-#: the directory of built-in recipes (repository root ``recipes/``)
-RECIPES_DIR = Path(__file__).resolve().parent.parent / "recipes"
+#: the robots a recipe may name; kept equal to grnfactory.robots.robot_names() by a test (a constant
+#: here so that loading a recipe never imports the robot backends: pybullet, fcl, URDF parsing)
+KNOWN_ROBOTS: tuple[str, ...] = ("panda", "pr2_left", "pr2_right")
+#: what ``placement.fallback`` may say (see PlacementSpec)
+FALLBACKS: tuple[str, ...] = ("renormalise", "restart")
 STRUCTURE_TYPES: tuple[str, ...] = ("rack", "bar", "basket", "counter")
 RACK_HOLDERS: tuple[str, ...] = ("sides", "corners")
 SPLIT_NAMES: tuple[str, ...] = ("train", "val", "test")
@@ -179,11 +183,16 @@ class CounterSpec:
 
 @dataclass(frozen=True)
 class StructuresSpec:
-    """How many structures (``min``..``max``) of which ``types``; one section per listed type."""
+    """How many structures (``min``..``max``) of which ``types``; one section per listed type.
+
+    ``yaw_jitter`` (rad): a structure faces the robot (its local -x towards the origin) up to a yaw
+    error drawn uniformly from [-yaw_jitter, +yaw_jitter].
+    """
 
     min: int = _nonneg()
     max: int = _nonneg()
     types: tuple[str, ...] = _any(choices=STRUCTURE_TYPES)
+    yaw_jitter: float = _nonneg()
     rack: RackSpec | None = None
     bar: BarSpec | None = None
     basket: BasketSpec | None = None
@@ -194,13 +203,26 @@ class StructuresSpec:
 class PlacementSpec:
     """The placement-mode mix (relative weights), the proximity neighbourhood (m, edge to edge), and
     ``base_weight``: the weight of the base among the support surfaces a random placement (or an
-    obstacle) picks from, each structure surface weighing 1 (low for robots that reach the floor badly)."""
+    obstacle) picks from, each structure surface weighing 1 (low for robots that reach the floor badly).
+
+    ``underneath_headroom`` (m): the free height left between the top of a box placed underneath and
+    the surface above it; a cover counts as usable when its clear height is at least the smallest
+    movable height plus this headroom.
+
+    ``fallback``: what happens when a mode cannot apply to the box being placed (proximity with no
+    object in the scene yet, underneath with no usable cover): ``"renormalise"`` drops that mode's
+    weight for this box and draws among the remaining ones; ``"restart"`` restarts the scene (counting
+    towards ``max_scene_tries``, then GenerationError). Either way each box records the mode actually
+    used (``SceneObject.placement``).
+    """
 
     random: float = _nonneg()
     proximity: float = _nonneg()
     underneath: float = _nonneg()
     proximity_gap: Range = _nonneg()
     base_weight: float = _nonneg()
+    underneath_headroom: float = _nonneg()
+    fallback: str = _any(choices=FALLBACKS)
 
 
 @dataclass(frozen=True)
@@ -209,7 +231,7 @@ class Recipe:
 
     name: str
     description: str
-    robot: str
+    robot: str = _any(choices=KNOWN_ROBOTS)
     shard_size: int = _pos()
     max_tries: int = _pos()
     max_scene_tries: int = _pos()
@@ -285,6 +307,9 @@ def _convert(tp: Any, v: Any, meta: Any, source: str, key: str) -> Any:
     if tp is str:
         if not isinstance(v, str):
             raise _err(source, key, f"expected a string, got {_type_name(v)} ({v!r})")
+        choices = meta.get("choices")
+        if choices is not None and v not in choices:
+            raise _err(source, key, f"unknown value {v!r}; known: {', '.join(choices)}")
         return v
     if tp in (Range, IntRange):
         conv = _integer if tp is IntRange else _number
@@ -350,10 +375,7 @@ def _build(cls: Any, table: Any, source: str, prefix: str, extra: dict[str, Any]
                 continue
             raise _err(source, key, "missing key")
         kwargs[name] = _convert(hints[name], table[name], f.metadata, source, key)
-    try:
-        return cls(**kwargs)
-    except RecipeError:
-        raise
+    return cls(**kwargs)
 
 
 def _check_recipe(r: Recipe) -> None:
@@ -389,6 +411,73 @@ def _check_recipe(r: Recipe) -> None:
             raise _err(src, "keepout", f"impossible box: min {axis} {r.keepout.min[i]} > max {axis} {r.keepout.max[i]}")
     if ws.half_extent_xy * 2 > min(r.base.dimensions[:2]) + 1e-9:
         raise _err(src, "workspace.half_extent_xy", "the workspace is larger than the base")
+    _check_geometry(r)
+
+
+def _structure_min_inradius(r: Recipe, t: str) -> float:
+    """The smallest half-extent (m) any structure of type ``t`` can have in the xy-plane."""
+    s = getattr(r.structures, t)
+    return min(s.depth.lo, s.width.lo) / 2
+
+
+def _structure_min_height(r: Recipe, t: str) -> float:
+    """The smallest total height (m) a structure of type ``t`` can have."""
+    s = getattr(r.structures, t)
+    if t == "rack":
+        n = s.shelves.lo
+        return s.bottom.lo + n * s.thickness.lo + (n - 1) * s.gap.lo
+    if t == "bar":
+        return s.height.lo
+    if t == "basket":
+        return s.floor_thickness.lo + s.wall_height.lo
+    return s.height.lo
+
+
+def _structure_max_clear(r: Recipe, t: str) -> float:
+    """The largest free height (m) under a covering surface a structure of type ``t`` can offer."""
+    s = getattr(r.structures, t)
+    if t == "rack":
+        return max(s.gap.hi if s.shelves.hi > 1 else 0.0, s.bottom.hi)
+    if t == "bar":
+        return s.height.hi - s.thickness.lo
+    return 0.0
+
+
+def _check_geometry(r: Recipe) -> None:
+    """Reject what no random draw could ever satisfy (decidable from the numbers alone).
+
+    A box whose footprint has in-radius m can only be centred where |x|, |y| <= h - m (h: the
+    workspace half extent), i.e. at a horizontal distance <= sqrt(2) (h - m) from the origin.
+    """
+    src, ws = r.source, r.workspace
+    h = ws.half_extent_xy
+    mov = r.movable
+    reach = math.sqrt(2) * (h - min(mov.length.lo, mov.width.lo) / 2)
+    if mov.count > 0 and ws.movable_radius.lo > reach + 1e-9:
+        raise _err(src, "workspace.movable_radius",
+                   f"no movable box fits: radius {ws.movable_radius.lo:g} m is beyond the workspace corner "
+                   f"({reach:.3f} m for the smallest box)")
+    if mov.count > 0 and mov.height.lo > ws.z_max:
+        raise _err(src, "movable.height", f"the smallest box ({mov.height.lo:g} m) is taller than workspace.z_max")
+    if r.obstacles.max > 0 and r.obstacles.height.lo > ws.z_max:
+        raise _err(src, "obstacles.height", f"the smallest obstacle ({r.obstacles.height.lo:g} m) is taller than workspace.z_max")
+    if r.structures.max > 0:
+        for t in r.structures.types:
+            fit = math.sqrt(2) * (h - _structure_min_inradius(r, t))
+            if ws.structure_radius.lo > fit + 1e-9:
+                raise _err(src, "workspace.structure_radius",
+                           f"no {t} fits: radius {ws.structure_radius.lo:g} m is beyond the workspace corner "
+                           f"({fit:.3f} m for the smallest {t})")
+            if _structure_min_height(r, t) > ws.z_max + 1e-9:
+                raise _err(src, f"structures.{t}",
+                           f"the smallest {t} ({_structure_min_height(r, t):.3f} m) is taller than workspace.z_max")
+    if r.placement.underneath > 0:
+        need = mov.height.lo + r.placement.underneath_headroom
+        best = max((_structure_max_clear(r, t) for t in r.structures.types), default=0.0)
+        if best < need:
+            raise _err(src, "placement.underneath",
+                       f"no structure can cover a box: the largest clear height is {best:g} m, the smallest box "
+                       f"needs {need:g} m (movable.height min + placement.underneath_headroom)")
 
 
 def _to_plain(obj: Any, top: bool = False) -> Any:
@@ -420,9 +509,10 @@ def recipe_path(name_or_path: str | Path) -> Path:
         if not p.is_file():
             raise RecipeError(f"{s}: no such recipe file")
         return p
-    builtin = RECIPES_DIR / f"{s}.toml"
+    rdir = recipes_dir()
+    builtin = rdir / f"{s}.toml"
     if not builtin.is_file():
-        known = ", ".join(r.stem for r in sorted(RECIPES_DIR.glob("*.toml")))
+        known = ", ".join(r.stem for r in sorted(rdir.glob("*.toml")))
         raise RecipeError(f"unknown recipe {s!r}; known: {known}")
     return builtin
 
@@ -435,17 +525,21 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise RecipeError(f"{source}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise RecipeError(f"{source}: not UTF-8 text (byte {exc.start}); save the recipe as UTF-8") from None
+    except OSError as exc:
+        raise RecipeError(f"{source}: cannot read ({exc.strerror or exc})") from None
     return Recipe.from_dict(data, source=source)
 
 
 def _display(path: Path) -> str:
     """Built-in recipes are named relative to the repository root, user files as given."""
     try:
-        return str(path.resolve().relative_to(RECIPES_DIR.parent))
+        return str(path.resolve().relative_to(recipes_dir().parent))
     except ValueError:
         return str(path)
 
 
 def list_recipes() -> list[Recipe]:
-    """Every built-in recipe, sorted by name."""
-    return [load_recipe(p) for p in sorted(RECIPES_DIR.glob("*.toml"))]
+    """Every built-in recipe, sorted by name (ResourceError if the installation has none)."""
+    return [load_recipe(p) for p in sorted(recipes_dir().glob("*.toml"))]

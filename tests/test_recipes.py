@@ -10,7 +10,10 @@ from click.testing import CliRunner
 from grnfactory.cli import main
 from grnfactory.errors import RecipeError
 from grnfactory.generate.validate import schema_problems
-from grnfactory.recipes import RECIPES_DIR, Recipe, list_recipes, load_recipe
+from grnfactory.recipes import Recipe, list_recipes, load_recipe
+from grnfactory.resources import recipes_dir
+
+RECIPES_DIR = recipes_dir()
 
 BUILTIN = ["demo", "panda-3d-10", "panda-3d-15", "panda-3d-20", "panda-3d-4", "panda-tabletop-4", "pr2-3d-4"]
 

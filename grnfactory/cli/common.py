@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 from typing import Any, Callable
 
 import click
@@ -21,6 +22,14 @@ def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
             raise click.ClickException(str(exc)) from None
 
     return wrapper
+
+
+def out_option(help: str, directory: bool = True, required: bool = True) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """``--out PATH``: a directory (``directory=True``) or a file the command writes; ``help`` says what."""
+    return click.option(
+        "--out", type=click.Path(file_okay=not directory, dir_okay=directory, path_type=Path),
+        required=required, help=help,
+    )
 
 
 workers_option = click.option(

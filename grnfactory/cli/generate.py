@@ -6,13 +6,13 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors, seed_option, workers_option
+from grnfactory.cli.common import handle_errors, out_option, seed_option, workers_option
 
 
 @click.command("generate")
 @click.option("--recipe", "recipe_name", required=True, metavar="NAME|PATH",
               help="A built-in recipe name (see `grnfactory recipes`) or a path to a .toml recipe.")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Dataset directory.")
+@out_option("Dataset directory (created; a rerun with the same arguments resumes).")
 @click.option("--split", type=click.Choice(["train", "val", "test", "all"]), default="all", show_default=True)
 @click.option("--scenes", type=click.IntRange(min=1), default=None, help="Scenes per split (default: the recipe's).")
 @click.option("--shard-size", type=click.IntRange(min=1), default=None, help="Scenes per shard (default: the recipe's).")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors
+from grnfactory.cli.common import handle_errors, out_option
 
 
 @click.command("show")
@@ -14,7 +14,7 @@ from grnfactory.cli.common import handle_errors
 @click.option("--scene", "scene_id", required=True, help="Scene id, e.g. scene_0.")
 @click.option("--split", type=click.Choice(["train", "val", "test"]), default=None,
               help="Split to look in (default: the first split holding the id).")
-@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="PNG to write.")
+@out_option("PNG file to write.", directory=False)
 @click.option("--elev", type=float, default=28.0, show_default=True, help="View elevation (deg).")
 @click.option("--azim", type=float, default=-62.0, show_default=True, help="View azimuth (deg).")
 @handle_errors

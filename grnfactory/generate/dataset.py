@@ -1,8 +1,9 @@
 """``generate_dataset``: a recipe into sharded scene Parquet files plus a manifest written last.
 
 Layout: :mod:`grnfactory.dataset.layout`. The run's specification (recipe, seed, split sizes, shard
-size) is written first to ``DIR/generate.json``; a rerun with another specification is refused, so
-data is never overwritten. A rerun with the same one resumes: stale temporaries are removed, every
+size, grnfactory version, and hashes of the recipe and of the generation code) is written first to
+``DIR/generate.json``; a rerun with another specification is refused, so data is never overwritten and
+shards made by different code are never mixed. A rerun with the same one resumes: stale temporaries are removed, every
 finished shard is read back and checked (ids and recipe) and kept, the rest are generated. Workers
 (spawn/forkserver) generate whole shards as Arrow tables; the parent alone writes them, atomically.
 """
@@ -10,6 +11,7 @@ finished shard is read back and checked (ids and recipe) and kept, the rest are 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import multiprocessing
 import os
@@ -77,8 +79,10 @@ def read_manifest(root: Path) -> Manifest:
         data = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise DatasetError(f"{path}: no manifest (generation unfinished, or not a grnfactory dataset)") from None
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise DatasetError(f"{path}: not valid JSON ({exc})") from None
+    except OSError as exc:
+        raise DatasetError(f"{path}: cannot read ({exc.strerror or exc})") from None
     if not isinstance(data, dict) or data.get("schema") != MANIFEST_SCHEMA_NAME:
         raise DatasetError(f"{path}: not a {MANIFEST_SCHEMA_NAME!r} file")
     return Manifest(data)
@@ -137,9 +141,33 @@ def _single_threaded_children():
 
 
 # --- the driver -----------------------------------------------------------------------------------
+#: the modules whose code decides what a scene shard holds (hashed into the run specification)
+_CODE_MODULES = ("recipes.py", "scene.py", "generate/sampler.py", "generate/structures.py", "generate/boxes.py",
+                 "dataset/scenes_io.py", "dataset/shards.py")
+_SPEC_KEYS = ("grnfactory_version", "code_sha256", "recipe_sha256", "recipe", "seed", "shard_size", "splits")
+
+
+def recipe_sha256(recipe: Recipe) -> str:
+    """SHA-256 of the recipe's canonical JSON (sorted keys): equal iff the parameters are equal."""
+    return hashlib.sha256(json.dumps(recipe.to_dict(), sort_keys=True).encode()).hexdigest()
+
+
+def code_sha256() -> str:
+    """SHA-256 over the source of the modules that decide the shards' contents (``_CODE_MODULES``)."""
+    pkg = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for rel in _CODE_MODULES:
+        h.update(rel.encode() + b"\0" + (pkg / rel).read_bytes() + b"\0")
+    return h.hexdigest()
+
+
 def run_spec(recipe: Recipe, splits: Iterable[str], n_scenes: int | None, seed: int | None, shard_size: int) -> dict[str, Any]:
     """What a run produces; two runs with equal specs produce identical shards."""
-    out: dict[str, Any] = {"recipe": recipe.to_dict(), "seed": seed, "shard_size": shard_size, "splits": {}}
+    from grnfactory import __version__
+
+    out: dict[str, Any] = {"grnfactory_version": __version__, "code_sha256": code_sha256(),
+                           "recipe_sha256": recipe_sha256(recipe), "recipe": recipe.to_dict(), "seed": seed,
+                           "shard_size": shard_size, "splits": {}}
     for s in splits:
         if s not in recipe.splits:
             raise DatasetError(f"recipe {recipe.name!r} has no split {s!r} (it has {', '.join(recipe.splits)})")
@@ -151,17 +179,42 @@ def run_spec(recipe: Recipe, splits: Iterable[str], n_scenes: int | None, seed: 
 def _check_spec(root: Path, spec: dict[str, Any]) -> None:
     path = root / SPEC_FILE
     if path.exists():
-        old = json.loads(path.read_text(encoding="utf-8"))
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            raise DatasetError(f"{path}: corrupt run specification (not valid JSON); refusing to resume: "
+                               "use another --out directory") from None
+        except OSError as exc:
+            raise DatasetError(f"{path}: cannot read ({exc.strerror or exc})") from None
+        if not isinstance(old, dict):
+            raise DatasetError(f"{path}: corrupt run specification (not a JSON object); refusing to resume: "
+                               "use another --out directory")
         if old != spec:
-            diff = [k for k in ("recipe", "seed", "shard_size", "splits") if old.get(k) != spec.get(k)]
+            diff = [k for k in _SPEC_KEYS if old.get(k) != spec.get(k)]
+            what = ", ".join(diff) or "specification"
+            if "grnfactory_version" in diff or "code_sha256" in diff:
+                what += f" (written by grnfactory {old.get('grnfactory_version', '?')}, this is {spec['grnfactory_version']})"
             raise DatasetError(
-                f"{root}: already holds a dataset generated with a different {', '.join(diff) or 'specification'} "
+                f"{root}: already holds a dataset generated with a different {what} "
                 f"(see {SPEC_FILE}); refusing to mix or overwrite it: use another --out directory"
             )
         return
+    if root.exists() and not root.is_dir():
+        raise DatasetError(f"{root}: exists and is not a directory")
     if root.exists() and any(p.name != SPEC_FILE for p in root.iterdir()):
         raise DatasetError(f"{root}: directory is not empty and holds no {SPEC_FILE}; refusing to write into it")
     write_atomic_json(path, spec)
+
+
+def _remove_own_temporaries(root: Path) -> list[Path]:
+    """Leftovers of this command's interrupted writes only: under ``scenes/`` and the two JSON files it
+    writes at the top (never ``labels/`` or anything else another command owns)."""
+    removed = remove_stale_temporaries(root / layout.SCENES_DIR)
+    for name in (SPEC_FILE, layout.MANIFEST):
+        for p in root.glob(f"{name}.tmp-*"):
+            p.unlink(missing_ok=True)
+            removed.append(p)
+    return removed
 
 
 def _finished_entry(path: Path, recipe: Recipe, task: ShardTask) -> dict[str, Any] | None:
@@ -208,8 +261,12 @@ def generate_dataset(
     if k < 1:
         raise DatasetError(f"shard size must be >= 1, got {k}")
     spec = run_spec(recipe, splits, n_scenes, seed, k)
-    _check_spec(root, spec)
-    for p in remove_stale_temporaries(root):
+    try:
+        _check_spec(root, spec)
+        stale = _remove_own_temporaries(root)
+    except OSError as exc:
+        raise DatasetError(f"{root}: cannot write ({exc.strerror or exc})") from None
+    for p in stale:
         if log:
             log(f"removed stale temporary {p}")
 
@@ -238,7 +295,10 @@ def generate_dataset(
         if error is not None:
             raise DatasetError(error)
         path = layout.scene_shard_path(root, task.split, task.shard)
-        write_shard(path, table)
+        try:
+            write_shard(path, table)
+        except OSError as exc:
+            raise DatasetError(f"{path}: cannot write ({exc.strerror or exc})") from None
         entries[(task.split, task.shard)] = _entry(path, task, table.num_rows, movable)
         bar.update(table.num_rows)
 
@@ -280,5 +340,8 @@ def generate_dataset(
             for s in splits
         },
     }
-    write_atomic_json(layout.manifest_path(root), manifest)
+    try:
+        write_atomic_json(layout.manifest_path(root), manifest)
+    except OSError as exc:
+        raise DatasetError(f"{layout.manifest_path(root)}: cannot write ({exc.strerror or exc})") from None
     return Manifest(manifest)

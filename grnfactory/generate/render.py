@@ -7,10 +7,28 @@ from pathlib import Path
 
 import numpy as np
 
+from grnfactory.errors import DatasetError
 from grnfactory.scene import ObjectKind, Scene
 
+#: fixed objects: greys (base, obstacles) and browns (structure parts; support surfaces lighter)
 _FIXED = {ObjectKind.BASE: "#d9d4c7", ObjectKind.STRUCTURE: "#b08a5a", ObjectKind.OBSTACLE: "#5b6770"}
 _SUPPORT = "#caa472"
+#: movable boxes: saturated colours, none grey or brown, so they never read as fixed objects
+#: (tab10/tab20 without their brown and grey entries; 16 colours, then repeated)
+MOVABLE_PALETTE: tuple[str, ...] = (
+    "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#e377c2", "#17becf", "#ff7f0e", "#bcbd22",
+    "#aec7e8", "#ff9896", "#98df8a", "#c5b0d5", "#f7b6d2", "#9edae5", "#393b79", "#e7298a",
+)
+
+
+def fixed_colours() -> tuple[str, ...]:
+    """Every colour a fixed object may be drawn in."""
+    return (*_FIXED.values(), _SUPPORT)
+
+
+def movable_colour(k: int) -> str:
+    """The colour of the k-th movable box (0-based)."""
+    return MOVABLE_PALETTE[k % len(MOVABLE_PALETTE)]
 #: approximate base footprint of each robot family (m), drawn as the robot marker
 _ROBOT_BASE = {"panda": (0.2, 0.2, 0.3), "pr2": (0.66, 0.66, 0.35)}
 
@@ -36,7 +54,6 @@ def render_scene(scene: Scene, out: Path, view: tuple[float, float] = (28.0, -62
 
     fig = plt.figure(figsize=(9, 7.5), dpi=120)
     ax = fig.add_subplot(projection="3d")
-    cmap = plt.get_cmap("tab10")
     movable = [o for o in scene.objects if not o.fixed]
     if extent is None:
         pts = np.array([(o.abs_pose.x, o.abs_pose.y) for o in scene.objects[1:]] or [(1.0, 1.0)])
@@ -52,7 +69,7 @@ def render_scene(scene: Scene, out: Path, view: tuple[float, float] = (28.0, -62
             colour = _SUPPORT if (o.support and o.kind is ObjectKind.STRUCTURE) else _FIXED[o.kind]
             alpha = 0.35 if o.kind is ObjectKind.STRUCTURE else 0.85
         else:
-            colour, alpha = cmap(movable.index(o) % 10), 1.0
+            colour, alpha = movable_colour(movable.index(o)), 1.0
         faces = box_faces(p.x, p.y, p.z, p.yaw, o.dimensions)
         ax.add_collection3d(Poly3DCollection(faces, facecolor=colour, edgecolor="#333333", linewidths=0.3, alpha=alpha))
         if not o.fixed:
@@ -76,8 +93,12 @@ def render_scene(scene: Scene, out: Path, view: tuple[float, float] = (28.0, -62
     ax.set_title(f"{scene.recipe} · {scene.split} · {scene.scene_id}\n{len(movable)} movable (colours), "
                  f"{n_fixed} fixed (brown: support surfaces, grey: obstacles)", fontsize=10)
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     fig.subplots_adjust(left=0.0, right=1.0, bottom=0.02, top=0.92)
-    fig.savefig(out)
-    plt.close(fig)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(out, format="png")
+    except OSError as exc:
+        raise DatasetError(f"{out}: cannot write the picture ({exc.strerror or exc})") from None
+    finally:
+        plt.close(fig)
     return out

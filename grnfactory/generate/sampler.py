@@ -30,10 +30,6 @@ from grnfactory.recipes import Recipe
 from grnfactory.scene import BASE_ID, WORLD_FRAME, ObjectKind, Placement, Pose, Scene, SceneObject
 
 SPLIT_CODES = {"train": 0, "val": 1, "test": 2}
-#: free height (m) left above a box placed underneath a surface
-UNDERNEATH_HEADROOM = 0.01
-#: structures face the robot up to this yaw error (rad)
-STRUCTURE_YAW_JITTER = 0.35
 
 
 def scene_seed(recipe: Recipe, split: str, index: int, seed: int | None = None) -> int:
@@ -117,7 +113,7 @@ class _SceneBuilder:
         spec = self.r.structures
         n = int(self.rng.integers(spec.min, spec.max + 1))
         counts: dict[str, int] = {}
-        min_clear = self.r.movable.height.lo + UNDERNEATH_HEADROOM
+        min_clear = self.r.movable.height.lo + self.r.placement.underneath_headroom
         for _ in range(n):
             kind = spec.types[int(self.rng.integers(len(spec.types)))]
             if kind == "rack":
@@ -139,7 +135,7 @@ class _SceneBuilder:
             u = self.rng.random(3)
             rad = math.sqrt(lo2 + (hi2 - lo2) * u[0])  # uniform over the annulus area
             bearing = ws.angle.lo + (ws.angle.hi - ws.angle.lo) * u[1]
-            yaw = bearing + STRUCTURE_YAW_JITTER * (2 * u[2] - 1)
+            yaw = bearing + self.r.structures.yaw_jitter * (2 * u[2] - 1)
             frame = Pose(rad * math.cos(bearing), rad * math.sin(bearing), 0.0, yaw)
             placed = [(p, frame.compose(Pose(*p.centre, 0.0))) for p in shape.parts]
             if all(self._in_workspace(a.x, a.y, a.z, a.yaw, p.dims) and self._free(a.x, a.y, a.z, a.yaw, p.dims)
@@ -201,19 +197,30 @@ class _SceneBuilder:
             return self.base_surface
         return self.surfaces[1 + min(int(u - wb), n_other - 1)]
 
-    def _choose_mode(self) -> Placement:
+    def _choose_mode(self, k: int) -> Placement:
+        """Draw the placement mode of box ``k`` by the recipe's weights (``placement.fallback`` decides
+        what a mode that cannot apply here does: drop out of the draw, or restart the scene)."""
         p = self.r.placement
-        weights = np.array([p.random, p.proximity if self._neighbours() else 0.0, p.underneath if self._usable_covers() else 0.0])
-        if weights.sum() <= 0:
-            weights = np.array([1.0, 0.0, 0.0])
-        k = int(np.searchsorted(np.cumsum(weights) / weights.sum(), self.rng.random(), side="right"))
-        return (Placement.RANDOM, Placement.PROXIMITY, Placement.UNDERNEATH)[min(k, 2)]
+        modes = (Placement.RANDOM, Placement.PROXIMITY, Placement.UNDERNEATH)
+        weights = np.array([p.random, p.proximity, p.underneath])
+        ok = np.array([True, bool(self._neighbours()), bool(self._usable_covers())])
+        k_mode = int(np.searchsorted(np.cumsum(weights) / weights.sum(), self.rng.random(), side="right"))
+        k_mode = min(k_mode, 2)
+        if ok[k_mode]:
+            return modes[k_mode]
+        if p.fallback == "restart":
+            raise _Retry(f"object{k} ({modes[k_mode].value}: no {'neighbour' if k_mode == 1 else 'usable cover'} yet)")
+        w = weights * ok
+        if w.sum() <= 0:
+            raise _Retry(f"object{k} (no applicable placement mode)")
+        k_mode = int(np.searchsorted(np.cumsum(w) / w.sum(), self.rng.random(), side="right"))
+        return modes[min(k_mode, 2)]
 
     def _neighbours(self) -> list[_Rec]:
         return self.fixed[1:] + self.movable
 
     def _usable_covers(self) -> list[tuple[_Surface, _Surface, float]]:
-        need = self.r.movable.height.lo + UNDERNEATH_HEADROOM
+        need = self.r.movable.height.lo + self.r.placement.underneath_headroom
         return [c for c in self.covers if c[2] >= need]
 
     def _surface_near(self, rec: _Rec) -> _Surface:
@@ -231,7 +238,7 @@ class _SceneBuilder:
 
     def add_movable(self, k: int) -> None:
         dims = self._sample_dims(self.r.movable)
-        mode = self._choose_mode()
+        mode = self._choose_mode(k)
         gap = self.r.placement.proximity_gap
         for _ in range(self.r.max_tries):
             yaw = float(-math.pi + 2 * math.pi * self.rng.random())
@@ -246,7 +253,7 @@ class _SceneBuilder:
             else:
                 covers = self._usable_covers()
                 above, s, clear = covers[int(self.rng.integers(len(covers)))]
-                h_hi = min(self.r.movable.height.hi, clear - UNDERNEATH_HEADROOM)
+                h_hi = min(self.r.movable.height.hi, clear - self.r.placement.underneath_headroom)
                 dims = (dims[0], dims[1], float(self.r.movable.height.lo + (h_hi - self.r.movable.height.lo) * self.rng.random()))
                 x, y = self._point_on(above)
                 if not inside_rect(footprint_corners(x, y, yaw, dims[0] / 2, dims[1] / 2), above.x, above.y, above.yaw, above.hx, above.hy):

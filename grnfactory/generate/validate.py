@@ -6,7 +6,8 @@ Scene invariants (with the recipe the scene was made from):
   and none intrudes on the robot's keep-out volume;
 - every movable box and obstacle rests on its support (bottom face on the support's top face, whose
   ``support`` flag is set) with its whole footprint on that surface;
-- every box placed ``underneath`` lies below a support surface that covers its centre;
+- every box placed ``underneath`` lies below a fixed support surface (the surface's bottom at or above
+  the box's top) whose footprint covers the box's whole footprint;
 - every box lies within the workspace; movable boxes within the recipe's movable radius.
 Structure parts are anchored to ``base`` (their ``frame_id``) as in the published format; shelves
 rest on their holders rather than on the base, so the contact check applies to movable boxes and
@@ -27,10 +28,10 @@ from grnfactory.dataset.shards import sha256_of
 from grnfactory.errors import DatasetError, GrnFactoryError, SceneError
 from grnfactory.generate.boxes import CONTACT_EPS, footprint_corners, inside_rect, interpenetrating_pairs
 from grnfactory.recipes import Recipe
+from grnfactory.resources import schemas_dir
 from grnfactory.scene import ObjectKind, Placement, Scene
 
 CONTACT_TOL = 1e-6  # m: a bottom face "on" a top face
-SCHEMAS_DIR = Path(__file__).resolve().parent.parent.parent / "schemas"
 
 
 def scene_problems(scene: Scene, recipe: Recipe | None = None) -> list[str]:
@@ -82,14 +83,15 @@ def scene_problems(scene: Scene, recipe: Recipe | None = None) -> list[str]:
 
 
 def _is_covered(scene: Scene, o) -> bool:  # noqa: ANN001 - SceneObject
+    """Whether a fixed support surface above ``o`` (bottom >= o's top) covers o's whole footprint."""
     p = o.abs_pose
     top = p.z + o.dimensions[2] / 2
-    pt = np.array([[p.x, p.y]])
+    corners = footprint_corners(p.x, p.y, p.yaw, o.dimensions[0] / 2, o.dimensions[1] / 2)
     for s in scene.objects:
         if s.support and s.fixed and s.id != o.frame_id:
             q = s.abs_pose
             if q.z - s.dimensions[2] / 2 >= top - CONTACT_EPS and inside_rect(
-                pt, q.x, q.y, q.yaw, s.dimensions[0] / 2, s.dimensions[1] / 2
+                corners, q.x, q.y, q.yaw, s.dimensions[0] / 2, s.dimensions[1] / 2, tol=1e-7
             ):
                 return True
     return False
@@ -100,7 +102,12 @@ def schema_validator(name: str):  # -> jsonschema.Draft202012Validator
     import jsonschema
     from referencing import Registry, Resource
 
-    schemas = {p.name: json.loads(p.read_text(encoding="utf-8")) for p in SCHEMAS_DIR.glob("*.schema.json")}
+    schemas = {}
+    for p in schemas_dir().glob("*.schema.json"):
+        try:
+            schemas[p.name] = json.loads(p.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise DatasetError(f"{p}: unreadable schema file ({exc}); reinstall grnfactory") from None
     registry = Registry().with_resources((s["$id"], Resource.from_contents(s)) for s in schemas.values())
     return jsonschema.Draft202012Validator(schemas[f"{name}.schema.json"], registry=registry)
 
@@ -146,7 +153,13 @@ def validate_dataset(root: Path, check_scenes: bool = True, progress: bool = Fal
             if not path.is_file():
                 problems.append(f"{e['file']}: listed in the manifest but missing")
                 continue
-            if sha256_of(path) != e["sha256"]:
+            try:
+                digest = sha256_of(path)
+            except OSError as exc:
+                problems.append(f"{e['file']}: cannot read ({exc.strerror or exc})")
+                expect += e["rows"]
+                continue
+            if digest != e["sha256"]:
                 problems.append(f"{e['file']}: checksum mismatch (corrupt or modified shard)")
             try:
                 scenes = read_scene_shard(path)
