@@ -14,10 +14,10 @@ from grnfactory.scene import ObjectKind, Scene
 _FIXED = {ObjectKind.BASE: "#d9d4c7", ObjectKind.STRUCTURE: "#b08a5a", ObjectKind.OBSTACLE: "#5b6770"}
 _SUPPORT = "#caa472"
 #: movable boxes: saturated colours, none grey or brown, so they never read as fixed objects
-#: (tab10/tab20 without their brown and grey entries; 16 colours, then repeated)
+#: (tab10 without its brown and grey, and further saturated hues; 16 colours, then repeated)
 MOVABLE_PALETTE: tuple[str, ...] = (
     "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#e377c2", "#17becf", "#ff7f0e", "#bcbd22",
-    "#aec7e8", "#ff9896", "#98df8a", "#c5b0d5", "#f7b6d2", "#9edae5", "#393b79", "#e7298a",
+    "#e7298a", "#66a61e", "#1b9e77", "#ffd92f", "#00ced1", "#4169e1", "#8a2be2", "#dc143c",
 )
 
 
