@@ -9,6 +9,10 @@ class RecipeError(GrnFactoryError):
     """A recipe file is malformed: unknown key, wrong type, impossible range."""
 
 
+class ResourceError(GrnFactoryError):
+    """A built-in data directory (recipes, schemas) is missing: an incomplete installation."""
+
+
 class SceneError(GrnFactoryError):
     """A scene record is malformed or violates an invariant."""
 

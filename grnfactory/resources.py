@@ -6,7 +6,7 @@ them as data files under ``<prefix>/share/grnfactory/{recipes,schemas}`` (pyproj
 package, then under the prefix the package itself was installed into (derived from this file's
 location, so ``pip install --prefix P`` and virtual environments both work), then ``sys.prefix`` and
 the user base; the first directory that holds the expected files wins. Neither found: ResourceError
-(a GrnFactoryError) naming every place looked at.
+(:class:`grnfactory.errors.ResourceError`) naming every place looked at.
 """
 
 from __future__ import annotations
@@ -16,13 +16,11 @@ import sys
 import sysconfig
 from pathlib import Path
 
-from grnfactory.errors import GrnFactoryError
+from grnfactory.errors import ResourceError
+
+__all__ = ["ResourceError", "recipes_dir", "schemas_dir"]
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
-
-
-class ResourceError(GrnFactoryError):
-    """A built-in data directory (recipes, schemas) is missing: a broken installation."""
 
 
 def _candidates(name: str) -> list[Path]:
