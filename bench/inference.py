@@ -12,6 +12,7 @@ Weights are random unless --checkpoint is given (speed does not depend on them).
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -86,7 +87,7 @@ def main() -> None:
     g = per_scene(grn, items)
     m = per_scene(mlp, items)
     n_edges = statistics.mean(build_graph(s).n_edges for s in items[:50])
-    print(f"CPU, {args.threads} thread(s), torch {torch.__version__}; {args.scenes} scenes of 4 movable + 15 fixed objects "
+    print(f"CPU, {args.threads} thread(s), load average {os.getloadavg()[0]:.1f}, torch {torch.__version__}; {args.scenes} scenes of 4 movable + 15 fixed objects "
           f"(+ base), {n_edges:.1f} GRN edges per scene on average")
     print(f"GRN per scene: {g['total']:.2f} ms  (graph {g['graph']:.2f}, IK {g['ik']:.2f}, GO {g['go']:.2f}, AGF {g['agf']:.2f})"
           "   [paper, GPU: 5.5 ms = 3 + 0.5 + 0.5 + 1.5]")

@@ -73,6 +73,17 @@ def test_eval_prints_the_table_side_by_side(trained, tmp_path):
     assert "ik_f1_mean" not in data["results"]["MLP"]
 
 
+def test_eval_rows_stay_apart_for_checkpoints_of_one_model(trained, tmp_path):
+    from grnfactory.learn.runner import row_labels
+
+    assert row_labels([tmp_path / "a/grn.pt", tmp_path / "b/grn.pt", tmp_path / "a/mlp.pt"], ["grn", "grn", "mlp"]) == [
+        "GRN (a/grn)", "GRN (b/grn)", "MLP"]
+    root, out = trained
+    r = CliRunner().invoke(main, ["eval", str(out / "grn.pt"), str(out / "grn-agf.pt"), str(root), "--quiet"])
+    assert r.exit_code == 0, r.output
+    assert [ln.split("  ")[0] for ln in r.output.splitlines()[2:4]] == ["GRN (grn)", "GRN (grn-agf)"]
+
+
 def test_predict_both_scene_formats(trained, tmp_path):
     root, out = trained
     import numpy as np

@@ -66,11 +66,7 @@ def eval_command(checkpoints: list[Path], dataset: Path, *, split: str = "test",
         robot = robots.pop()
     store = load_store(dataset, robot, split, progress=progress)
     results: dict[str, dict[str, Any]] = {}
-    names = [meta["model_config"].model for _, _, meta in loaded]
-    for (path, model, meta), name in zip(loaded, names):
-        label = {"grn": "GRN", "mlp": "MLP", "fgcn": "F-GCN", "fgat": "F-GAT"}[name]
-        if names.count(name) > 1:
-            label += f" ({Path(path).stem})"
+    for (path, model, meta), label in zip(loaded, row_labels(checkpoints, [meta["model_config"].model for _, _, meta in loaded])):
         m = evaluate(model, store, batch_size, device=device, progress=progress)
         m["checkpoint"] = str(path)
         m["trained_on_fingerprint"] = meta["dataset"].get("fingerprint")
@@ -86,6 +82,20 @@ def eval_command(checkpoints: list[Path], dataset: Path, *, split: str = "test",
                                               "fingerprint": store.fingerprint(), "summary": store.summary(),
                                               "results": results}, indent=2, default=str) + "\n")
     return table
+
+
+def row_labels(paths: list[Path], models: list[str]) -> list[str]:
+    """Unique table row names: the model's name, plus the file (then its folder) when repeated."""
+    pretty = [{"grn": "GRN", "mlp": "MLP", "fgcn": "F-GCN", "fgat": "F-GAT"}[m] for m in models]
+    out = []
+    for i, (p, name) in enumerate(zip(paths, pretty)):
+        if pretty.count(name) > 1:
+            stems = [Path(q).stem for q, n in zip(paths, pretty) if n == name]
+            name += f" ({Path(p).stem})" if stems.count(Path(p).stem) == 1 else f" ({Path(p).parent.name}/{Path(p).stem})"
+        while name in out:
+            name += f" #{i + 1}"
+        out.append(name)
+    return out
 
 
 def predict_command(checkpoint: Path, scene_path: Path, out: Path, *, png: Path | None = None,
