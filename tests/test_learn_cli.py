@@ -79,9 +79,10 @@ def test_eval_rows_stay_apart_for_checkpoints_of_one_model(trained, tmp_path):
     assert row_labels([tmp_path / "a/grn.pt", tmp_path / "b/grn.pt", tmp_path / "a/mlp.pt"], ["grn", "grn", "mlp"]) == [
         "GRN (a/grn)", "GRN (b/grn)", "MLP"]
     root, out = trained
-    r = CliRunner().invoke(main, ["eval", str(out / "grn.pt"), str(out / "grn-agf.pt"), str(root), "--quiet"])
+    r = CliRunner().invoke(main, ["eval", str(out / "grn.pt"), str(out / "grn-agf.pt"), str(root), "--quiet", "--split", "train"])
     assert r.exit_code == 0, r.output
     assert [ln.split("  ")[0] for ln in r.output.splitlines()[2:4]] == ["GRN (grn)", "GRN (grn-agf)"]
+    assert r.output.splitlines()[-1] == "note: GRN (grn), GRN (grn-agf) were trained on exactly these scenes and labels"
 
 
 def test_predict_both_scene_formats(trained, tmp_path):

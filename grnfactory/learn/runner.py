@@ -74,12 +74,16 @@ def eval_command(checkpoints: list[Path], dataset: Path, *, split: str = "test",
     cov = store.summary()["go_coverage"]
     foot = f"{store.n_scenes} scenes of {dataset} split {split!r}, robot {robot}" + (
         f"; {100 * cov:.1f}% of the labelled obstruction mass lies on graph edges" if cov is not None else "")
+    fp = store.fingerprint()
+    seen = [name for name, m in results.items() if m["trained_on_fingerprint"] == fp]
+    if seen:
+        foot += f"\nnote: {', '.join(seen)} {'was' if len(seen) == 1 else 'were'} trained on exactly these scenes and labels"
     table = format_table(results) + foot + "\n"
     if markdown is not None:
         Path(markdown).write_text(format_table(results, markdown=True) + "\n" + foot + "\n")
     if json_out is not None:
         Path(json_out).write_text(json.dumps({"dataset": str(dataset), "split": split, "robot": robot,
-                                              "fingerprint": store.fingerprint(), "summary": store.summary(),
+                                              "fingerprint": fp, "summary": store.summary(),
                                               "results": results}, indent=2, default=str) + "\n")
     return table
 
