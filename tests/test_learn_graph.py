@@ -43,12 +43,11 @@ def test_hand_computed_edges():
     edges = {(ids[s], ids[t], int(k)) for (s, t), k in zip(g.edge_index.T, g.edge_kind)}
     assert edges == {
         ("object0", "object0", EDGE_SELF), ("counter0_top", "object0", EDGE_SUPPORT),
-        ("obstacle1", "object0", EDGE_PROXIMITY),  # 0.5 m <= (0.2 + 0.1 + 0.6)/2 = 0.45? no: see below
-        ("object1", "object0", EDGE_PROXIMITY),    # exactly at the threshold: <= keeps it
+        ("object1", "object0", EDGE_PROXIMITY),  # exactly at the 0.4 m threshold: <= keeps it
         ("object1", "object1", EDGE_SELF), ("base", "object1", EDGE_SUPPORT), ("object0", "object1", EDGE_PROXIMITY),
         ("counter0_top", "object1", EDGE_PROXIMITY),  # 0.4 m <= (0.4 + 0.1 + 0.6)/2
-    } - {("obstacle1", "object0", EDGE_PROXIMITY)}
-    # obstacle1 is 0.5 m from object0, its threshold is (0.2 + 0.1 + 0.6)/2 = 0.45 m: not a neighbour;
+    }
+    # obstacle1 is 0.5 m from object0 and its threshold is (0.2 + 0.1 + 0.6)/2 = 0.45 m: no edge;
     # base is never a proximity neighbour; fixed targets get no edges; edges are grouped by target
     t = g.edge_index[1]
     assert np.all(np.diff(t) >= 0)
