@@ -33,6 +33,9 @@ class Outcome(str, Enum):
     LIFT = "lift"  # 6. lift with the object attached collides
     FEASIBLE = "feasible"
     NOT_PLANNED = "not_planned"  # passed 1-4 but the type already had a feasible grasp
+    # Kept last: candidates whose outcome the source does not record (data imported from the
+    # published GRN layout, which keeps only per-type counts). It belongs to no pipeline stage.
+    UNKNOWN = "unknown"
 
 
 #: Pipeline stage reached by each outcome; ``failing_stage`` of an action is the furthest one.
@@ -46,6 +49,10 @@ OUTCOME_STAGE: dict[Outcome, tuple[int, str]] = {
     Outcome.PLANNER_TIMEOUT: (5, "motion_planning"),
     Outcome.LIFT: (6, "lift"),
 }
+
+#: ``ObjectAnnotation.planner`` of records read from another layout (``grnfactory import``): no
+#: planner ran here, so a feasible record carries no trajectory.
+IMPORTED_PLANNER = "imported"
 
 #: Values of ``failing_stage``. ``none`` = the action is feasible; ``undecided`` = only timeouts.
 FAILING_STAGES: tuple[str, ...] = ("none", "ik", "collision", "approach", "motion_planning", "lift", "undecided", "error")
@@ -188,7 +195,7 @@ class ObjectAnnotation:
             raise DatasetError(f"{self.scene_id}/{self.object_id}: unknown failing_stage {self.failing_stage!r}")
         if self.action_feasible != (self.failing_stage == "none"):
             raise DatasetError(f"{self.scene_id}/{self.object_id}: failing_stage inconsistent with feasibility")
-        if self.action_feasible and self.trajectory is None:
+        if self.action_feasible and self.trajectory is None and self.planner != IMPORTED_PLANNER:
             raise DatasetError(f"{self.scene_id}/{self.object_id}: feasible without a trajectory")
 
 

@@ -1,0 +1,25 @@
+"""``grnfactory import``: read the published GRN layout into grnfactory shards."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from grnfactory.cli.common import handle_errors
+
+
+@click.command("import")
+@click.argument("source", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path), help="New dataset directory.")
+@click.option("--robot", required=True, help="Robot the labels are for (e.g. panda, pr2_right).")
+@click.option("--recipe", default="imported", show_default=True, help="Recipe name recorded in the scenes.")
+@click.option("--shard-size", type=click.IntRange(min=1), default=1000, show_default=True, help="Scenes per shard.")
+@handle_errors
+def command(source: Path, out: Path, robot: str, recipe: str, shard_size: int) -> None:
+    """Import SOURCE ({train,val,test}_set folders) into a grnfactory dataset at OUT."""
+    from grnfactory.toolkit.grn_import import import_grn
+
+    counts = import_grn(source, out, robot, recipe, shard_size)
+    click.echo(f"imported {source} into {out}: " + "; ".join(
+        f"{s}: {c['scenes']} scenes, {c['rows']} rows" for s, c in counts.items()))

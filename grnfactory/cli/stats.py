@@ -1,0 +1,37 @@
+"""``grnfactory stats``: label statistics as a terminal table, JSON, and PNG plots."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from grnfactory.cli.common import handle_errors
+from grnfactory.dataset.layout import SPLITS
+
+
+@click.command("stats")
+@click.argument("directory", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--robot", default=None, help="Robot whose labels to read (default: the only one labelled).")
+@click.option("--split", type=click.Choice(SPLITS), default=None, help="Only this split (default: all).")
+@click.option("--json", "as_json", is_flag=True, help="Print the statistics as JSON instead of a table.")
+@click.option("--plots", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write PNG figures into this directory.")
+@handle_errors
+def command(directory: Path, robot: str | None, split: str | None, as_json: bool, plots: Path | None) -> None:
+    """Label statistics of DIRECTORY (paper Figs. 5-6 and more), streamed shard by shard."""
+    from grnfactory.toolkit.report import format_table
+    from grnfactory.toolkit.stats import dataset_stats
+
+    robot, st = dataset_stats(directory, robot, split, progress=not as_json)
+    d = {"dataset": str(directory), "robot": robot, "split": split or "all", **st.to_dict()}
+    if as_json:
+        click.echo(json.dumps(d))
+    else:
+        click.echo(format_table(st, title=f"{directory} ({robot}, {split or 'all splits'})"))
+    if plots is not None:
+        from grnfactory.toolkit.plots import write_plots
+
+        paths = write_plots(st, plots, title=f"{directory.name} / {robot}")
+        click.echo(f"wrote {len(paths)} plots to {plots}", err=as_json)

@@ -1,0 +1,169 @@
+"""Merge compatible datasets, and re-split one dataset into train/val/test.
+
+Both renumber scenes per split (``scene_<i>``, ``index = i``), because scene ids are only unique
+within one dataset and split, and rewrite the labels' ``scene_id`` and ``split`` to follow. A scene
+keeps its ``seed``, so ``generate_scene(recipe, split, index, seed=scene.seed)`` still rebuilds it.
+
+- merge: inputs must have equal signatures (:func:`~grnfactory.toolkit.manifest.incompatibility`);
+  shards are streamed, one output shard per input shard. The same generated scene twice (equal
+  recipe and seed >= 0) is refused: it would silently weight the set.
+- split: every scene of every split is pooled in input order; a permutation drawn from ``seed``
+  assigns the first round(f_train·n) to train, the next round(f_val·n) to val, the rest to test;
+  inside a new split scenes keep their input order. Scenes are streamed; the label rows of one
+  robot (trajectories included) are held in memory, then written aligned with the scene shards.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from grnfactory.dataset import layout
+from grnfactory.dataset.labels_io import label_shard_paths, write_label_shard
+from grnfactory.dataset.scenes_io import scene_shard_paths, write_scene_shard
+from grnfactory.errors import DatasetError
+from grnfactory.labels import ObjectAnnotation
+from grnfactory.scene import Scene
+from grnfactory.toolkit.io import read_labels_checked, read_scenes_checked
+from grnfactory.toolkit.manifest import incompatibility, signature, write_dataset_manifests
+
+
+def _renamed(scene: Scene, split: str, index: int) -> Scene:
+    return replace(scene, scene_id=f"scene_{index}", split=split, index=index)
+
+
+def _check_out(out: Path, inputs: list[Path]) -> None:
+    if out.exists() and any(out.iterdir()):
+        raise DatasetError(f"{out}: output directory is not empty")
+    for d in inputs:
+        if out.resolve() == d.resolve():
+            raise DatasetError(f"{out}: output is one of the inputs")
+
+
+def merge_datasets(inputs: list[Path], out: Path) -> dict[str, int]:
+    """Merge ``inputs`` (in order) into ``out``; returns scenes per split."""
+    inputs = [Path(d) for d in inputs]
+    out = Path(out)
+    if len(inputs) < 2:
+        raise DatasetError("merge needs at least two datasets")
+    _check_out(out, inputs)
+    sigs = [signature(d) for d in inputs]
+    for s in sigs[1:]:
+        why = incompatibility(sigs[0], s)
+        if why:
+            raise DatasetError(f"incompatible datasets: {why}")
+    seen: dict[tuple[str, int], str] = {}
+    n_out = {s: 0 for s in layout.SPLITS}
+    shard_out = {s: 0 for s in layout.SPLITS}
+    label_shard_out = {(r, s): 0 for r in sigs[0].label_robots for s in layout.SPLITS}
+    provenance = []
+    for d in inputs:
+        offsets = dict(n_out)
+        for split in layout.SPLITS:
+            rename: dict[str, str] = {}
+            for p in scene_shard_paths(d, split):
+                scenes = []
+                for sc in read_scenes_checked(p):
+                    if sc.seed >= 0:
+                        key = (sc.recipe, sc.seed)
+                        if key in seen:
+                            raise DatasetError(f"incompatible datasets: {d}/{split}/{sc.scene_id} repeats "
+                                               f"{seen[key]} (recipe {sc.recipe!r}, seed {sc.seed})")
+                        seen[key] = f"{d}/{split}/{sc.scene_id}"
+                    new = _renamed(sc, split, n_out[split])
+                    rename[sc.scene_id] = new.scene_id
+                    n_out[split] += 1
+                    scenes.append(new)
+                write_scene_shard(layout.scene_shard_path(out, split, shard_out[split]), scenes)
+                shard_out[split] += 1
+            for robot in sigs[0].label_robots:
+                for p in label_shard_paths(d, robot, split):
+                    anns = []
+                    for a in read_labels_checked(p):
+                        if a.scene_id not in rename:
+                            raise DatasetError(f"{p}: label row for {a.scene_id}/{a.object_id} has no scene in {d}")
+                        anns.append(replace(a, scene_id=rename[a.scene_id]))
+                    write_label_shard(layout.label_shard_path(out, robot, split, label_shard_out[(robot, split)]), anns)
+                    label_shard_out[(robot, split)] += 1
+        provenance.append({"source": str(d), "scene_offsets": offsets})
+    write_dataset_manifests(out, created_by="grnfactory merge", provenance=provenance)
+    return {s: n for s, n in n_out.items() if n}
+
+
+def parse_fractions(text: str) -> tuple[float, float, float]:
+    """'0.7,0.1,0.2' -> (0.7, 0.1, 0.2); three non-negative numbers summing to 1."""
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise DatasetError(f"--fractions {text!r}: expected three numbers like 0.7,0.1,0.2") from None
+    if len(vals) != 3 or any(v < 0 for v in vals) or abs(sum(vals) - 1.0) > 1e-9:
+        raise DatasetError(f"--fractions {text!r}: need three non-negative fractions summing to 1")
+    return vals  # type: ignore[return-value]
+
+
+def split_assignment(n: int, fractions: tuple[float, float, float], seed: int) -> list[str]:
+    """The new split of each of ``n`` pooled scenes (input order), deterministic in ``seed``."""
+    n_train = int(round(fractions[0] * n))
+    n_val = min(n - n_train, int(round(fractions[1] * n)))
+    order = np.random.default_rng(seed).permutation(n)
+    out = [""] * n
+    for rank, i in enumerate(order):
+        out[int(i)] = "train" if rank < n_train else "val" if rank < n_train + n_val else "test"
+    return out
+
+
+def split_dataset(root: Path, out: Path, fractions: tuple[float, float, float], seed: int,
+                  shard_size: int = 1000) -> dict[str, int]:
+    """Re-split ``root`` into ``out``; returns scenes per new split."""
+    root, out = Path(root), Path(out)
+    _check_out(out, [root])
+    if shard_size < 1:
+        raise DatasetError("shard size must be >= 1")
+    sig = signature(root)
+    paths = scene_shard_paths(root)
+    import pyarrow.parquet as pq
+
+    n = sum(pq.read_metadata(p).num_rows for p in paths)
+    assign = split_assignment(n, fractions, seed)
+    mapping: dict[tuple[str, str], tuple[str, int]] = {}
+    buf: dict[str, list[Scene]] = {s: [] for s in layout.SPLITS}
+    count = {s: 0 for s in layout.SPLITS}
+    shard = {s: 0 for s in layout.SPLITS}
+    i = 0
+    for p in paths:
+        for sc in read_scenes_checked(p):
+            new_split = assign[i]
+            i += 1
+            if (sc.split, sc.scene_id) in mapping:
+                raise DatasetError(f"{p}: scene id {sc.scene_id} appears twice in split {sc.split!r}")
+            mapping[(sc.split, sc.scene_id)] = (new_split, count[new_split])
+            buf[new_split].append(_renamed(sc, new_split, count[new_split]))
+            count[new_split] += 1
+            if len(buf[new_split]) == shard_size:
+                write_scene_shard(layout.scene_shard_path(out, new_split, shard[new_split]), buf[new_split])
+                shard[new_split] += 1
+                buf[new_split] = []
+    for s in layout.SPLITS:
+        if buf[s]:
+            write_scene_shard(layout.scene_shard_path(out, s, shard[s]), buf[s])
+    for robot in sig.label_robots:
+        # label shard k of a new split holds the rows of its scenes k*shard_size ... (k+1)*shard_size-1
+        rows: dict[tuple[str, int], list[tuple[int, int, ObjectAnnotation]]] = {}
+        order = 0
+        for p in label_shard_paths(root, robot):
+            for a in read_labels_checked(p):
+                key = (a.split, a.scene_id)
+                if key not in mapping:
+                    raise DatasetError(f"{p}: label row for {a.split}/{a.scene_id}/{a.object_id} has no scene")
+                ns, ni = mapping[key]
+                rows.setdefault((ns, ni // shard_size), []).append(
+                    (ni, order, replace(a, scene_id=f"scene_{ni}", split=ns)))
+                order += 1
+        for (ns, k), items in sorted(rows.items()):
+            items.sort(key=lambda t: (t[0], t[1]))
+            write_label_shard(layout.label_shard_path(out, robot, ns, k), [a for _, _, a in items])
+    write_dataset_manifests(out, created_by="grnfactory split",
+                            provenance=[{"source": str(root), "fractions": list(fractions), "seed": seed}])
+    return {s: c for s, c in count.items() if c}
