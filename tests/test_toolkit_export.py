@@ -63,7 +63,7 @@ def exported(tmp_path_factory):
     out = tmp_path_factory.mktemp("grn") / "out"
     res = CliRunner().invoke(main, ["export", str(root), "--format", "grn", "--out", str(out)])
     assert res.exit_code == 0, res.output
-    return root, out, res.output
+    return root, out, res.stdout
 
 
 def test_rows_match_labels_under_published_derivation(exported):
@@ -137,7 +137,7 @@ def test_dropped_scenes_are_counted(exported):
             else:
                 exported_n += 1
     assert expect["error"] > 0 and expect["undecided"] > 0  # the fixture exercises both
-    assert f"Dropped scenes: {expect['error']} error, {expect['undecided']} undecided\n" in output
+    assert output.endswith(f"Dropped scenes: {expect['error']} error, {expect['undecided']} undecided\n")
     assert exported_n == sum(len(list((out / f"{s}_set" / "scenes").glob("*.json"))) for s in ("train", "val", "test"))
 
 

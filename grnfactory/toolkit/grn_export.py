@@ -31,12 +31,11 @@ from typing import Any
 import numpy as np
 
 from grnfactory.dataset import layout
-from grnfactory.dataset.shards import write_atomic_bytes
 from grnfactory.errors import DatasetError
 from grnfactory.labels import ObjectAnnotation
 from grnfactory.scene import Pose, Scene, SceneObject
 from grnfactory.toolkit.grn_format import GRN_COLUMNS, annotation_row
-from grnfactory.toolkit.io import iter_label_shards, iter_scene_shards, resolve_robot
+from grnfactory.toolkit.io import iter_label_shards, iter_scene_shards, resolve_robot, staged_output
 
 UNDECIDED_POLICIES = ("drop", "infeasible")
 
@@ -133,15 +132,18 @@ def export_grn(root: Path, out: Path, robot: str | None = None, undecided: str =
     ``transform`` overrides the robot's planning-frame transform (tests). Refuses to write into a
     non-empty ``out``. Returns the per-split counts.
     """
-    from tqdm import tqdm
-
     if undecided not in UNDECIDED_POLICIES:
         raise DatasetError(f"--undecided must be one of {', '.join(UNDECIDED_POLICIES)}, not {undecided!r}")
-    root, out = Path(root), Path(out)
-    if out.exists() and any(out.iterdir()):
-        raise DatasetError(f"{out}: output directory is not empty")
+    root = Path(root)
     robot = resolve_robot(root, robot)
     T = planning_frame_transform(robot) if transform is None else np.asarray(transform, dtype=np.float64)
+    with staged_output(Path(out)) as tmp:
+        return _export_into(root, tmp, robot, undecided, T, progress)
+
+
+def _export_into(root: Path, out: Path, robot: str, undecided: str, T: np.ndarray, progress: bool) -> ExportReport:
+    from tqdm import tqdm
+
     report = ExportReport(robot)
     for split in layout.SPLITS:
         if not any(layout.scenes_dir(root, split).glob("scenes-*.parquet")):
@@ -154,6 +156,7 @@ def export_grn(root: Path, out: Path, robot: str | None = None, undecided: str =
         counts = {"scenes": 0, "rows": 0, "dropped_error": 0, "dropped_undecided": 0, "dropped_unlabelled": 0}
         rows: list[dict[str, Any]] = []
         sdir = set_dir(out, split) / "scenes"
+        sdir.mkdir(parents=True, exist_ok=True)
         seen: set[str] = set()
         for _, scenes in tqdm(iter_scene_shards(root, split), desc=f"export {split}", unit="shard", disable=not progress):
             for scene in scenes:
@@ -173,12 +176,13 @@ def export_grn(root: Path, out: Path, robot: str | None = None, undecided: str =
                     counts["dropped_undecided"] += 1
                     continue
                 ts = transform_scene(scene, T)
-                write_atomic_bytes(sdir / f"{scene.scene_id}.json",
-                                   (json.dumps(ts.to_grn_json(), separators=(",", ":")) + "\n").encode())
+                # plain writes: the whole output is staged and renamed into place when complete
+                (sdir / f"{scene.scene_id}.json").write_text(json.dumps(ts.to_grn_json(), separators=(",", ":")) + "\n")
                 for o, a in zip(ts.movable, anns):
                     rows.append(annotation_row(a, o, o.abs_pose.as_tuple(), undecided == "infeasible"))
                 counts["scenes"] += 1
-        write_atomic_bytes(set_dir(out, split) / "data" / "data_annotated.json", rows_to_column_json(rows))
+        (set_dir(out, split) / "data").mkdir(parents=True, exist_ok=True)
+        (set_dir(out, split) / "data" / "data_annotated.json").write_bytes(rows_to_column_json(rows))
         counts["rows"] = len(rows)
         report.splits[split] = counts
     if not report.splits:

@@ -43,6 +43,7 @@ from grnfactory.labels import (
 from grnfactory.scene import BASE_ID, SCENE_ID, WORLD_FRAME, ObjectKind, Placement, Pose, Scene, SceneObject
 from grnfactory.toolkit.grn_export import planning_frame_transform, set_dir, transform_scene
 from grnfactory.toolkit.grn_format import GRN_COLUMNS, NO_IK_CAUSE, SELF_CAUSE
+from grnfactory.toolkit.io import staged_output
 from grnfactory.toolkit.manifest import write_dataset_manifests
 
 ROOT_FRAMES = (WORLD_FRAME, "odom_combined")  # PR2 data uses odom_combined as its root
@@ -222,13 +223,17 @@ def import_grn(src: Path, out: Path, robot: str, recipe: str = "imported", shard
     Poses are brought back from the robot's planning frame into the scene frame (inverse of the
     export transform; ``transform`` overrides it for tests).
     """
-    src, out = Path(src), Path(out)
-    if out.exists() and any(out.iterdir()):
-        raise DatasetError(f"{out}: output directory is not empty")
+    src = Path(src)
     if shard_size < 1:
         raise DatasetError("shard size must be >= 1")
     T = planning_frame_transform(robot) if transform is None else np.asarray(transform, dtype=np.float64)
     T_inv = np.linalg.inv(T) if not np.array_equal(T, np.eye(4)) else T
+    with staged_output(Path(out)) as tmp:
+        return _import_into(src, tmp, robot, recipe, shard_size, T_inv)
+
+
+def _import_into(src: Path, out: Path, robot: str, recipe: str, shard_size: int,
+                 T_inv: np.ndarray) -> dict[str, dict[str, int]]:
     counts: dict[str, dict[str, int]] = {}
     for split in layout.SPLITS:
         sd = set_dir(src, split)

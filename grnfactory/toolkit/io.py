@@ -9,6 +9,9 @@ reported as ``<file>: column <name>: <what is wrong>``.
 
 from __future__ import annotations
 
+import os
+import shutil
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
@@ -126,3 +129,27 @@ def iter_label_shards(root: Path, robot: str, split: str | None = None) -> Itera
     paths = labels_io.label_shard_paths(Path(root), robot, split)
     for p in paths:
         yield p, read_labels_checked(p)
+
+
+@contextmanager
+def staged_output(out: Path) -> Iterator[Path]:
+    """Build a new output directory under a temporary name; rename it to ``out`` on success.
+
+    ``out`` must not exist or be empty. On any error the temporary directory is removed, so a failed
+    command leaves neither a half-written dataset nor anything that looks finished.
+    """
+    out = Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise DatasetError(f"{out}: output directory is not empty")
+    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if out.exists():
+        out.rmdir()
+    os.replace(tmp, out)

@@ -26,7 +26,7 @@ from grnfactory.dataset.scenes_io import scene_shard_paths, write_scene_shard
 from grnfactory.errors import DatasetError
 from grnfactory.labels import ObjectAnnotation
 from grnfactory.scene import Scene
-from grnfactory.toolkit.io import read_labels_checked, read_scenes_checked
+from grnfactory.toolkit.io import read_labels_checked, read_scenes_checked, staged_output
 from grnfactory.toolkit.manifest import incompatibility, signature, write_dataset_manifests
 
 
@@ -35,8 +35,6 @@ def _renamed(scene: Scene, split: str, index: int) -> Scene:
 
 
 def _check_out(out: Path, inputs: list[Path]) -> None:
-    if out.exists() and any(out.iterdir()):
-        raise DatasetError(f"{out}: output directory is not empty")
     for d in inputs:
         if out.resolve() == d.resolve():
             raise DatasetError(f"{out}: output is one of the inputs")
@@ -54,10 +52,15 @@ def merge_datasets(inputs: list[Path], out: Path) -> dict[str, int]:
         why = incompatibility(sigs[0], s)
         if why:
             raise DatasetError(f"incompatible datasets: {why}")
+    with staged_output(out) as tmp:
+        return _merge_into(inputs, tmp, sigs[0].label_robots)
+
+
+def _merge_into(inputs: list[Path], out: Path, label_robots: tuple[str, ...]) -> dict[str, int]:
     seen: dict[tuple[str, int], str] = {}
     n_out = {s: 0 for s in layout.SPLITS}
     shard_out = {s: 0 for s in layout.SPLITS}
-    label_shard_out = {(r, s): 0 for r in sigs[0].label_robots for s in layout.SPLITS}
+    label_shard_out = {(r, s): 0 for r in label_robots for s in layout.SPLITS}
     provenance = []
     for d in inputs:
         offsets = dict(n_out)
@@ -78,7 +81,7 @@ def merge_datasets(inputs: list[Path], out: Path) -> dict[str, int]:
                     scenes.append(new)
                 write_scene_shard(layout.scene_shard_path(out, split, shard_out[split]), scenes)
                 shard_out[split] += 1
-            for robot in sigs[0].label_robots:
+            for robot in label_robots:
                 for p in label_shard_paths(d, robot, split):
                     anns = []
                     for a in read_labels_checked(p):
@@ -122,6 +125,12 @@ def split_dataset(root: Path, out: Path, fractions: tuple[float, float, float], 
     if shard_size < 1:
         raise DatasetError("shard size must be >= 1")
     sig = signature(root)
+    with staged_output(out) as tmp:
+        return _split_into(root, tmp, fractions, seed, shard_size, sig.label_robots)
+
+
+def _split_into(root: Path, out: Path, fractions: tuple[float, float, float], seed: int, shard_size: int,
+                label_robots: tuple[str, ...]) -> dict[str, int]:
     paths = scene_shard_paths(root)
     import pyarrow.parquet as pq
 
@@ -148,7 +157,7 @@ def split_dataset(root: Path, out: Path, fractions: tuple[float, float, float], 
     for s in layout.SPLITS:
         if buf[s]:
             write_scene_shard(layout.scene_shard_path(out, s, shard[s]), buf[s])
-    for robot in sig.label_robots:
+    for robot in label_robots:
         # label shard k of a new split holds the rows of its scenes k*shard_size ... (k+1)*shard_size-1
         rows: dict[tuple[str, int], list[tuple[int, int, ObjectAnnotation]]] = {}
         order = 0
