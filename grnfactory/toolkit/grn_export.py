@@ -26,7 +26,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
@@ -115,6 +115,14 @@ class ExportReport:
         return "; ".join(parts) + (f". Dropped scenes: {why}" if why else ". Dropped scenes: none")
 
 
+def _closing(bar: Any, items: Iterator[Any]) -> Iterator[Any]:
+    """Yield ``items`` ticking ``bar``; close the bar whatever happens, so an error line starts clean."""
+    with bar:
+        for item in items:
+            yield item
+            bar.update()
+
+
 def _has_undecided(a: ObjectAnnotation) -> bool:
     return a.action_undecided or any(t.undecided for t in a.types)
 
@@ -158,7 +166,8 @@ def _export_into(root: Path, out: Path, robot: str, undecided: str, T: np.ndarra
         sdir = set_dir(out, split) / "scenes"
         sdir.mkdir(parents=True, exist_ok=True)
         seen: set[str] = set()
-        for _, scenes in tqdm(iter_scene_shards(root, split), desc=f"export {split}", unit="shard", disable=not progress):
+        bar = tqdm(desc=f"export {split}", unit="shard", disable=not progress)
+        for _, scenes in _closing(bar, iter_scene_shards(root, split)):
             for scene in scenes:
                 if scene.scene_id in seen:
                     raise DatasetError(f"{root}: scene id {scene.scene_id} appears twice in split {split!r}")

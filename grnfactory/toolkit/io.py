@@ -25,9 +25,12 @@ from grnfactory.scene import Scene
 
 
 def _nested_nulls(arr: pa.Array, typ: pa.DataType) -> int:
-    """Nulls inside the non-nullable children of a struct/list column (the top level excluded)."""
+    """Nulls inside the items of a list/struct/map column that its declared type does not allow
+    (list items, map keys and values, non-nullable struct members); the top level excluded."""
     n = 0
-    if pa.types.is_struct(typ):
+    if pa.types.is_map(typ):
+        n += arr.keys.null_count + arr.items.null_count
+    elif pa.types.is_struct(typ):
         for i in range(typ.num_fields):
             f = typ.field(i)
             child = arr.field(i)
@@ -35,15 +38,30 @@ def _nested_nulls(arr: pa.Array, typ: pa.DataType) -> int:
                 n += child.null_count
             n += _nested_nulls(child, f.type)
     elif pa.types.is_list(typ) or pa.types.is_fixed_size_list(typ) or pa.types.is_large_list(typ):
-        n += _nested_nulls(arr.flatten(), typ.value_type)
+        flat = arr.flatten()
+        n += flat.null_count + _nested_nulls(flat, typ.value_type)
     return n
+
+
+def _strict_labels_schema() -> pa.Schema:
+    """LABELS_SCHEMA with the obstructor members (id, count) required: the record cannot hold a null
+    there, although the Arrow struct declares them nullable."""
+    fields = []
+    for f in labels_io.LABELS_SCHEMA:
+        if f.name.endswith("_obstructors"):
+            item = f.type.value_type
+            strict = pa.struct([item.field(i).with_nullable(False) for i in range(item.num_fields)])
+            f = f.with_type(pa.list_(strict))
+        fields.append(f)
+    return pa.schema(fields)
 
 
 def check_table(table: pa.Table, schema: pa.Schema, source: str) -> None:
     """Raise DatasetError naming ``source`` and the column if ``table`` does not match ``schema``.
 
-    Checks, per declared field: present, same Arrow type (list item names ignored), no nulls where
-    the field (or a struct member inside it) is not nullable.
+    Checks, per declared field: present, same Arrow type (list item names and nullability
+    ignored), no nulls where the field is not nullable, none inside list or map items or in
+    non-nullable struct members.
     """
     for f in schema:
         if f.name not in table.column_names:
@@ -85,7 +103,7 @@ def read_scenes_checked(path: Path) -> list[Scene]:
 
 def read_labels_checked(path: Path) -> list[ObjectAnnotation]:
     table = read_shard(path, labels_io.LABELS_SCHEMA_NAME, labels_io.LABELS_SCHEMA_VERSION)
-    check_table(table, labels_io.LABELS_SCHEMA, str(path))
+    check_table(table, _strict_labels_schema(), str(path))
     try:
         return labels_io.table_to_annotations(table, source=str(path))
     except DatasetError as exc:

@@ -282,7 +282,9 @@ def dataset_stats(root: Path, robot: str | None = None, split: str | None = None
     if not paths:
         raise DatasetError(f"{root}: no label shards for robot {robot!r} and split {split!r}")
     total = LabelStats()
-    for _, anns in tqdm(iter_label_shards(root, robot, split), total=len(paths), desc="stats",
-                        unit="shard", disable=not progress):
-        total = total.merge(stats_of(anns, infos))
+    # the bar is a context manager so that an error line never lands on a half-drawn bar
+    with tqdm(total=len(paths), desc="stats", unit="shard", disable=not progress) as bar:
+        for _, anns in iter_label_shards(root, robot, split):
+            total = total.merge(stats_of(anns, infos))
+            bar.update()
     return robot, total
