@@ -13,6 +13,7 @@ from grnfactory.dataset import layout
 from grnfactory.dataset.shards import SCHEMA_VERSION_KEY
 from grnfactory.toolkit.io import iter_label_shards, iter_scene_shards
 from grnfactory.toolkit.merge_split import split_assignment
+from grnfactory.generate.validate import validate_dataset
 from toolkit_fixtures import make_dataset
 
 
@@ -63,10 +64,16 @@ def test_merge_renumbers_and_keeps_labels(tmp_path):
         o = lab_src[(by_id[(x.split, x.scene_id)], x.split, x.object_id)]
         assert (x.types, x.failing_stage, x.status, x.planning_time_s) == (o.types, o.failing_stage, o.status, o.planning_time_s)
     man = json.loads((tmp_path / "m" / "manifest.json").read_text())
-    assert man["splits"]["train"]["n_scenes"] == 7 and man["recipe_family"] == "fixture-3d"
-    assert [p["source"] for p in man["provenance"]] == [str(a), str(b)]
+    assert man["splits"]["train"]["scenes"] == 7 and man["recipe_name"] == "demo"
+    assert man["splits"]["train"]["first_scene_seed"] == m[0].seed
+    assert validate_dataset(tmp_path / "m") == []  # the generate-schema manifest, checksums, invariants
+    rec = json.loads((tmp_path / "m" / "toolkit.json").read_text())
+    assert rec["created_by"] == "grnfactory merge" and [i["source"] for i in rec["inputs"]] == [str(a), str(b)]
+    assert rec["inputs"][1]["scene_offsets"] == {"train": 4, "val": 0, "test": 2}
     lman = json.loads((tmp_path / "m" / "labels" / "panda" / "manifest.json").read_text())
-    assert sum(v["n_rows"] for v in lman["splits"].values()) == len(lab_m)
+    assert lman["objects"] == len(lab_m) and lman["complete"] is True and lman["params"]["budget_s"] == 2.0
+    assert lman["scenes_per_shard"] == 3 and sorted(lman["shards"]) == [
+        "test-00000", "train-00000", "train-00001", "train-00002", "val-00000"]
 
 
 def test_merge_refusals(tmp_path):
@@ -74,7 +81,10 @@ def test_merge_refusals(tmp_path):
     make_dataset(a, seed=1, n_scenes={"train": 2})
     cases = {
         "robot": dict(robot="pr2_left"),
-        "recipe": dict(recipe="fixture-tabletop"),
+        "recipe": dict(recipe="demo-b"),
+        "content": dict(recipe_changes={"placement": {"random": 1.0, "proximity": 0.0, "underneath": 0.0,
+                                                      "proximity_gap": [0.01, 0.05]}}),
+        "params": dict(params={"planner": "bitrrt", "budget_s": 5.0}),
     }
     for name, kw in cases.items():
         make_dataset(tmp_path / name, seed=2, n_scenes={"train": 2}, **kw)
@@ -82,8 +92,13 @@ def test_merge_refusals(tmp_path):
     assert r.exit_code == 1
     assert r.output == f"Error: incompatible datasets: scene robot 'panda' in {a} vs 'pr2_left' in {tmp_path / 'robot'}\n"
     r = _run("merge", a, tmp_path / "recipe", "--out", tmp_path / "o")
-    assert r.output == (f"Error: incompatible datasets: recipe family 'fixture-3d' in {a} vs "
-                        f"'fixture-tabletop' in {tmp_path / 'recipe'}\n")
+    assert r.output == f"Error: incompatible datasets: recipe family 'demo' in {a} vs 'demo-b' in {tmp_path / 'recipe'}\n"
+    r = _run("merge", a, tmp_path / "content", "--out", tmp_path / "o")
+    assert r.output == (f"Error: incompatible datasets: recipe 'demo' differs between {a} and "
+                        f"{tmp_path / 'content'} (section 'placement')\n")
+    r = _run("merge", a, tmp_path / "params", "--out", tmp_path / "o")
+    assert r.output == (f"Error: incompatible datasets: annotation params for 'panda' differ between {a} and "
+                        f"{tmp_path / 'params'} ('budget_s')\n")
     # labelled robots differ: drop b's labels
     make_dataset(tmp_path / "nolab", seed=3, n_scenes={"train": 2})
     for p in (tmp_path / "nolab" / "labels" / "panda").iterdir():
@@ -100,7 +115,7 @@ def test_merge_refusals(tmp_path):
     # the same dataset twice: the same scenes twice
     r = _run("merge", a, a, "--out", tmp_path / "o")
     assert r.output == (f"Error: incompatible datasets: {a}/train/scene_0 repeats {a}/train/scene_0 "
-                        f"(recipe 'fixture-3d', seed {_scenes(a)[0].seed})\n")
+                        f"(recipe 'demo', seed {_scenes(a)[0].seed})\n")
     assert not (tmp_path / "o").exists()  # nothing half-written is left behind
     r = _run("merge", a, "--out", tmp_path / "o")
     assert r.output == "Error: merge needs at least two datasets\n"
@@ -134,9 +149,15 @@ def test_split_fractions_determinism_and_labels(tmp_path):
     for x in lab:
         o = src[(new_ids[(x.split, x.scene_id)], x.object_id)]
         assert (x.types, x.status, x.error) == (o.types, o.status, o.error)
+    # label shard k of a split holds the scenes [k*C, (k+1)*C), C from the input's labels manifest (4)
     for p, anns in iter_label_shards(tmp_path / "s1", "panda"):
-        sp = layout.scene_shard_path(tmp_path / "s1", anns[0].split, int(p.stem.split("-")[-1]))
-        assert {a.scene_id for a in anns} <= set(pq.read_table(sp, columns=["scene_id"]).column(0).to_pylist())
+        k = int(p.stem.split("-")[-1])
+        assert {int(a.scene_id.split("_")[1]) // 4 for a in anns} == {k}
+    lman = json.loads((tmp_path / "s1" / "labels" / "panda" / "manifest.json").read_text())
+    assert lman["complete"] is True and lman["scenes_per_shard"] == 4 and lman["objects"] == len(lab)
+    assert validate_dataset(tmp_path / "s1") == []
+    man = json.loads((tmp_path / "s1" / "manifest.json").read_text())
+    assert man["shard_size"] == 3 and man["counts"]["per_split"] == {"train": 10, "val": 5, "test": 5}
 
 
 @pytest.mark.parametrize("fractions, message", [

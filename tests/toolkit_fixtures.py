@@ -24,7 +24,6 @@ from grnfactory.labels import (
     failing_stage_of,
 )
 from grnfactory.scene import ObjectKind, Placement, Pose, Scene, SceneObject
-from grnfactory.toolkit.manifest import write_dataset_manifests
 
 
 def make_scene(rng: np.random.Generator, split: str, index: int, recipe: str = "fixture-3d",
@@ -115,18 +114,34 @@ def make_annotation(rng: np.random.Generator, scene: Scene, object_id: str, robo
 
 
 def make_dataset(root: Path, seed: int, n_scenes: dict[str, int] | None = None, shard_size: int = 3,
-                 recipe: str = "fixture-3d", robot: str = "panda", error_rate: float = 0.05) -> dict[str, list[Scene]]:
-    """Write a dataset directory (scene + label shards + manifests); returns the scenes per split."""
+                 recipe: str = "demo", robot: str | None = None, error_rate: float = 0.05,
+                 recipe_changes: dict | None = None, params: dict | None = None) -> dict[str, list[Scene]]:
+    """A dataset made by the real generator (``demo`` recipe, resized) plus fixture labels.
+
+    Writes the generate manifest (by ``generate_dataset``), label shards aligned with the scene
+    shards, and an annotate-layout labels manifest (C = ``shard_size``) recording ``params``.
+    """
+    from grnfactory.generate import generate_dataset
+    from grnfactory.recipes import Recipe, load_recipe
+    from grnfactory.toolkit.io import iter_scene_shards
+    from grnfactory.toolkit.manifest import write_labels_manifest
+
     rng = np.random.default_rng(seed)
     n_scenes = n_scenes or {"train": 5, "val": 2, "test": 3}
+    d = load_recipe("demo").to_dict()
+    d["name"] = recipe
+    d["splits"] = {s: {"scenes": n, "seed": 100 + i} for i, (s, n) in enumerate(n_scenes.items())}
+    d["shard_size"] = shard_size
+    if robot is not None:
+        d["robot"] = robot
+    d.update(recipe_changes or {})
+    rec = Recipe.from_dict(d, source="tests.toolkit_fixtures")
+    generate_dataset(rec, root, workers=0, seed=seed, progress=False)
     out: dict[str, list[Scene]] = {}
-    for split, n in n_scenes.items():
-        scenes = [make_scene(rng, split, i, recipe, robot) for i in range(n)]
-        out[split] = scenes
-        for k in range(0, n, shard_size):
-            chunk = scenes[k:k + shard_size]
-            write_scene_shard(layout.scene_shard_path(root, split, k // shard_size), chunk)
-            anns = [make_annotation(rng, s, o.id, robot, error_rate) for s in chunk for o in s.movable]
-            write_label_shard(layout.label_shard_path(root, robot, split, k // shard_size), anns)
-    write_dataset_manifests(root, created_by="tests.toolkit_fixtures")
+    for p, scenes in iter_scene_shards(root):
+        split, k = scenes[0].split, int(p.stem.split("-")[-1])
+        out.setdefault(split, []).extend(scenes)
+        anns = [make_annotation(rng, s, o.id, rec.robot, error_rate) for s in scenes for o in s.movable]
+        write_label_shard(layout.label_shard_path(root, rec.robot, split, k), anns)
+    write_labels_manifest(root, rec.robot, shard_size, {"params": params or {"planner": "bitrrt", "budget_s": 2.0}})
     return out

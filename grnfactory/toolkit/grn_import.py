@@ -279,7 +279,9 @@ def _import_into(src: Path, out: Path, robot: str, recipe: str, shard_size: int,
         counts[split] = {"scenes": len(files), "rows": len(rows)}
     if not counts:
         raise DatasetError(f"{src}: no train_set, val_set or test_set folder")
-    write_dataset_manifests(out, created_by="grnfactory import", provenance=[{"source": str(src), "format": "grn"}])
+    # no generate manifest: an imported set has no recipe (see the module docstring)
+    write_dataset_manifests(out, "grnfactory import", None, {robot: (shard_size, None)},
+                            {"source": str(src), "format": "grn", "recipe": recipe})
     return counts
 
 

@@ -3,14 +3,18 @@
 Both renumber scenes per split (``scene_<i>``, ``index = i``), because scene ids are only unique
 within one dataset and split, and rewrite the labels' ``scene_id`` and ``split`` to follow. A scene
 keeps its ``seed``, so ``generate_scene(recipe, split, index, seed=scene.seed)`` still rebuilds it.
+Label shards are re-chunked the way ``annotate`` lays them out (shard k of a split = scenes
+[k*C, (k+1)*C), C taken from the input's labels manifest), so ``annotate`` can resume on the result.
 
-- merge: inputs must have equal signatures (:func:`~grnfactory.toolkit.manifest.incompatibility`);
-  shards are streamed, one output shard per input shard. The same generated scene twice (equal
-  recipe and seed >= 0) is refused: it would silently weight the set.
+- merge: inputs must have equal signatures (:func:`~grnfactory.toolkit.manifest.incompatibility`).
+  Scene shards are streamed, one output shard per input shard. The same generated scene twice
+  (equal recipe and seed >= 0) is refused: it would silently weight the set.
 - split: every scene of every split is pooled in input order; a permutation drawn from ``seed``
   assigns the first round(f_train·n) to train, the next round(f_val·n) to val, the rest to test;
-  inside a new split scenes keep their input order. Scenes are streamed; the label rows of one
-  robot (trajectories included) are held in memory, then written aligned with the scene shards.
+  inside a new split scenes keep their input order. Scenes are streamed.
+
+Memory: scenes are streamed; the label rows of one robot (of one split for merge, of the whole set
+for split; trajectories included) are held until written.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 
 from grnfactory.dataset import layout
 from grnfactory.dataset.labels_io import label_shard_paths, write_label_shard
@@ -27,7 +32,17 @@ from grnfactory.errors import DatasetError
 from grnfactory.labels import ObjectAnnotation
 from grnfactory.scene import Scene
 from grnfactory.toolkit.io import read_labels_checked, read_scenes_checked, staged_output
-from grnfactory.toolkit.manifest import incompatibility, signature, write_dataset_manifests
+from grnfactory.toolkit.manifest import (
+    generate_manifest,
+    incompatibility,
+    labels_manifest,
+    scenes_per_label_shard,
+    signature,
+    write_dataset_manifests,
+)
+
+#: (new scene index, input order, record) — sorted before writing, so rows are in scene order
+_Row = tuple[int, int, ObjectAnnotation]
 
 
 def _renamed(scene: Scene, split: str, index: int) -> Scene:
@@ -38,6 +53,16 @@ def _check_out(out: Path, inputs: list[Path]) -> None:
     for d in inputs:
         if out.resolve() == d.resolve():
             raise DatasetError(f"{out}: output is one of the inputs")
+
+
+def _write_label_chunks(out: Path, robot: str, split: str, chunks: dict[int, list[_Row]]) -> None:
+    for k, items in sorted(chunks.items()):
+        items.sort(key=lambda t: (t[0], t[1]))
+        write_label_shard(layout.label_shard_path(out, robot, split, k), [a for _, _, a in items])
+
+
+def _templates(root: Path, robots: tuple[str, ...]) -> dict[str, tuple[int, dict | None]]:
+    return {r: (scenes_per_label_shard(root, r), labels_manifest(root, r)) for r in robots}
 
 
 def merge_datasets(inputs: list[Path], out: Path) -> dict[str, int]:
@@ -53,19 +78,24 @@ def merge_datasets(inputs: list[Path], out: Path) -> dict[str, int]:
         if why:
             raise DatasetError(f"incompatible datasets: {why}")
     with staged_output(out) as tmp:
-        return _merge_into(inputs, tmp, sigs[0].label_robots)
+        counts, offsets = _merge_into(inputs, tmp, sigs[0].label_robots)
+        write_dataset_manifests(tmp, "grnfactory merge", generate_manifest(inputs[0]),
+                                _templates(inputs[0], sigs[0].label_robots),
+                                {"inputs": [{"source": str(d), "scene_offsets": o} for d, o in zip(inputs, offsets)]})
+    return counts
 
 
-def _merge_into(inputs: list[Path], out: Path, label_robots: tuple[str, ...]) -> dict[str, int]:
+def _merge_into(inputs: list[Path], out: Path, label_robots: tuple[str, ...]) -> tuple[dict[str, int], list[dict]]:
     seen: dict[tuple[str, int], str] = {}
     n_out = {s: 0 for s in layout.SPLITS}
-    shard_out = {s: 0 for s in layout.SPLITS}
-    label_shard_out = {(r, s): 0 for r in label_robots for s in layout.SPLITS}
-    provenance = []
-    for d in inputs:
-        offsets = dict(n_out)
-        for split in layout.SPLITS:
-            rename: dict[str, str] = {}
+    offsets: list[dict[str, int]] = [{} for _ in inputs]
+    chunk = {r: scenes_per_label_shard(inputs[0], r) for r in label_robots}
+    for split in layout.SPLITS:
+        shard_out = 0
+        labels: dict[str, dict[int, list[_Row]]] = {r: {} for r in label_robots}
+        for j, d in enumerate(inputs):
+            offsets[j][split] = n_out[split]
+            rename: dict[str, int] = {}
             for p in scene_shard_paths(d, split):
                 scenes = []
                 for sc in read_scenes_checked(p):
@@ -75,24 +105,24 @@ def _merge_into(inputs: list[Path], out: Path, label_robots: tuple[str, ...]) ->
                             raise DatasetError(f"incompatible datasets: {d}/{split}/{sc.scene_id} repeats "
                                                f"{seen[key]} (recipe {sc.recipe!r}, seed {sc.seed})")
                         seen[key] = f"{d}/{split}/{sc.scene_id}"
-                    new = _renamed(sc, split, n_out[split])
-                    rename[sc.scene_id] = new.scene_id
+                    rename[sc.scene_id] = n_out[split]
+                    scenes.append(_renamed(sc, split, n_out[split]))
                     n_out[split] += 1
-                    scenes.append(new)
-                write_scene_shard(layout.scene_shard_path(out, split, shard_out[split]), scenes)
-                shard_out[split] += 1
+                write_scene_shard(layout.scene_shard_path(out, split, shard_out), scenes)
+                shard_out += 1
             for robot in label_robots:
+                order = sum(len(v) for v in labels[robot].values())
                 for p in label_shard_paths(d, robot, split):
-                    anns = []
                     for a in read_labels_checked(p):
                         if a.scene_id not in rename:
                             raise DatasetError(f"{p}: label row for {a.scene_id}/{a.object_id} has no scene in {d}")
-                        anns.append(replace(a, scene_id=rename[a.scene_id]))
-                    write_label_shard(layout.label_shard_path(out, robot, split, label_shard_out[(robot, split)]), anns)
-                    label_shard_out[(robot, split)] += 1
-        provenance.append({"source": str(d), "scene_offsets": offsets})
-    write_dataset_manifests(out, created_by="grnfactory merge", provenance=provenance)
-    return {s: n for s, n in n_out.items() if n}
+                        ni = rename[a.scene_id]
+                        labels[robot].setdefault(ni // chunk[robot], []).append(
+                            (ni, order, replace(a, scene_id=f"scene_{ni}")))
+                        order += 1
+        for robot in label_robots:
+            _write_label_chunks(out, robot, split, labels[robot])
+    return {s: n for s, n in n_out.items() if n}, offsets
 
 
 def parse_fractions(text: str) -> tuple[float, float, float]:
@@ -119,21 +149,25 @@ def split_assignment(n: int, fractions: tuple[float, float, float], seed: int) -
 
 def split_dataset(root: Path, out: Path, fractions: tuple[float, float, float], seed: int,
                   shard_size: int = 1000) -> dict[str, int]:
-    """Re-split ``root`` into ``out``; returns scenes per new split."""
+    """Re-split ``root`` into ``out`` (``shard_size`` scenes per scene shard); returns scenes per split."""
     root, out = Path(root), Path(out)
     _check_out(out, [root])
     if shard_size < 1:
         raise DatasetError("shard size must be >= 1")
     sig = signature(root)
     with staged_output(out) as tmp:
-        return _split_into(root, tmp, fractions, seed, shard_size, sig.label_robots)
+        counts = _split_into(root, tmp, fractions, seed, shard_size, sig.label_robots)
+        gm = generate_manifest(root)
+        if gm is not None:
+            gm = {**gm, "shard_size": shard_size}
+        write_dataset_manifests(tmp, "grnfactory split", gm, _templates(root, sig.label_robots),
+                                {"source": str(root), "fractions": list(fractions), "seed": seed})
+    return counts
 
 
 def _split_into(root: Path, out: Path, fractions: tuple[float, float, float], seed: int, shard_size: int,
                 label_robots: tuple[str, ...]) -> dict[str, int]:
     paths = scene_shard_paths(root)
-    import pyarrow.parquet as pq
-
     n = sum(pq.read_metadata(p).num_rows for p in paths)
     assign = split_assignment(n, fractions, seed)
     mapping: dict[tuple[str, str], tuple[str, int]] = {}
@@ -158,8 +192,8 @@ def _split_into(root: Path, out: Path, fractions: tuple[float, float, float], se
         if buf[s]:
             write_scene_shard(layout.scene_shard_path(out, s, shard[s]), buf[s])
     for robot in label_robots:
-        # label shard k of a new split holds the rows of its scenes k*shard_size ... (k+1)*shard_size-1
-        rows: dict[tuple[str, int], list[tuple[int, int, ObjectAnnotation]]] = {}
+        c = scenes_per_label_shard(root, robot)
+        rows: dict[str, dict[int, list[_Row]]] = {s: {} for s in layout.SPLITS}
         order = 0
         for p in label_shard_paths(root, robot):
             for a in read_labels_checked(p):
@@ -167,12 +201,8 @@ def _split_into(root: Path, out: Path, fractions: tuple[float, float, float], se
                 if key not in mapping:
                     raise DatasetError(f"{p}: label row for {a.split}/{a.scene_id}/{a.object_id} has no scene")
                 ns, ni = mapping[key]
-                rows.setdefault((ns, ni // shard_size), []).append(
-                    (ni, order, replace(a, scene_id=f"scene_{ni}", split=ns)))
+                rows[ns].setdefault(ni // c, []).append((ni, order, replace(a, scene_id=f"scene_{ni}", split=ns)))
                 order += 1
-        for (ns, k), items in sorted(rows.items()):
-            items.sort(key=lambda t: (t[0], t[1]))
-            write_label_shard(layout.label_shard_path(out, robot, ns, k), [a for _, _, a in items])
-    write_dataset_manifests(out, created_by="grnfactory split",
-                            provenance=[{"source": str(root), "fractions": list(fractions), "seed": seed}])
+        for s in layout.SPLITS:
+            _write_label_chunks(out, robot, s, rows[s])
     return {s: c for s, c in count.items() if c}
