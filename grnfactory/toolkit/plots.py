@@ -111,19 +111,22 @@ def plot_breakdown(st: LabelStats, path: Path, title: str) -> None:
 
 
 def plot_maps(st: LabelStats, path: Path, title: str) -> None:
-    from matplotlib.colors import LogNorm
+    from matplotlib.colors import ListedColormap, Normalize
+    from matplotlib.ticker import MaxNLocator
 
     plt = _pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(10, 9.2), sharex=True, sharey=True)
     edges = -MAP_RANGE + MAP_BIN * np.arange(st.maps["ground/feasible"].shape[0] + 1)
-    vmax = max(1, max(int(m.max()) for m in st.maps.values()))
-    cmaps = {"feasible": "Greens", "infeasible": "Reds"}
+    vmax = max(2, max(int(m.max()) for m in st.maps.values()))
+    norm = Normalize(vmin=1, vmax=vmax)  # empty cells are blank (NaN); one object is already visible
     for r, grp in enumerate(("ground", "elevated")):
         for c, v in enumerate(("feasible", "infeasible")):
             ax = axes[r, c]
+            base = plt.get_cmap("Greens" if v == "feasible" else "Reds")
+            cmap = ListedColormap(base(np.linspace(0.35, 1.0, 256)))
             m = st.maps[f"{grp}/{v}"].astype(float)
             m[m == 0] = np.nan
-            im = ax.pcolormesh(edges, edges, m.T, cmap=cmaps[v], norm=LogNorm(vmin=0.4, vmax=max(2, vmax)), shading="flat")
+            im = ax.pcolormesh(edges, edges, m.T, cmap=cmap, norm=norm, shading="flat")
             ax.plot(0, 0, marker="^", color="black", markersize=9)
             ax.annotate("robot", (0, 0), xytext=(4, -12), textcoords="offset points", fontsize=8)
             ax.set_aspect("equal")
@@ -134,7 +137,9 @@ def plot_maps(st: LabelStats, path: Path, title: str) -> None:
                 ax.set_xlabel("x (m, robot base frame)")
             if c == 0:
                 ax.set_ylabel("y (m)")
-            fig.colorbar(im, ax=ax, shrink=0.8, label="objects per cell")
+            cb = fig.colorbar(im, ax=ax, shrink=0.8, label="objects per cell")
+            cb.locator = MaxNLocator(integer=True)
+            cb.update_ticks()
     lim = max(0.5, _extent(st))
     axes[0, 0].set_xlim(-lim, lim)
     axes[0, 0].set_ylim(-lim, lim)
