@@ -142,3 +142,11 @@ def test_cli_errors(tmp_path):
     assert r.output == f"Error: {tmp_path / 'e'}: no label shards (run grnfactory annotate first)\n"
     r = CliRunner().invoke(main, ["stats", str(tmp_path / "d"), "--split", "val"])
     assert r.exit_code == 1 and r.output == f"Error: {tmp_path / 'd'}: no scene shards for split 'val'\n"
+
+
+def test_workers_give_identical_stats(tmp_path):
+    make_dataset(tmp_path, seed=4, n_scenes={"train": 9, "test": 4}, shard_size=2)
+    one = CliRunner().invoke(main, ["stats", str(tmp_path), "--json", "-j", "0"])
+    two = CliRunner().invoke(main, ["stats", str(tmp_path), "--json", "-j", "2"])
+    assert one.exit_code == two.exit_code == 0
+    assert one.stdout == two.stdout and json.loads(one.stdout)["rows"] == 26

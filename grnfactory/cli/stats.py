@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors
+from grnfactory.cli.common import handle_errors, workers_option
 from grnfactory.dataset.layout import SPLITS
 
 
@@ -18,13 +18,15 @@ from grnfactory.dataset.layout import SPLITS
 @click.option("--json", "as_json", is_flag=True, help="Print the statistics as JSON instead of a table.")
 @click.option("--plots", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write PNG figures into this directory.")
+@workers_option
 @handle_errors
-def command(directory: Path, robot: str | None, split: str | None, as_json: bool, plots: Path | None) -> None:
+def command(directory: Path, robot: str | None, split: str | None, as_json: bool, plots: Path | None,
+            workers: int) -> None:
     """Label statistics of DIRECTORY (paper Figs. 5-6 and more), streamed shard by shard."""
     from grnfactory.toolkit.report import format_table
     from grnfactory.toolkit.stats import dataset_stats
 
-    robot, st = dataset_stats(directory, robot, split, progress=not as_json)
+    robot, st = dataset_stats(directory, robot, split, progress=not as_json, workers=workers)
     d = {"dataset": str(directory), "robot": robot, "split": split or "all", **st.to_dict()}
     if as_json:
         click.echo(json.dumps(d))

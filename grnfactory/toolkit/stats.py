@@ -261,30 +261,76 @@ def stats_of(annotations: Iterable[ObjectAnnotation], infos: dict[tuple[str, str
     return st
 
 
+def _shard_infos(path: Path) -> dict[tuple[str, str, str], ObjectInfo]:
+    """Worker: the ObjectInfo index of one scene shard."""
+    from grnfactory.toolkit.io import read_scenes_checked
+
+    return object_infos(read_scenes_checked(path))
+
+
+def _shard_stats(task: tuple[Path, dict[tuple[str, str, str], ObjectInfo]]) -> LabelStats:
+    """Worker: the accumulator of one label shard, given the infos of the objects it names."""
+    from grnfactory.toolkit.io import read_labels_checked
+
+    path, infos = task
+    return stats_of(read_labels_checked(path), infos)
+
+
+def _label_keys(path: Path) -> list[tuple[str, str, str]]:
+    import pyarrow.parquet as pq
+
+    from grnfactory.errors import DatasetError
+
+    try:
+        t = pq.read_table(path, columns=["split", "scene_id", "object_id"])
+    except Exception as exc:  # the worker's checked read then names the exact problem
+        raise DatasetError(f"{path}: corrupt or truncated shard ({str(exc).splitlines()[0]})") from None
+    return list(zip(*(t.column(c).to_pylist() for c in ("split", "scene_id", "object_id"))))
+
+
 def dataset_stats(root: Path, robot: str | None = None, split: str | None = None,
-                  progress: bool = False) -> tuple[str, LabelStats]:
+                  progress: bool = False, workers: int = 1) -> tuple[str, LabelStats]:
     """(robot, statistics) of a dataset directory, streamed one shard at a time.
 
     Scenes are read first into the small per-object :class:`ObjectInfo` index, then each label shard
-    gives one accumulator, merged in shard order.
+    gives one accumulator, merged in shard order. ``workers > 1`` computes the per-shard indexes and
+    accumulators in that many processes; the merge is exact, so the result does not depend on it.
     """
+    import multiprocessing
+
     from tqdm import tqdm
 
     from grnfactory.dataset import labels_io
+    from grnfactory.dataset.scenes_io import scene_shard_paths
     from grnfactory.errors import DatasetError
-    from grnfactory.toolkit.io import iter_label_shards, iter_scene_shards, resolve_robot
+    from grnfactory.toolkit.io import resolve_robot
 
+    root = Path(root)
     robot = resolve_robot(root, robot)
-    infos: dict[tuple[str, str, str], ObjectInfo] = {}
-    for _, scenes in iter_scene_shards(root, split):
-        infos.update(object_infos(scenes))
-    paths = labels_io.label_shard_paths(Path(root), robot, split)
+    scene_paths = scene_shard_paths(root, split)
+    if not scene_paths:
+        raise DatasetError(f"{root}: no scene shards{'' if split is None else f' for split {split!r}'}")
+    paths = labels_io.label_shard_paths(root, robot, split)
     if not paths:
         raise DatasetError(f"{root}: no label shards for robot {robot!r} and split {split!r}")
+    pool = None
+    if workers > 1:
+        methods = multiprocessing.get_all_start_methods()
+        pool = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn").Pool(workers)
+    mapper = pool.imap if pool is not None else map  # imap keeps shard order
     total = LabelStats()
-    # the bar is a context manager so that an error line never lands on a half-drawn bar
-    with tqdm(total=len(paths), desc="stats", unit="shard", disable=not progress) as bar:
-        for _, anns in iter_label_shards(root, robot, split):
-            total = total.merge(stats_of(anns, infos))
-            bar.update()
+    try:
+        # the bar is a context manager so that an error line never lands on a half-drawn bar
+        with tqdm(total=len(scene_paths) + len(paths), desc="stats", unit="shard", disable=not progress) as bar:
+            infos: dict[tuple[str, str, str], ObjectInfo] = {}
+            for part in mapper(_shard_infos, scene_paths):
+                infos.update(part)
+                bar.update()
+            tasks = ((p, {k: infos[k] for k in _label_keys(p) if k in infos}) for p in paths)
+            for st in mapper(_shard_stats, tasks):
+                total = total.merge(st)
+                bar.update()
+    finally:
+        if pool is not None:
+            pool.terminate()
     return robot, total
