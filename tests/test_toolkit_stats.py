@@ -64,6 +64,11 @@ def test_hand_made_values(tmp_path):
     assert d["causes"] == {"Top": {"IK": 1}, "Front": {"IK": 1, "Motion Planning": 1},
                            "Rear": {"Collision": 1, "Motion Planning": 1}, "Right": {"Collision": 1, "None": 1},
                            "Left": {"IK": 1, "None": 1}}
+    # by grnfactory's own outcomes: Right o1 failed planning; Left o0 approach -> Motion Planning;
+    # Rear o1 self-collision only -> Collision; Front o1 reached lift -> Motion Planning
+    assert d["stage_causes"] == {"Top": {"IK": 1}, "Front": {"IK": 1, "Motion Planning": 1},
+                                 "Rear": {"Collision": 2}, "Right": {"Motion Planning": 2},
+                                 "Left": {"IK": 1, "Motion Planning": 1}}
     # GO ratios kept by the derivation: Rear 5/5 -> bin 19, 2/5 -> bin 7; Front 1/4 -> bin 4;
     # Left's base obstructor follows an all-no_ik entry, so the published derivation drops it
     go = d["go_ratio_hist"]

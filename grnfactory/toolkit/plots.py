@@ -15,10 +15,11 @@ from grnfactory.labels import GRASP_TYPES
 from grnfactory.toolkit.stats import GO_BINS, MAP_BIN, MAP_RANGE, TIME_EDGES, VERDICTS, LabelStats
 
 COLOURS = {"feasible": "#2e9e4f", "infeasible": "#d1443a", "undecided": "#9e9e9e",
-           "IK": "#6a51a3", "Collision": "#e6862e", "Motion Planning": "#2b7bba", "None": "#bdbdbd"}
+           "IK": "#6a51a3", "Collision": "#e6862e", "Motion Planning": "#2b7bba", "None": "#bdbdbd",
+           "Unknown": "#7f7f7f"}
 CAUSE_ORDER = ("IK", "Collision", "Motion Planning", "None")
 CAUSE_LABEL = {"IK": "IK", "Collision": "Obstruction (Collision)", "Motion Planning": "Motion planning",
-               "None": "None recorded"}
+               "None": "None recorded", "Unknown": "Unknown (imported)"}
 
 
 def _pyplot():
@@ -66,11 +67,16 @@ def plot_feasibility(st: LabelStats, path: Path, title: str) -> None:
 
 def plot_causes(st: LabelStats, path: Path, title: str) -> None:
     plt = _pyplot()
-    rows = {c: [st.causes[g].get(c, 0) for g in GRASP_TYPES] for c in CAUSE_ORDER}
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    _stacked(ax, list(GRASP_TYPES), rows, CAUSE_ORDER, CAUSE_LABEL)
-    ax.set_title(f"{title}: failure causes of infeasible grasp types\n(published derivation, formats.md §2.1)")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=4, frameon=False)
+    fig, axes = plt.subplots(1, 2, figsize=(14, 4.8), sharey=True)
+    panels = ((st.causes, CAUSE_ORDER, "published derivation of the exported rows (formats.md §2.1)"),
+              (st.stage_causes, ("IK", "Collision", "Motion Planning", "Unknown"),
+               "grnfactory outcomes: furthest stage reached"))
+    for ax, (table, order, sub) in zip(axes, panels):
+        rows = {c: [table[g].get(c, 0) for g in GRASP_TYPES] for c in order}
+        _stacked(ax, list(GRASP_TYPES), rows, order, CAUSE_LABEL)
+        ax.set_title(sub, fontsize=10)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=4, frameon=False, fontsize=9)
+    fig.suptitle(f"{title}: failure causes of infeasible grasp types")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

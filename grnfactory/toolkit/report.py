@@ -6,6 +6,7 @@ from grnfactory.labels import GRASP_TYPES
 from grnfactory.toolkit.stats import VERDICTS, LabelStats
 
 _CAUSES = ("IK", "Collision", "Motion Planning", "None")
+_STAGE_CAUSES = ("IK", "Collision", "Motion Planning", "Unknown")
 
 
 def _pct(n: int, d: int) -> str:
@@ -38,6 +39,10 @@ def format_table(st: LabelStats, title: str) -> str:
     lines.append(_header("", _CAUSES))
     for g in GRASP_TYPES:
         lines.append(_row(g, dict(st.causes[g]), _CAUSES))
+    lines += ["", "Failure causes of infeasible grasp types (grnfactory outcomes: furthest stage reached)"]
+    lines.append(_header("", _STAGE_CAUSES))
+    for g in GRASP_TYPES:
+        lines.append(_row(g, dict(st.stage_causes[g]), _STAGE_CAUSES))
     if st.failing_stage:
         stages = tuple(sorted(st.failing_stage))
         lines += ["", "failing_stage of infeasible actions"]

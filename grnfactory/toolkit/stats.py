@@ -13,6 +13,9 @@ What is counted (``ok`` rows only unless said):
 - ``causes[G]``: for each *decided infeasible* type, the cause given by the published derivation
   (formats.md §2.1) of its exported row; so ``"None"`` counts F = 0 types with no recorded cause
   (all candidates failed approach, planning or lift), exactly as the published code counts them.
+- ``stage_causes[G]``: the same types by grnfactory's own outcomes: ``IK`` if no candidate has an
+  IK solution, else the furthest stage any candidate reached: ``Motion Planning`` (approach,
+  planning or lift), ``Collision`` (gripper or arm collision), ``Unknown`` (imported records).
 - ``outcomes[G]``: candidate outcome counts.
 - ``go_hist[G]``: grasp-obstruction ratios of the derived obstructors, 20 bins (b/20, (b+1)/20].
 - ``by_placement`` / ``by_support``: action feasible / infeasible / undecided per placement mode
@@ -35,7 +38,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from grnfactory.labels import GRASP_TYPES, AnnotationStatus, ObjectAnnotation
+from grnfactory.labels import GRASP_TYPES, AnnotationStatus, GraspTypeLabels, ObjectAnnotation
 from grnfactory.scene import ObjectKind, Scene
 from grnfactory.toolkit.grn_format import derive_type, export_failing_stage, type_ic
 
@@ -102,6 +105,7 @@ class LabelStats:
     failing_stage: Counter = field(default_factory=Counter)
     types: dict[str, Counter] = field(default_factory=lambda: {g: Counter() for g in GRASP_TYPES})
     causes: dict[str, Counter] = field(default_factory=lambda: {g: Counter() for g in GRASP_TYPES})
+    stage_causes: dict[str, Counter] = field(default_factory=lambda: {g: Counter() for g in GRASP_TYPES})
     outcomes: dict[str, Counter] = field(default_factory=lambda: {g: Counter() for g in GRASP_TYPES})
     go_hist: dict[str, np.ndarray] = field(
         default_factory=lambda: {g: np.zeros(GO_BINS, dtype=np.int64) for g in GRASP_TYPES})
@@ -142,6 +146,7 @@ class LabelStats:
             ic = type_ic(t)
             if tverdict == "infeasible":
                 self.causes[g][derive_type(ic, t.grasps_tried, int(t.feasible), stage)[3]] += 1
+                self.stage_causes[g][stage_cause(t)] += 1
             # ratio = count/grasps_tried; its bin (b/20, (b+1)/20] from the integers, so no rounding
             for _, n in _derived_pairs(ic, t.grasps_tried):
                 self.go_hist[g][(n * GO_BINS - 1) // t.grasps_tried] += 1
@@ -172,7 +177,7 @@ class LabelStats:
         out.map_outside = self.map_outside + other.map_outside
         out.action = self.action + other.action
         out.failing_stage = self.failing_stage + other.failing_stage
-        for name in ("types", "causes", "outcomes"):
+        for name in ("types", "causes", "stage_causes", "outcomes"):
             a, b = getattr(self, name), getattr(other, name)
             setattr(out, name, {g: a[g] + b[g] for g in GRASP_TYPES})
         out.go_hist = {g: self.go_hist[g] + other.go_hist[g] for g in GRASP_TYPES}
@@ -228,6 +233,7 @@ class LabelStats:
             "types": {g: {k: int(self.types[g][k]) for k in
                           VERDICTS + ("ik_feasible", "ik_infeasible", "grasps_tried")} for g in GRASP_TYPES},
             "causes": {g: _counter_dict(self.causes[g]) for g in GRASP_TYPES},
+            "stage_causes": {g: _counter_dict(self.stage_causes[g]) for g in GRASP_TYPES},
             "outcomes": {g: _counter_dict(self.outcomes[g]) for g in GRASP_TYPES},
             "go_ratio_hist": {"bins": GO_BINS, **{g: self.go_hist[g].tolist() for g in GRASP_TYPES}},
             "by_placement": {k: {v: int(c[v]) for v in VERDICTS} for k, c in sorted(self.by_placement.items())},
@@ -237,6 +243,22 @@ class LabelStats:
                         for k, m in self.maps.items()}},
             "planning_time": {"edges_s": TIME_EDGES.tolist(), **{v: times(v) for v in VERDICTS}},
         }
+
+
+_MP_OUTCOMES = frozenset({"approach", "motion_planning", "lift"})
+_COLLISION_OUTCOMES = frozenset({"eef_obstructed", "arm_collision", "self_collision"})
+
+
+def stage_cause(t: GraspTypeLabels) -> str:
+    """Cause of an infeasible type from its candidate outcomes (see ``stage_causes``)."""
+    if not t.ik_feasible:
+        return "IK"
+    seen = {k for k, n in t.outcomes.items() if n}
+    if seen & _MP_OUTCOMES:
+        return "Motion Planning"
+    if seen & _COLLISION_OUTCOMES:
+        return "Collision"
+    return "Unknown"
 
 
 def _derived_pairs(ic: list[list[Any]], n_grasps: int) -> list[tuple[str, int]]:
