@@ -34,7 +34,7 @@ def test_round_trip_is_byte_identical(grn_dir, tmp_path):
     r = CliRunner().invoke(main, ["import", str(g), "--out", str(tmp_path / "imp"), "--robot", "panda",
                                   "--shard-size", "2"])
     assert r.exit_code == 0, r.output
-    assert r.output.startswith(f"imported {g} into {tmp_path / 'imp'}: train: ")
+    assert r.stdout.startswith(f"imported {g} into {tmp_path / 'imp'}: train: ")
     r = CliRunner().invoke(main, ["export", str(tmp_path / "imp"), "--out", str(tmp_path / "g2")])
     assert r.exit_code == 0, r.output
     assert r.stdout.endswith("Dropped scenes: none\n")
@@ -106,8 +106,9 @@ def grn_copy(grn_dir, tmp_path):
 def _import_error(g, tmp_path):
     r = CliRunner().invoke(main, ["import", str(g), "--out", str(tmp_path / "o"), "--robot", "panda"])
     assert r.exit_code == 1
-    assert r.output.count("\n") == 1
-    return r.output
+    err = r.output[r.output.rindex("Error: "):]  # after any progress bar
+    assert err.count("\n") == 1 and err.endswith("\n")
+    return err
 
 
 @pytest.mark.parametrize("mutate, message", [

@@ -39,7 +39,7 @@ def test_merge_renumbers_and_keeps_labels(tmp_path):
     make_dataset(b, seed=2, n_scenes={"train": 3, "val": 2})
     r = _run("merge", a, b, "--out", tmp_path / "m")
     assert r.exit_code == 0, r.output
-    assert r.output == f"merged 2 datasets into {tmp_path / 'm'}: train 7, val 2, test 2 scenes\n"
+    assert r.stdout == f"merged 2 datasets into {tmp_path / 'm'}: train 7, val 2, test 2 scenes\n"
     m = _scenes(tmp_path / "m")
     assert [(s.split, s.scene_id, s.index) for s in m if s.split == "train"] == [
         ("train", f"scene_{i}", i) for i in range(7)]
@@ -90,35 +90,35 @@ def test_merge_refusals(tmp_path):
         make_dataset(tmp_path / name, seed=2, n_scenes={"train": 2}, **kw)
     r = _run("merge", a, tmp_path / "robot", "--out", tmp_path / "o")
     assert r.exit_code == 1
-    assert r.output == f"Error: incompatible datasets: scene robot 'panda' in {a} vs 'pr2_left' in {tmp_path / 'robot'}\n"
+    assert r.output.endswith(f"Error: incompatible datasets: scene robot 'panda' in {a} vs 'pr2_left' in {tmp_path / 'robot'}\n")
     r = _run("merge", a, tmp_path / "recipe", "--out", tmp_path / "o")
-    assert r.output == f"Error: incompatible datasets: recipe family 'demo' in {a} vs 'demo-b' in {tmp_path / 'recipe'}\n"
+    assert r.output.endswith(f"Error: incompatible datasets: recipe family 'demo' in {a} vs 'demo-b' in {tmp_path / 'recipe'}\n")
     r = _run("merge", a, tmp_path / "content", "--out", tmp_path / "o")
-    assert r.output == (f"Error: incompatible datasets: recipe 'demo' differs between {a} and "
+    assert r.output.endswith(f"Error: incompatible datasets: recipe 'demo' differs between {a} and "
                         f"{tmp_path / 'content'} (section 'placement')\n")
     r = _run("merge", a, tmp_path / "params", "--out", tmp_path / "o")
-    assert r.output == (f"Error: incompatible datasets: annotation params for 'panda' differ between {a} and "
+    assert r.output.endswith(f"Error: incompatible datasets: annotation params for 'panda' differ between {a} and "
                         f"{tmp_path / 'params'} ('budget_s')\n")
     # labelled robots differ: drop b's labels
     make_dataset(tmp_path / "nolab", seed=3, n_scenes={"train": 2})
     for p in (tmp_path / "nolab" / "labels" / "panda").iterdir():
         p.unlink()
     r = _run("merge", a, tmp_path / "nolab", "--out", tmp_path / "o")
-    assert r.output == f"Error: incompatible datasets: labelled robots [panda] in {a} vs [] in {tmp_path / 'nolab'}\n"
+    assert r.output.endswith(f"Error: incompatible datasets: labelled robots [panda] in {a} vs [] in {tmp_path / 'nolab'}\n")
     # a scene schema version from the future
     make_dataset(tmp_path / "v2", seed=4, n_scenes={"train": 2})
     p = layout.scene_shard_path(tmp_path / "v2", "train", 0)
     t = pq.read_table(p)
     pq.write_table(t.replace_schema_metadata({**t.schema.metadata, SCHEMA_VERSION_KEY: b"2"}), p)
     r = _run("merge", a, tmp_path / "v2", "--out", tmp_path / "o")
-    assert r.output == f"Error: incompatible datasets: scene schema grnfactory.scenes v1 in {a} vs v2 in {tmp_path / 'v2'}\n"
+    assert r.output.endswith(f"Error: incompatible datasets: scene schema grnfactory.scenes v1 in {a} vs v2 in {tmp_path / 'v2'}\n")
     # the same dataset twice: the same scenes twice
     r = _run("merge", a, a, "--out", tmp_path / "o")
-    assert r.output == (f"Error: incompatible datasets: {a}/train/scene_0 repeats {a}/train/scene_0 "
+    assert r.output.endswith(f"Error: incompatible datasets: {a}/train/scene_0 repeats {a}/train/scene_0 "
                         f"(recipe 'demo', seed {_scenes(a)[0].seed})\n")
     assert not (tmp_path / "o").exists()  # nothing half-written is left behind
     r = _run("merge", a, "--out", tmp_path / "o")
-    assert r.output == "Error: merge needs at least two datasets\n"
+    assert r.output.endswith("Error: merge needs at least two datasets\n")
 
 
 def test_split_fractions_determinism_and_labels(tmp_path):
@@ -126,7 +126,7 @@ def test_split_fractions_determinism_and_labels(tmp_path):
     r = _run("split", tmp_path / "d", "--out", tmp_path / "s1", "--fractions", "0.5,0.25,0.25", "--seed", 9,
              "--shard-size", 3)
     assert r.exit_code == 0, r.output
-    assert r.output == f"split {tmp_path / 'd'} into {tmp_path / 's1'}: train 10, val 5, test 5 scenes\n"
+    assert r.stdout == f"split {tmp_path / 'd'} into {tmp_path / 's1'}: train 10, val 5, test 5 scenes\n"
     assert _run("split", tmp_path / "d", "--out", tmp_path / "s2", "--fractions", "0.5,0.25,0.25", "--seed", 9,
                 "--shard-size", 3).exit_code == 0
     files1 = {p.relative_to(tmp_path / "s1"): p.read_bytes() for p in (tmp_path / "s1").rglob("*.parquet")}
@@ -168,4 +168,4 @@ def test_split_fractions_determinism_and_labels(tmp_path):
 def test_split_bad_fractions(tmp_path, fractions, message):
     make_dataset(tmp_path / "d", seed=5, n_scenes={"train": 2})
     r = _run("split", tmp_path / "d", "--out", tmp_path / "o", "--fractions", fractions, "--seed", 1)
-    assert r.exit_code == 1 and r.output == f"Error: --fractions {fractions!r}: {message}\n"
+    assert r.exit_code == 1 and r.output.endswith(f"Error: --fractions {fractions!r}: {message}\n")

@@ -141,12 +141,12 @@ def test_cli_errors(tmp_path):
     _hand_set(tmp_path / "d")
     r = CliRunner().invoke(main, ["stats", str(tmp_path / "d"), "--robot", "pr2_left"])
     assert r.exit_code == 1
-    assert r.output == f"Error: {tmp_path / 'd'}: no labels for robot 'pr2_left' (labelled: panda)\n"
+    assert r.output.endswith(f"Error: {tmp_path / 'd'}: no labels for robot 'pr2_left' (labelled: panda)\n")
     (tmp_path / "e").mkdir()
     r = CliRunner().invoke(main, ["stats", str(tmp_path / "e")])
-    assert r.output == f"Error: {tmp_path / 'e'}: no label shards (run grnfactory annotate first)\n"
+    assert r.output.endswith(f"Error: {tmp_path / 'e'}: no label shards (run grnfactory annotate first)\n")
     r = CliRunner().invoke(main, ["stats", str(tmp_path / "d"), "--split", "val"])
-    assert r.exit_code == 1 and r.output == f"Error: {tmp_path / 'd'}: no scene shards for split 'val'\n"
+    assert r.exit_code == 1 and r.output.endswith(f"Error: {tmp_path / 'd'}: no scene shards for split 'val'\n")
 
 
 def test_workers_give_identical_stats(tmp_path):

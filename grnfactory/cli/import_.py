@@ -20,6 +20,6 @@ def command(source: Path, out: Path, robot: str, recipe: str, shard_size: int) -
     """Import SOURCE ({train,val,test}_set folders) into a grnfactory dataset at OUT."""
     from grnfactory.toolkit.grn_import import import_grn
 
-    counts = import_grn(source, out, robot, recipe, shard_size)
+    counts = import_grn(source, out, robot, recipe, shard_size, show_progress=True)
     click.echo(f"imported {source} into {out}: " + "; ".join(
         f"{s}: {c['scenes']} scenes, {c['rows']} rows" for s, c in counts.items()))

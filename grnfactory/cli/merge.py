@@ -17,5 +17,5 @@ def command(directories: tuple[Path, ...], out: Path) -> None:
     """Merge DIRECTORIES (same schema versions, robot, recipe family and labelled robots) into OUT."""
     from grnfactory.toolkit.merge_split import merge_datasets
 
-    counts = merge_datasets(list(directories), out)
+    counts = merge_datasets(list(directories), out, show_progress=True)
     click.echo(f"merged {len(directories)} datasets into {out}: " + ", ".join(f"{s} {n}" for s, n in counts.items()) + " scenes")

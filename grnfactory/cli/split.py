@@ -20,5 +20,5 @@ def command(directory: Path, out: Path, fractions: str, seed: int, shard_size: i
     """Pool every scene of DIRECTORY and split it anew into OUT (labels follow their scenes)."""
     from grnfactory.toolkit.merge_split import parse_fractions, split_dataset
 
-    counts = split_dataset(directory, out, parse_fractions(fractions), seed, shard_size)
+    counts = split_dataset(directory, out, parse_fractions(fractions), seed, shard_size, show_progress=True)
     click.echo(f"split {directory} into {out}: " + ", ".join(f"{s} {n}" for s, n in counts.items()) + " scenes")

@@ -43,7 +43,7 @@ from grnfactory.labels import (
 from grnfactory.scene import BASE_ID, SCENE_ID, WORLD_FRAME, ObjectKind, Placement, Pose, Scene, SceneObject
 from grnfactory.toolkit.grn_export import planning_frame_transform, set_dir, transform_scene
 from grnfactory.toolkit.grn_format import GRN_COLUMNS, NO_IK_CAUSE, SELF_CAUSE
-from grnfactory.toolkit.io import staged_output
+from grnfactory.toolkit.io import progress, staged_output
 from grnfactory.toolkit.manifest import write_dataset_manifests
 
 ROOT_FRAMES = (WORLD_FRAME, "odom_combined")  # PR2 data uses odom_combined as its root
@@ -217,7 +217,7 @@ def row_to_annotation(path: Path, key: str, r: dict[str, Any], split: str, robot
 
 
 def import_grn(src: Path, out: Path, robot: str, recipe: str = "imported", shard_size: int = 1000,
-               transform: np.ndarray | None = None) -> dict[str, dict[str, int]]:
+               transform: np.ndarray | None = None, show_progress: bool = False) -> dict[str, dict[str, int]]:
     """Import ``src`` (``{split}_set/`` folders) into a new dataset ``out``; returns counts per split.
 
     Poses are brought back from the robot's planning frame into the scene frame (inverse of the
@@ -229,11 +229,11 @@ def import_grn(src: Path, out: Path, robot: str, recipe: str = "imported", shard
     T = planning_frame_transform(robot) if transform is None else np.asarray(transform, dtype=np.float64)
     T_inv = np.linalg.inv(T) if not np.array_equal(T, np.eye(4)) else T
     with staged_output(Path(out)) as tmp:
-        return _import_into(src, tmp, robot, recipe, shard_size, T_inv)
+        return _import_into(src, tmp, robot, recipe, shard_size, T_inv, show_progress)
 
 
 def _import_into(src: Path, out: Path, robot: str, recipe: str, shard_size: int,
-                 T_inv: np.ndarray) -> dict[str, dict[str, int]]:
+                 T_inv: np.ndarray, show_progress: bool) -> dict[str, dict[str, int]]:
     counts: dict[str, dict[str, int]] = {}
     for split in layout.SPLITS:
         sd = set_dir(src, split)
@@ -253,7 +253,7 @@ def _import_into(src: Path, out: Path, robot: str, recipe: str, shard_size: int,
                 raise DatasetError(f"{table}: row {rs[0][0]}: scene file {sid}.json is missing in {sd / 'scenes'}")
         scenes, anns = [], []
         shard = 0
-        for p in files:
+        for p in progress(files, f"import {split}", "scene", show_progress):
             scene = read_grn_scene(p, split, recipe, robot, placements.get(p.stem, {}))
             for key, r in by_scene.get(p.stem, []):
                 try:

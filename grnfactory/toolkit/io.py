@@ -13,7 +13,7 @@ import os
 import shutil
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Iterable, Iterator, TypeVar
 
 import pyarrow as pa
 
@@ -22,6 +22,8 @@ from grnfactory.dataset.shards import read_shard
 from grnfactory.errors import DatasetError
 from grnfactory.labels import ObjectAnnotation
 from grnfactory.scene import Scene
+
+T = TypeVar("T")
 
 
 def _nested_nulls(arr: pa.Array, typ: pa.DataType) -> int:
@@ -171,3 +173,15 @@ def staged_output(out: Path) -> Iterator[Path]:
     if out.exists():
         out.rmdir()
     os.replace(tmp, out)
+
+
+def progress(items: Iterable[T], desc: str, unit: str, enabled: bool, total: int | None = None) -> Iterator[T]:
+    """``items`` with a tqdm bar on stderr, closed whatever happens (an error line then starts clean)."""
+    from tqdm import tqdm
+
+    if total is None and hasattr(items, "__len__"):
+        total = len(items)  # type: ignore[arg-type]
+    with tqdm(total=total, desc=desc, unit=unit, disable=not enabled) as bar:
+        for item in items:
+            yield item
+            bar.update()

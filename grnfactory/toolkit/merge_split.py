@@ -31,7 +31,7 @@ from grnfactory.dataset.scenes_io import scene_shard_paths, write_scene_shard
 from grnfactory.errors import DatasetError
 from grnfactory.labels import ObjectAnnotation
 from grnfactory.scene import Scene
-from grnfactory.toolkit.io import read_labels_checked, read_scenes_checked, staged_output
+from grnfactory.toolkit.io import progress, read_labels_checked, read_scenes_checked, staged_output
 from grnfactory.toolkit.manifest import (
     generate_manifest,
     incompatibility,
@@ -65,7 +65,7 @@ def _templates(root: Path, robots: tuple[str, ...]) -> dict[str, tuple[int, dict
     return {r: (scenes_per_label_shard(root, r), labels_manifest(root, r)) for r in robots}
 
 
-def merge_datasets(inputs: list[Path], out: Path) -> dict[str, int]:
+def merge_datasets(inputs: list[Path], out: Path, show_progress: bool = False) -> dict[str, int]:
     """Merge ``inputs`` (in order) into ``out``; returns scenes per split."""
     inputs = [Path(d) for d in inputs]
     out = Path(out)
@@ -78,14 +78,15 @@ def merge_datasets(inputs: list[Path], out: Path) -> dict[str, int]:
         if why:
             raise DatasetError(f"incompatible datasets: {why}")
     with staged_output(out) as tmp:
-        counts, offsets = _merge_into(inputs, tmp, sigs[0].label_robots)
+        counts, offsets = _merge_into(inputs, tmp, sigs[0].label_robots, show_progress)
         write_dataset_manifests(tmp, "grnfactory merge", generate_manifest(inputs[0]),
                                 _templates(inputs[0], sigs[0].label_robots),
                                 {"inputs": [{"source": str(d), "scene_offsets": o} for d, o in zip(inputs, offsets)]})
     return counts
 
 
-def _merge_into(inputs: list[Path], out: Path, label_robots: tuple[str, ...]) -> tuple[dict[str, int], list[dict]]:
+def _merge_into(inputs: list[Path], out: Path, label_robots: tuple[str, ...],
+                show_progress: bool) -> tuple[dict[str, int], list[dict]]:
     seen: dict[tuple[str, int], str] = {}
     n_out = {s: 0 for s in layout.SPLITS}
     offsets: list[dict[str, int]] = [{} for _ in inputs]
@@ -96,7 +97,7 @@ def _merge_into(inputs: list[Path], out: Path, label_robots: tuple[str, ...]) ->
         for j, d in enumerate(inputs):
             offsets[j][split] = n_out[split]
             rename: dict[str, int] = {}
-            for p in scene_shard_paths(d, split):
+            for p in progress(scene_shard_paths(d, split), f"merge {d.name}/{split}", "shard", show_progress):
                 scenes = []
                 for sc in read_scenes_checked(p):
                     if sc.seed >= 0:
@@ -148,7 +149,7 @@ def split_assignment(n: int, fractions: tuple[float, float, float], seed: int) -
 
 
 def split_dataset(root: Path, out: Path, fractions: tuple[float, float, float], seed: int,
-                  shard_size: int = 1000) -> dict[str, int]:
+                  shard_size: int = 1000, show_progress: bool = False) -> dict[str, int]:
     """Re-split ``root`` into ``out`` (``shard_size`` scenes per scene shard); returns scenes per split."""
     root, out = Path(root), Path(out)
     _check_out(out, [root])
@@ -156,7 +157,7 @@ def split_dataset(root: Path, out: Path, fractions: tuple[float, float, float], 
         raise DatasetError("shard size must be >= 1")
     sig = signature(root)
     with staged_output(out) as tmp:
-        counts = _split_into(root, tmp, fractions, seed, shard_size, sig.label_robots)
+        counts = _split_into(root, tmp, fractions, seed, shard_size, sig.label_robots, show_progress)
         gm = generate_manifest(root)
         if gm is not None:
             gm = {**gm, "shard_size": shard_size}
@@ -166,7 +167,7 @@ def split_dataset(root: Path, out: Path, fractions: tuple[float, float, float], 
 
 
 def _split_into(root: Path, out: Path, fractions: tuple[float, float, float], seed: int, shard_size: int,
-                label_robots: tuple[str, ...]) -> dict[str, int]:
+                label_robots: tuple[str, ...], show_progress: bool) -> dict[str, int]:
     paths = scene_shard_paths(root)
     n = sum(pq.read_metadata(p).num_rows for p in paths)
     assign = split_assignment(n, fractions, seed)
@@ -175,7 +176,7 @@ def _split_into(root: Path, out: Path, fractions: tuple[float, float, float], se
     count = {s: 0 for s in layout.SPLITS}
     shard = {s: 0 for s in layout.SPLITS}
     i = 0
-    for p in paths:
+    for p in progress(paths, "split scenes", "shard", show_progress):
         for sc in read_scenes_checked(p):
             new_split = assign[i]
             i += 1
@@ -195,7 +196,7 @@ def _split_into(root: Path, out: Path, fractions: tuple[float, float, float], se
         c = scenes_per_label_shard(root, robot)
         rows: dict[str, dict[int, list[_Row]]] = {s: {} for s in layout.SPLITS}
         order = 0
-        for p in label_shard_paths(root, robot):
+        for p in progress(label_shard_paths(root, robot), f"split labels {robot}", "shard", show_progress):
             for a in read_labels_checked(p):
                 key = (a.split, a.scene_id)
                 if key not in mapping:
