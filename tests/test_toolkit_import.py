@@ -120,6 +120,8 @@ def _import_error(g, tmp_path):
      "row 0: column 'Front_IC' must be a list of [cause, count] with 0 < count <= Nb_Front_grasps, got [[\"no_ik\"]]"),
     (lambda d: d["scene_id"].__setitem__("0", "room_1"), "row 0: column 'scene_id' must be of the form scene_<int>, got \"room_1\""),
     (lambda d: d["feasibility"].__setitem__("0", 1 - d["feasibility"]["0"]), "row 0: column 'feasibility' is"),
+    (lambda d: d["object_id"].__setitem__("1", d["object_id"]["0"]) or d["scene_id"].__setitem__("1", d["scene_id"]["0"]),
+     "row 1: a second row for "),
 ])
 def test_malformed_table(grn_copy, tmp_path, mutate, message):
     p = _mutate_table(grn_copy, mutate)

@@ -188,7 +188,7 @@ def _export_into(root: Path, out: Path, robot: str, undecided: str, T: np.ndarra
                 # plain writes: the whole output is staged and renamed into place when complete
                 (sdir / f"{scene.scene_id}.json").write_text(json.dumps(ts.to_grn_json(), separators=(",", ":")) + "\n")
                 for o, a in zip(ts.movable, anns):
-                    rows.append(annotation_row(a, o, o.abs_pose.as_tuple(), undecided == "infeasible"))
+                    rows.append(annotation_row(a, o, o.abs_pose.as_tuple()))
                 counts["scenes"] += 1
         (set_dir(out, split) / "data").mkdir(parents=True, exist_ok=True)
         (set_dir(out, split) / "data" / "data_annotated.json").write_bytes(rows_to_column_json(rows))

@@ -66,12 +66,11 @@ def export_failing_stage(a: ObjectAnnotation) -> str:
     return a.failing_stage
 
 
-def annotation_row(a: ObjectAnnotation, obj: SceneObject, abs_pose: tuple[float, float, float, float],
-                   treat_undecided_infeasible: bool = False) -> dict[str, Any]:
+def annotation_row(a: ObjectAnnotation, obj: SceneObject, abs_pose: tuple[float, float, float, float]) -> dict[str, Any]:
     """The 26-column row of one ok annotation; ``abs_pose`` = (x, y, z, yaw) in the export frame.
 
-    With ``treat_undecided_infeasible`` an undecided type is exported F = 0 (it is anyway: F counts
-    only feasible candidates); callers that drop undecided labels never pass one here.
+    An undecided type is written F = 0 (F counts only feasible candidates): callers decide whether
+    undecided labels are exported at all (``export --undecided``).
     """
     row: dict[str, Any] = {
         "scene_id": a.scene_id,

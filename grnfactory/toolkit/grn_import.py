@@ -244,6 +244,8 @@ def _import_into(src: Path, out: Path, robot: str, recipe: str, shard_size: int,
         placements: dict[str, dict[str, str]] = {}
         by_scene: dict[str, list[tuple[str, dict[str, Any]]]] = {}
         for i, r in enumerate(rows):
+            if r["object_id"] in placements.get(r["scene_id"], {}):
+                raise DatasetError(f"{table}: row {i}: a second row for {r['scene_id']}/{r['object_id']}")
             placements.setdefault(r["scene_id"], {})[r["object_id"]] = r["generation_type"]
             by_scene.setdefault(r["scene_id"], []).append((str(i), r))
         files = sorted((sd / "scenes").glob("scene_*.json"), key=lambda p: int(p.stem.split("_")[1]))
