@@ -22,5 +22,5 @@ def command(directory: Path, fmt: str, out: Path, robot: str | None, undecided: 
     """Export DIRECTORY to OUT. Scenes with an error or unlabelled object are dropped and counted."""
     from grnfactory.toolkit.grn_export import export_grn
 
-    report = export_grn(directory, out, robot, undecided, progress=True)
+    report = export_grn(directory, out, robot, undecided, show_progress=True)
     click.echo(f"exported {report.robot} labels to {out}: {report.summary()}")

@@ -26,7 +26,7 @@ def command(directory: Path, robot: str | None, split: str | None, as_json: bool
     from grnfactory.toolkit.report import format_table
     from grnfactory.toolkit.stats import dataset_stats
 
-    robot, st = dataset_stats(directory, robot, split, progress=not as_json, workers=workers)
+    robot, st = dataset_stats(directory, robot, split, show_progress=not as_json, workers=workers)
     d = {"dataset": str(directory), "robot": robot, "split": split or "all", **st.to_dict()}
     if as_json:
         click.echo(json.dumps(d))

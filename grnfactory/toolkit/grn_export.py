@@ -24,9 +24,9 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -35,7 +35,9 @@ from grnfactory.errors import DatasetError
 from grnfactory.labels import ObjectAnnotation
 from grnfactory.scene import Pose, Scene, SceneObject
 from grnfactory.toolkit.grn_format import GRN_COLUMNS, annotation_row
+from grnfactory.dataset.scenes_io import scene_shard_paths
 from grnfactory.toolkit.io import iter_label_shards, iter_scene_shards, resolve_robot, staged_output
+from grnfactory.toolkit.io import progress as progress_bar
 
 UNDECIDED_POLICIES = ("drop", "infeasible")
 
@@ -115,14 +117,6 @@ class ExportReport:
         return "; ".join(parts) + (f". Dropped scenes: {why}" if why else ". Dropped scenes: none")
 
 
-def _closing(bar: Any, items: Iterator[Any]) -> Iterator[Any]:
-    """Yield ``items`` ticking ``bar``; close the bar whatever happens, so an error line starts clean."""
-    with bar:
-        for item in items:
-            yield item
-            bar.update()
-
-
 def _has_undecided(a: ObjectAnnotation) -> bool:
     return a.action_undecided or any(t.undecided for t in a.types)
 
@@ -134,7 +128,7 @@ def rows_to_column_json(rows: list[dict[str, Any]]) -> bytes:
 
 
 def export_grn(root: Path, out: Path, robot: str | None = None, undecided: str = "drop",
-               transform: np.ndarray | None = None, progress: bool = False) -> ExportReport:
+               transform: np.ndarray | None = None, show_progress: bool = False) -> ExportReport:
     """Export dataset ``root`` (labels of ``robot``) into the published layout under ``out``.
 
     ``transform`` overrides the robot's planning-frame transform (tests). Refuses to write into a
@@ -146,12 +140,10 @@ def export_grn(root: Path, out: Path, robot: str | None = None, undecided: str =
     robot = resolve_robot(root, robot)
     T = planning_frame_transform(robot) if transform is None else np.asarray(transform, dtype=np.float64)
     with staged_output(Path(out)) as tmp:
-        return _export_into(root, tmp, robot, undecided, T, progress)
+        return _export_into(root, tmp, robot, undecided, T, show_progress)
 
 
-def _export_into(root: Path, out: Path, robot: str, undecided: str, T: np.ndarray, progress: bool) -> ExportReport:
-    from tqdm import tqdm
-
+def _export_into(root: Path, out: Path, robot: str, undecided: str, T: np.ndarray, show_progress: bool) -> ExportReport:
     report = ExportReport(robot)
     for split in layout.SPLITS:
         if not any(layout.scenes_dir(root, split).glob("scenes-*.parquet")):
@@ -160,14 +152,14 @@ def _export_into(root: Path, out: Path, robot: str, undecided: str, T: np.ndarra
         labels: dict[tuple[str, str], ObjectAnnotation] = {}
         for _, anns in iter_label_shards(root, robot, split):
             for a in anns:
-                labels[(a.scene_id, a.object_id)] = a
+                labels[(a.scene_id, a.object_id)] = replace(a, trajectory=None)
         counts = {"scenes": 0, "rows": 0, "dropped_error": 0, "dropped_undecided": 0, "dropped_unlabelled": 0}
         rows: list[dict[str, Any]] = []
         sdir = set_dir(out, split) / "scenes"
         sdir.mkdir(parents=True, exist_ok=True)
         seen: set[str] = set()
-        bar = tqdm(desc=f"export {split}", unit="shard", disable=not progress)
-        for _, scenes in _closing(bar, iter_scene_shards(root, split)):
+        for _, scenes in progress_bar(iter_scene_shards(root, split), f"export {split}", "shard", show_progress,
+                                      total=len(scene_shard_paths(root, split))):
             for scene in scenes:
                 if scene.scene_id in seen:
                     raise DatasetError(f"{root}: scene id {scene.scene_id} appears twice in split {split!r}")

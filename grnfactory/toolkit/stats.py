@@ -311,7 +311,7 @@ def _label_keys(path: Path) -> list[tuple[str, str, str]]:
 
 
 def dataset_stats(root: Path, robot: str | None = None, split: str | None = None,
-                  progress: bool = False, workers: int = 1) -> tuple[str, LabelStats]:
+                  show_progress: bool = False, workers: int = 1) -> tuple[str, LabelStats]:
     """(robot, statistics) of a dataset directory, streamed one shard at a time.
 
     Scenes are read first into the small per-object :class:`ObjectInfo` index, then each label shard
@@ -343,7 +343,7 @@ def dataset_stats(root: Path, robot: str | None = None, split: str | None = None
     total = LabelStats()
     try:
         # the bar is a context manager so that an error line never lands on a half-drawn bar
-        with tqdm(total=len(scene_paths) + len(paths), desc="stats", unit="shard", disable=not progress) as bar:
+        with tqdm(total=len(scene_paths) + len(paths), desc="stats", unit="shard", disable=not show_progress) as bar:
             infos: dict[tuple[str, str, str], ObjectInfo] = {}
             for part in mapper(_shard_infos, scene_paths):
                 infos.update(part)
