@@ -155,3 +155,18 @@ def test_workers_give_identical_stats(tmp_path):
     two = CliRunner().invoke(main, ["stats", str(tmp_path), "--json", "-j", "2"])
     assert one.exit_code == two.exit_code == 0
     assert one.stdout == two.stdout and json.loads(one.stdout)["rows"] == 26
+
+
+def test_json_round_trip_merges(tmp_path):
+    from grnfactory.toolkit.stats import stats_from_dict
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    make_dataset(a, seed=1, n_scenes={"train": 4, "test": 2})
+    make_dataset(b, seed=2, n_scenes={"train": 3})
+    sa, sb = dataset_stats(a)[1], dataset_stats(b)[1]
+    back = stats_from_dict(json.loads(json.dumps(sa.to_dict())))
+    assert back == sa and back.merge(stats_from_dict(sb.to_dict())) == sa.merge(sb)
+    d = sa.to_dict()
+    d["go_ratio_hist"]["bins"] = 10
+    with pytest.raises(Exception, match="binned differently"):
+        stats_from_dict(d)

@@ -261,6 +261,44 @@ def stage_cause(t: GraspTypeLabels) -> str:
     return "Unknown"
 
 
+def stats_from_dict(d: dict[str, Any]) -> LabelStats:
+    """Inverse of :meth:`LabelStats.to_dict` (e.g. to merge ``stats --json`` outputs of several sets).
+
+    Raises DatasetError if the bins differ from this grnfactory's (then the histograms do not add).
+    """
+    from grnfactory.errors import DatasetError
+
+    try:
+        if (d["go_ratio_hist"]["bins"] != GO_BINS or d["maps"]["range_m"] != MAP_RANGE or d["maps"]["bin_m"] != MAP_BIN
+                or d["planning_time"]["edges_s"] != TIME_EDGES.tolist()):
+            raise DatasetError("statistics were binned differently; they cannot be merged exactly")
+        st = LabelStats(rows=int(d["rows"]), ok=int(d["ok"]), error=int(d["error"]),
+                        missing_scene=int(d["missing_scene"]))
+        st.action = Counter(d["action"])
+        st.failing_stage = Counter(d["failing_stage"])
+        for g in GRASP_TYPES:
+            st.types[g] = Counter(d["types"][g])
+            st.causes[g] = Counter(d["causes"][g])
+            st.stage_causes[g] = Counter(d["stage_causes"][g])
+            st.outcomes[g] = Counter(d["outcomes"][g])
+            st.go_hist[g] = np.array(d["go_ratio_hist"][g], dtype=np.int64)
+        st.by_placement = {k: Counter(v) for k, v in d["by_placement"].items()}
+        st.by_support = {k: Counter(v) for k, v in d["by_support"].items()}
+        st.map_outside = int(d["maps"]["outside"])
+        for k in st.maps:
+            for i, j, n in d["maps"][k]:
+                st.maps[k][i, j] = n
+        for v in VERDICTS:
+            t = d["planning_time"][v]
+            st.time_hist[v] = np.array(t["hist"], dtype=np.int64)
+            st.time_sum[v] = Fraction(t["sum_exact"])
+            st.time_min[v] = math.inf if t["min_s"] is None else float(t["min_s"])
+            st.time_max[v] = -math.inf if t["max_s"] is None else float(t["max_s"])
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise DatasetError(f"not a grnfactory stats JSON ({type(exc).__name__}: {exc})") from None
+    return st
+
+
 def _derived_pairs(ic: list[list[Any]], n_grasps: int) -> list[tuple[str, int]]:
     """The (obstructor, count) pairs the published derivation keeps (stops at an all-no_ik entry)."""
     out = []
