@@ -14,6 +14,7 @@ from grnfactory.dataset.shards import SCHEMA_VERSION_KEY
 from grnfactory.toolkit.io import iter_label_shards, iter_scene_shards
 from grnfactory.toolkit.merge_split import split_assignment
 from grnfactory.generate.validate import validate_dataset
+from grnfactory.recipes import load_recipe
 from toolkit_fixtures import make_dataset
 
 
@@ -82,8 +83,8 @@ def test_merge_refusals(tmp_path):
     cases = {
         "robot": dict(robot="pr2_left"),
         "recipe": dict(recipe="demo-b"),
-        "content": dict(recipe_changes={"placement": {"random": 1.0, "proximity": 0.0, "underneath": 0.0,
-                                                      "proximity_gap": [0.01, 0.05]}}),
+        "content": dict(recipe_changes={"placement": {**load_recipe("demo").to_dict()["placement"],
+                                                      "random": 1.0, "proximity": 0.0, "underneath": 0.0}}),
         "params": dict(params={"planner": "bitrrt", "budget_s": 5.0}),
     }
     for name, kw in cases.items():
