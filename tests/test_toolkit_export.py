@@ -200,7 +200,15 @@ def test_robot_frame_hook(tmp_path):
     else:
         from grnfactory.robots import get_robot
 
-        assert np.array_equal(planning_frame_transform("pr2_right"), get_robot("pr2_right").scene_to_planning_frame)
+        T = get_robot("pr2_right").scene_to_planning_frame
+        assert np.array_equal(planning_frame_transform("pr2_right"), T) and not np.array_equal(T, np.eye(4))
+        assert res.exit_code == 0, res.output
+        for _, sh in iter_scene_shards(root):
+            for s in sh:
+                objs = json.loads((tmp_path / "o" / "test_set" / "scenes" / f"{s.scene_id}.json").read_text())["objects"]
+                for o in s.objects:
+                    p = T @ np.array([o.abs_pose.x, o.abs_pose.y, o.abs_pose.z, 1.0])
+                    assert objs[o.id]["abs_pose"][:3] == pytest.approx(p[:3].tolist(), abs=1e-12)
 
 
 def test_refuses_non_empty_out(exported):
