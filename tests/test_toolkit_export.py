@@ -192,7 +192,7 @@ def test_robot_frame_hook(tmp_path):
     assert np.array_equal(planning_frame_transform("panda"), np.eye(4))
     root = tmp_path / "d"
     make_dataset(root, seed=4, n_scenes={"test": 2}, robot="pr2_right", error_rate=0.0)
-    res = CliRunner().invoke(main, ["export", str(root), "--out", str(tmp_path / "o")])
+    res = CliRunner().invoke(main, ["export", str(root), "--out", str(tmp_path / "o"), "--undecided", "infeasible"])
     if importlib.util.find_spec("grnfactory.robots") is None:
         assert res.exit_code == 1
         assert res.output.endswith("Error: cannot export for robot 'pr2_right': its planning frame needs "
