@@ -19,7 +19,10 @@ from grnfactory.cli.common import handle_errors
               help="Scenes with planner-timeout-only labels: drop them, or export those labels as infeasible.")
 @handle_errors
 def command(directory: Path, fmt: str, out: Path, robot: str | None, undecided: str) -> None:
-    """Export DIRECTORY to OUT. Scenes with an error or unlabelled object are dropped and counted."""
+    """Export DIRECTORY to OUT. Scenes with an error or unlabelled object are dropped and counted.
+
+    Example: grnfactory export data/p4 --format grn --out grn/panda_3d_4
+    """
     from grnfactory.toolkit.grn_export import export_grn
 
     report = export_grn(directory, out, robot, undecided, show_progress=True)

@@ -17,7 +17,10 @@ from grnfactory.cli.common import handle_errors
 @click.option("--shard-size", type=click.IntRange(min=1), default=1000, show_default=True, help="Scenes per shard.")
 @handle_errors
 def command(source: Path, out: Path, robot: str, recipe: str, shard_size: int) -> None:
-    """Import SOURCE ({train,val,test}_set folders) into a grnfactory dataset at OUT."""
+    """Import SOURCE ({train,val,test}_set folders) into a grnfactory dataset at OUT.
+
+    Example: grnfactory import grn/panda_3d_4 --out data/p4-imported --robot panda
+    """
     from grnfactory.toolkit.grn_import import import_grn
 
     counts = import_grn(source, out, robot, recipe, shard_size, show_progress=True)

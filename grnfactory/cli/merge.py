@@ -14,7 +14,10 @@ from grnfactory.cli.common import handle_errors
 @click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path), help="New dataset directory.")
 @handle_errors
 def command(directories: tuple[Path, ...], out: Path) -> None:
-    """Merge DIRECTORIES (same schema versions, robot, recipe family and labelled robots) into OUT."""
+    """Merge DIRECTORIES (same schema versions, robot, recipe family and labelled robots) into OUT.
+
+    Example: grnfactory merge data/p4-a data/p4-b --out data/p4-ab
+    """
     from grnfactory.toolkit.merge_split import merge_datasets
 
     counts = merge_datasets(list(directories), out, show_progress=True)

@@ -17,7 +17,10 @@ from grnfactory.cli.common import handle_errors
 @click.option("--shard-size", type=click.IntRange(min=1), default=1000, show_default=True, help="Scenes per shard.")
 @handle_errors
 def command(directory: Path, out: Path, fractions: str, seed: int, shard_size: int) -> None:
-    """Pool every scene of DIRECTORY and split it anew into OUT (labels follow their scenes)."""
+    """Pool every scene of DIRECTORY and split it anew into OUT (labels follow their scenes).
+
+    Example: grnfactory split data/p4 --out data/p4-resplit --fractions 0.7,0.1,0.2 --seed 0
+    """
     from grnfactory.toolkit.merge_split import parse_fractions, split_dataset
 
     counts = split_dataset(directory, out, parse_fractions(fractions), seed, shard_size, show_progress=True)

@@ -22,7 +22,10 @@ from grnfactory.dataset.layout import SPLITS
 @handle_errors
 def command(directory: Path, robot: str | None, split: str | None, as_json: bool, plots: Path | None,
             workers: int) -> None:
-    """Label statistics of DIRECTORY (paper Figs. 5-6 and more), streamed shard by shard."""
+    """Label statistics of DIRECTORY (paper Figs. 5-6 and more), streamed shard by shard.
+
+    Example: grnfactory stats data/p4 --plots docs/stats
+    """
     from grnfactory.toolkit.report import format_table
     from grnfactory.toolkit.stats import dataset_stats
 
