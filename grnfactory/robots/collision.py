@@ -75,12 +75,17 @@ class SphereModel:
     s_frame: np.ndarray  # [S] moving-frame index (dof = root)
     s_local: np.ndarray  # [S,3] centre in the moving frame
     s_rad: np.ndarray
+    s_tfirst: np.ndarray  # [S] first triangle of the sphere in ``tri``
+    s_tcount: np.ndarray  # [S]
+    tri: np.ndarray  # [T,3,3] collision triangles in the sphere's moving frame
+    tc: np.ndarray  # [T,3] triangle bounding-sphere centres (moving frame)
+    tr: np.ndarray  # [T] their radii
     l_bc: np.ndarray
     l_br: np.ndarray
     l_frame: np.ndarray
     link_spheres: tuple[np.ndarray, ...]  # per link [k,4] in the link frame
+    link_tris: tuple[tuple[np.ndarray, ...], ...]  # per link, per sphere: triangles [t,3,3] in the link frame
     pairs: np.ndarray  # [P,2] self-collision link pairs (moving relative to each other)
-    const_self: bool  # a rigid pair is in collision in every configuration
 
 
 @functools.lru_cache(maxsize=None)
@@ -91,8 +96,15 @@ def sphere_model(robot: Robot) -> SphereModel:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         raise RobotError(f"cannot read sphere model {path}: {exc}") from None
+    tri_path = SPHERE_DIR / robot.sphere_file.replace(".json", "_triangles.npz")
+    try:
+        tri_data = np.load(tri_path)
+    except OSError as exc:
+        raise RobotError(f"cannot read collision triangles {tri_path}: {exc}") from None
     tree = robot.tree
     links, l_first, l_count, s_frame, s_local, s_rad, l_bc, l_br, l_frame, per_link = [], [], [], [], [], [], [], [], [], []
+    s_tfirst, s_tcount, tris, per_link_tris = [], [], [], []
+    n_tri = 0
     for link in tree.link_names:  # topological order
         if link not in data["links"]:
             continue
@@ -113,14 +125,31 @@ def sphere_model(robot: Robot) -> SphereModel:
         l_frame.append(frame)
         links.append(link)
         per_link.append(sp)
-    # self-collision pairs
+        V = tri_data[f"{link}/vertices"]
+        Fc = tri_data[f"{link}/faces"]
+        ptr = tri_data[f"{link}/sphere_ptr"]
+        sf = tri_data[f"{link}/sphere_faces"]
+        if len(ptr) != len(sp) + 1:
+            raise RobotError(f"{tri_path}: {link} has {len(ptr) - 1} triangle lists for {len(sp)} spheres")
+        Vf = V @ off[:3, :3].T + off[:3, 3]  # vertices in the moving frame
+        lt = []
+        for k in range(len(sp)):
+            faces = sf[ptr[k]:ptr[k + 1]]
+            s_tfirst.append(n_tri)
+            s_tcount.append(len(faces))
+            n_tri += len(faces)
+            tris.append(Vf[Fc[faces]])
+            lt.append(V[Fc[faces]])
+        per_link_tris.append(tuple(lt))
+    # self-collision pairs; pairs hanging from the same moving frame keep a fixed relative pose
+    # (e.g. the frozen arm's links for the other arm) and are not checked by either checker.
     pairs = []
-    const_pairs = []
     for i in range(len(links)):
         for j in range(i + 1, len(links)):
             if frozenset((links[i], links[j])) in robot.self_collision_disabled:
                 continue
-            (pairs if l_frame[i] != l_frame[j] else const_pairs).append((i, j))
+            if l_frame[i] != l_frame[j]:
+                pairs.append((i, j))
     model = SphereModel(
         links=tuple(links),
         link_index=np.array([tree.link_index[l] for l in links], dtype=np.int64),
@@ -129,24 +158,18 @@ def sphere_model(robot: Robot) -> SphereModel:
         s_frame=np.array(s_frame, dtype=np.int64),
         s_local=np.array(s_local, dtype=np.float64).reshape(-1, 3),
         s_rad=np.array(s_rad, dtype=np.float64),
+        s_tfirst=np.array(s_tfirst, dtype=np.int64),
+        s_tcount=np.array(s_tcount, dtype=np.int64),
+        tri=np.concatenate(tris).astype(np.float64),
+        tc=np.concatenate(tris).mean(axis=1),
+        tr=np.linalg.norm(np.concatenate(tris) - np.concatenate(tris).mean(axis=1)[:, None], axis=2).max(axis=1) + 1e-9,
         l_bc=np.array(l_bc, dtype=np.float64),
         l_br=np.array(l_br, dtype=np.float64),
         l_frame=np.array(l_frame, dtype=np.int64),
         link_spheres=tuple(per_link),
+        link_tris=tuple(per_link_tris),
         pairs=np.array(pairs, dtype=np.int64).reshape(-1, 2),
-        const_self=False,
     )
-    if const_pairs:
-        from grnfactory.robots._sphere_kernels import check_spheres
-
-        F = tree.frames(robot.home[None])
-        out_obj = np.zeros((1, 0), dtype=np.bool_)
-        out_self = np.zeros(1, dtype=np.bool_)
-        check_spheres(F, model.s_frame, model.s_local, model.s_rad, model.l_first, model.l_count, model.l_bc,
-                      model.l_br, model.l_frame, np.zeros((len(links), 0), dtype=np.bool_), np.zeros((0, 3)),
-                      np.zeros((0, 3, 3)), np.zeros((0, 3)), np.array(const_pairs, dtype=np.int64), out_obj, out_self)
-        if out_self[0]:
-            object.__setattr__(model, "const_self", True)
     return model
 
 
@@ -186,9 +209,10 @@ class CollisionWorld:
         scene: its scene (robot scene frame).
     """
 
-    def __init__(self, robot: Robot, scene: Scene) -> None:
+    def __init__(self, robot: Robot, scene: Scene, narrow_phase: bool = True) -> None:
         from grnfactory.robots import _sphere_kernels
 
+        self.narrow_phase = bool(narrow_phase)
         self._k = _sphere_kernels
         self.robot = robot
         self.scene = scene
@@ -214,12 +238,19 @@ class CollisionWorld:
         Tt = robot.tcp_pose(robot.home[None])[0]
         inv = np.linalg.inv(Tt)
         hs_local, hs_rad, hl_first, hl_count, hl_bc, hl_br, self._hand_links = [], [], [], [], [], [], []
+        ht_first, ht_count, h_tris = [], [], []
+        n_t = 0
         for i, link in enumerate(self.model.links):
             if not self._hand_rows[i]:
                 continue
             sp = self.model.link_spheres[i]
             M = inv @ Ph[i]
             c = sp[:, :3] @ M[:3, :3].T + M[:3, 3]
+            for tri in self.model.link_tris[i]:
+                ht_first.append(n_t)
+                ht_count.append(len(tri))
+                n_t += len(tri)
+                h_tris.append(tri @ M[:3, :3].T + M[:3, 3])
             hl_first.append(len(hs_rad))
             hl_count.append(len(sp))
             hs_local.extend(c.tolist())
@@ -230,6 +261,7 @@ class CollisionWorld:
             self._hand_links.append(link)
         self._hand = (
             np.zeros(len(hs_rad), dtype=np.int64), np.array(hs_local).reshape(-1, 3), np.array(hs_rad),
+            np.array(ht_first, dtype=np.int64), np.array(ht_count, dtype=np.int64), np.concatenate(h_tris),
             np.array(hl_first, dtype=np.int64), np.array(hl_count, dtype=np.int64), np.array(hl_bc).reshape(-1, 3),
             np.array(hl_br), np.zeros(len(hl_first), dtype=np.int64),
         )
@@ -254,10 +286,9 @@ class CollisionWorld:
         B, N = len(q), len(self.object_ids)
         out_obj = np.zeros((B, N), dtype=np.bool_)
         out_self = np.zeros(B, dtype=np.bool_)
-        self._k.check_spheres(F, m.s_frame, m.s_local, m.s_rad, m.l_first, m.l_count, m.l_bc, m.l_br, m.l_frame,
-                              self._allowed_for(allow_touch), self.box_c, self.box_R, self.box_h, m.pairs, out_obj, out_self)
-        if m.const_self:
-            out_self[:] = True
+        self._k.check_spheres(F, m.s_frame, m.s_local, m.s_rad, m.s_tfirst, m.s_tcount, m.tri, m.tc, m.tr, m.l_first, m.l_count,
+                              m.l_bc, m.l_br, m.l_frame, self._allowed_for(allow_touch), self.box_c, self.box_R,
+                              self.box_h, m.pairs, self.narrow_phase, out_obj, out_self)
         if attached is not None:
             a_obj, a_self = self._check_attached(q, F, attached)
             out_obj |= a_obj
@@ -295,7 +326,9 @@ class CollisionWorld:
                     allowed[i, k] = False
         out_obj = np.zeros((B, N), dtype=np.bool_)
         out_self = np.zeros(B, dtype=np.bool_)
-        sf, sl, sr, lf, lc, lbc, lbr, lfr = self._hand
-        self._k.check_spheres(T[:, None], sf, sl, sr, lf, lc, lbc, lbr, lfr, allowed, self.box_c, self.box_R, self.box_h,
-                              self._no_pairs, out_obj, out_self)
+        sf, sl, sr, tf, tcn, trr, lf, lc, lbc, lbr, lfr = self._hand
+        tcen = trr.mean(axis=1)
+        trad = np.linalg.norm(trr - tcen[:, None], axis=2).max(axis=1) + 1e-9
+        self._k.check_spheres(T[:, None], sf, sl, sr, tf, tcn, trr, tcen, trad, lf, lc, lbc, lbr, lfr, allowed, self.box_c, self.box_R,
+                              self.box_h, self._no_pairs, self.narrow_phase, out_obj, out_self)
         return out_obj

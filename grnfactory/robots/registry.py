@@ -27,15 +27,17 @@ from grnfactory.robots.urdf import load_urdf, rpy_to_matrix
 
 ROBOT_NAMES: tuple[str, ...] = ("panda", "pr2_left", "pr2_right")
 
-#: Panda home: arm folded up and back over its base, hand pointing down, TCP at about
-#: (0.10, 0, 0.45) m -- clear of the area in front of the robot where objects are placed.
-PANDA_HOME = (0.0, -1.30, 0.0, -2.90, 0.0, 1.80, math.pi / 4)
+#: Panda home: arm folded over its base; every arm/hand mesh point is within 0.28 m (horizontal)
+#: of the base axis and between z 0.40 and 0.84 m (objects are placed at radius >= 0.25 m and
+#: structures at >= 0.45 m by the built-in recipes). Collision-free (tested with both checkers).
+PANDA_HOME = (0.0, -0.96, 0.0, -2.24, 0.0, 1.0, math.pi / 4)
 PANDA_FINGER_OPENING = 0.04  # per finger (m); 0.08 m between the pads
 
-#: PR2 home (right arm; the left arm is its mirror): torso down, upper arm raised sideways and
-#: back, elbow folded, so the gripper is beside the shoulder, well behind x = 0.3 m.
+#: PR2 home (right arm; the left arm is its mirror): torso low, shoulder panned back, elbow folded:
+#: the arm's meshes stay at x <= 0.09 m (the base's front is at 0.334 m) and reach farthest
+#: (0.73 m) behind-sideways, at bearing -2.1 rad -- clear of the area in front where objects go.
 PR2_TORSO_HOME = 0.10
-PR2_RIGHT_ARM_HOME = (-1.9, 0.30, -1.2, -2.0, 0.0, -0.5, 0.0)
+PR2_RIGHT_ARM_HOME = (-2.2, 0.5, -1.0, -2.3, 0.0, -0.3, 0.0)
 PR2_GRIPPER_OPENING = 0.548  # rad, finger joint fully open
 PR2_CONTINUOUS_BOUNDS = (-math.pi, math.pi)
 
@@ -138,9 +140,16 @@ def _panda_disabled_pairs() -> frozenset[frozenset[str]]:
     return frozenset(pairs)
 
 
+#: Pairs the SRDF leaves enabled that the exact mesh checker never found in collision over random
+#: in-limit configurations (the SRDF's own "Never" criterion), disabled here as well.
+PR2_EXTRA_DISABLED = (("r_shoulder_pan_link", "l_shoulder_pan_link"),)
+
+
 def _pr2_disabled_pairs(srdf: Path) -> frozenset[frozenset[str]]:
     root = ET.parse(srdf).getroot()
-    return frozenset(frozenset((d.get("link1"), d.get("link2"))) for d in root.findall("disable_collisions"))
+    pairs = {frozenset((d.get("link1"), d.get("link2"))) for d in root.findall("disable_collisions")}
+    pairs |= {frozenset(p) for p in PR2_EXTRA_DISABLED}
+    return frozenset(pairs)
 
 
 def pr2_arm_home(side: str) -> tuple[float, ...]:

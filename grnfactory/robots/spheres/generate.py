@@ -27,10 +27,8 @@ import numpy as np
 from grnfactory.robots.registry import get_robot
 from grnfactory.robots.robot import Robot
 
-MAX_EDGE = 0.02  # m, triangle subdivision
-SPHERE_PER_M = 25.0  # spheres per metre of the link's longest extent
-MAX_SPHERES = 14
-GRID = 0.006  # m, interior grid spacing
+MAX_EDGE = 0.01  # m, triangle subdivision for the rigorous coverage step
+MAX_SPHERES = 32  # per link; the slack grows until this many spheres cover the samples
 HERE = Path(__file__).parent
 
 
@@ -58,108 +56,129 @@ def link_mesh(robot: Robot, link: str):
     return trimesh.util.concatenate(parts)
 
 
-def _kmeans(points: np.ndarray, k: int, iters: int = 30) -> np.ndarray:
-    c0 = points.mean(axis=0)
-    centres = [points[int(np.argmax(np.linalg.norm(points - c0, axis=1)))]]
-    d = np.linalg.norm(points - centres[0], axis=1)
-    while len(centres) < k:
-        i = int(np.argmax(d))
-        centres.append(points[i])
-        d = np.minimum(d, np.linalg.norm(points - points[i], axis=1))
-    C = np.array(centres)
-    for _ in range(iters):
-        lab = np.argmin(((points[:, None, :] - C[None]) ** 2).sum(-1), axis=1)
-        for j in range(k):
-            if np.any(lab == j):
-                C[j] = points[lab == j].mean(axis=0)
-    return C
+def _surface_samples(verts: np.ndarray, faces: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """Deterministic surface samples (points [M,3], unit normals [M,3]): barycentric grid points of
+    every triangle at about ``spacing``."""
+    tri = verts[faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area2 = np.linalg.norm(n, axis=1)
+    n = n / np.where(area2 > 0, area2, 1.0)[:, None]
+    pts, nor = [tri.mean(axis=1)], [n]
+    edge = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
+    for t, e in enumerate(edge):
+        k = int(math.ceil(e / spacing))
+        if k < 2:
+            continue
+        a, b = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
+        m = a + b <= k
+        u, v = a[m] / k, b[m] / k
+        P = tri[t, 0] + u[:, None] * (tri[t, 1] - tri[t, 0]) + v[:, None] * (tri[t, 2] - tri[t, 0])
+        pts.append(P)
+        nor.append(np.repeat(n[t][None], len(P), axis=0))
+    P, N = np.concatenate(pts), np.concatenate(nor)
+    # thin out to at most one sample per spacing-sized voxel (keeps the first, deterministic)
+    key = np.floor(P / spacing).astype(np.int64)
+    _, first = np.unique(key, axis=0, return_index=True)
+    first = np.sort(first)
+    return P[first], N[first]
 
 
-def _interior_points(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Grid points inside the triangle soup by vertical ray parity (a heuristic for placing
-    centres only; coverage never depends on it)."""
-    xs = np.arange(lo[0] + GRID / 2, hi[0], GRID)
-    ys = np.arange(lo[1] + GRID / 2, hi[1], GRID)
-    zs = np.arange(lo[2] + GRID / 2, hi[2], GRID)
-    X, Y = np.meshgrid(xs, ys, indexing="ij")
-    P = np.stack([X.ravel(), Y.ravel()], axis=1)  # [C,2]
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    v0, v1 = (b - a)[:, :2], (c - a)[:, :2]
-    den = v0[:, 0] * v1[:, 1] - v0[:, 1] * v1[:, 0]
-    ok = np.abs(den) > 1e-12
-    out = []
-    for start in range(0, len(P), 256):
-        p = P[start:start + 256]
-        w = p[:, None, :] - a[None, :, :2]
-        u = (w[..., 0] * v1[None, :, 1] - w[..., 1] * v1[None, :, 0]) / np.where(ok, den, 1.0)
-        v = (v0[None, :, 0] * w[..., 1] - v0[None, :, 1] * w[..., 0]) / np.where(ok, den, 1.0)
-        hit = ok[None] & (u >= 0) & (v >= 0) & (u + v <= 1)
-        zh = a[None, :, 2] + u * (b - a)[None, :, 2] + v * (c - a)[None, :, 2]
-        for i in range(len(p)):
-            z = np.sort(zh[i][hit[i]])
-            if len(z) < 2:
-                continue
-            cnt = np.searchsorted(z, zs)  # crossings below each grid z
-            inside = (cnt % 2) == 1
-            for zz in zs[inside]:
-                out.append((p[i, 0], p[i, 1], zz))
-    return np.array(out) if out else np.zeros((0, 3))
+def _min_dist(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    out = np.empty(len(A))
+    for i in range(0, len(A), 2048):
+        out[i:i + 2048] = np.sqrt(((A[i:i + 2048, None, :] - B[None]) ** 2).sum(-1).min(axis=1))
+    return out
 
 
-def _enclosing_centre(points: np.ndarray, c: np.ndarray, iters: int = 200) -> np.ndarray:
-    """Approximate minimum-enclosing-ball centre (Badoiu-Clarkson iterations from ``c``)."""
-    c = c.copy()
-    for i in range(iters):
-        far = points[int(np.argmax(np.linalg.norm(points - c, axis=1)))]
-        c += (far - c) / (i + 2)
-    return c
+def spheres_for_mesh(mesh) -> tuple[np.ndarray, list[np.ndarray]]:
+    """[S,4] spheres (x, y, z, r) in the mesh frame covering every triangle of ``mesh``, and per
+    sphere the indices of the mesh faces having a (subdivided) piece assigned to it.
 
-
-def spheres_for_mesh(mesh) -> np.ndarray:
-    """[S,4] spheres (x, y, z, r) in the mesh frame covering every triangle of ``mesh``."""
+    Greedy set cover: candidate centres are pushed inwards (and outwards, since some meshes have
+    inconsistent normals) from surface samples; a candidate's radius is its distance to the surface
+    plus a slack ``eps``; we repeatedly take the candidate covering most uncovered samples. Then each
+    (subdivided) triangle is assigned to the sphere needing the least growth to contain its three
+    vertices and radii grow to contain them all -- the rigorous coverage step.
+    """
     import trimesh
 
-    verts, faces = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=MAX_EDGE, max_iter=20)
     lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
-    pts = _interior_points(mesh.vertices[mesh.faces], lo, hi)
-    if len(pts) < 8:
-        pts = verts
     extent = float(np.max(hi - lo))
-    k = int(min(MAX_SPHERES, max(1, math.ceil(extent * SPHERE_PER_M))))
-    k = min(k, len(pts))
-    C = _kmeans(pts, k)
-    tri = verts[faces]  # [T,3,3]
-    for _ in range(4):
-        far = np.linalg.norm(tri[:, None, :, :] - C[None, :, None, :], axis=-1).max(axis=2)  # [T,k]
-        assign = np.argmin(far, axis=1)
-        for j in range(k):
-            sel = assign == j
-            if np.any(sel):
-                C[j] = _enclosing_centre(tri[sel].reshape(-1, 3), C[j])
-    far = np.linalg.norm(tri[:, None, :, :] - C[None, :, None, :], axis=-1).max(axis=2)
-    assign = np.argmin(far, axis=1)
-    out = []
-    for j in range(k):
+    spacing = max(0.006, extent / 40.0)
+    eps = max(0.006, extent / 40.0)
+    verts, faces, origin = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=max(MAX_EDGE, 2 * spacing), max_iter=20, return_index=True)
+    S, Nrm = _surface_samples(np.asarray(mesh.vertices), np.asarray(mesh.faces), spacing)
+    depths = np.array([0.25, 0.5, 1.0, 1.5, 2.0, 3.0]) * max(0.01, extent / 12.0)
+    step = max(1, len(S) // 450)
+    cand = np.concatenate([S[::step] - d * Nrm[::step] for d in depths] + [S[::step] + d * Nrm[::step] for d in depths[:3]])
+    dist = np.empty((len(cand), len(S)), dtype=np.float32)
+    for i in range(0, len(cand), 512):
+        dist[i:i + 512] = np.sqrt(((cand[i:i + 512, None, :] - S[None]) ** 2).sum(-1))
+    D = dist.min(axis=1).astype(np.float64)
+    while True:
+        R = D + eps
+        cover = dist <= R[:, None].astype(np.float32)
+        uncovered = np.ones(len(S), dtype=bool)
+        chosen = []
+        while uncovered.any() and len(chosen) < MAX_SPHERES:
+            gain = cover[:, uncovered].sum(axis=1)
+            k = int(np.argmax(gain))
+            chosen.append(k)
+            uncovered &= ~cover[k]
+        if not uncovered.any():
+            break
+        eps *= 1.25
+    C, r = cand[chosen].copy(), R[chosen].copy()
+    tri = verts[faces]
+    far = np.linalg.norm(tri[:, None, :, :] - C[None, :, None, :], axis=-1).max(axis=2)  # [T,k]
+    assign = np.argmin(far - r[None], axis=1)
+    out, tris = [], []
+    for j in range(len(C)):
         sel = assign == j
-        if not np.any(sel):
-            continue
-        out.append([*C[j], float(far[sel, j].max()) + 1e-6])
-    return np.array(out)
+        if np.any(sel):
+            rj = max(r[j], float(far[sel, j].max()))
+            out.append([*C[j], rj + 1e-6])
+            tris.append(np.unique(origin[sel]))  # original faces with a piece inside this sphere
+    return np.array(out), tris
 
 
-def generate(robot: Robot) -> dict:
+def generate(robot: Robot) -> tuple[dict, dict[str, np.ndarray]]:
+    """(sphere JSON data, triangle arrays for the exact narrow phase) of every collision link."""
     links = {}
+    arrays: dict[str, np.ndarray] = {}
+    done: dict[tuple, list] = {}  # identical shape lists (left/right arm links) are computed once
     for link in robot.link_names:
+        shapes = robot.tree.model.links.get(link, [])
+        key = tuple((sh.kind, str(sh.mesh_path), sh.params, sh.origin.round(9).tobytes()) for sh in shapes)
+        if key in done:
+            links[link] = done[key][0]
+            for name, a in done[key][1].items():
+                arrays[f"{link}/{name}"] = a
+            continue
         mesh = link_mesh(robot, link)
         if mesh is None:
             continue
-        links[link] = [[round(float(v), 7) for v in s[:3]] + [math.ceil(float(s[3]) * 1e6) / 1e6] for s in spheres_for_mesh(mesh)]
+        print(f"  {link}", flush=True)
+        sph, tris = spheres_for_mesh(mesh)
+        links[link] = [[round(float(v), 7) for v in s[:3]] + [math.ceil(float(s[3]) * 1e6) / 1e6] for s in sph]
+        # the coverage radius was computed for the unrounded centre: grow it by the rounding error
+        for row, s in zip(links[link], sph):
+            row[3] = math.ceil((row[3] + float(np.linalg.norm(np.array(row[:3]) - s[:3]))) * 1e6) / 1e6
+        arr = {
+            "vertices": np.asarray(mesh.vertices, dtype=np.float64),
+            "faces": np.asarray(mesh.faces, dtype=np.int64),
+            "sphere_ptr": np.cumsum([0] + [len(t) for t in tris]).astype(np.int64),
+            "sphere_faces": np.concatenate(tris).astype(np.int64),
+        }
+        done[key] = (links[link], arr)
+        for name, a in arr.items():
+            arrays[f"{link}/{name}"] = a
     return {
         "comment": "generated by grnfactory/robots/spheres/generate.py; do not edit by hand",
         "urdf_model": robot.tree.model.name,
         "max_edge": MAX_EDGE,
         "links": links,
-    }
+    }, arrays
 
 
 def _dump(d: dict) -> str:
@@ -175,9 +194,15 @@ def _dump(d: dict) -> str:
 
 
 def main() -> None:
+    import sys
+
+    wanted = sys.argv[1:] or ["panda", "pr2"]
     for name, robot_name in (("panda.json", "panda"), ("pr2.json", "pr2_right")):
-        data = generate(get_robot(robot_name))
+        if name[:-5] not in wanted:
+            continue
+        data, arrays = generate(get_robot(robot_name))
         (HERE / name).write_text(_dump(data))
+        np.savez_compressed(HERE / name.replace(".json", "_triangles.npz"), **arrays)
         n = sum(len(v) for v in data["links"].values())
         print(f"{name}: {len(data['links'])} links, {n} spheres")
 

@@ -1,0 +1,152 @@
+"""Exact collision checking on the URDF collision meshes with python-fcl (slow, reference).
+
+Same API and rules as :class:`grnfactory.robots.collision.CollisionWorld` (static ground links vs
+``base`` skipped, ``allow_touch`` for the fingers, disabled self-collision pairs, rigid link pairs
+skipped); used by tests, benchmarks and ``grnfactory verify``. fcl and trimesh are imported here.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from grnfactory.errors import RobotError
+from grnfactory.robots.collision import Attachment, CollisionReport, scene_boxes, sphere_model
+from grnfactory.robots.robot import Robot
+from grnfactory.scene import BASE_ID, Scene
+
+
+@functools.lru_cache(maxsize=None)
+def _link_meshes(robot: Robot) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{collision link: (vertices [V,3], faces [F,3])} in the link frame."""
+    from grnfactory.robots.spheres.generate import link_mesh
+
+    out = {}
+    for link in sphere_model(robot).links:
+        m = link_mesh(robot, link)
+        out[link] = (np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64))
+    return out
+
+
+def _bvh(verts: np.ndarray, faces: np.ndarray):
+    import fcl
+
+    m = fcl.BVHModel()
+    m.beginModel(len(verts), len(faces))
+    m.addSubModel(verts, faces)
+    m.endModel()
+    return m
+
+
+def _tf(T: np.ndarray):
+    import fcl
+
+    return fcl.Transform(T[:3, :3], T[:3, 3])
+
+
+class ExactChecker:
+    """FCL mesh-vs-box and mesh-vs-mesh checker for one robot and scene (see module docstring)."""
+
+    def __init__(self, robot: Robot, scene: Scene) -> None:
+        import fcl
+
+        self._fcl = fcl
+        self.robot = robot
+        self.scene = scene
+        self.object_ids = tuple(o.id for o in scene.objects)
+        model = sphere_model(robot)
+        self.links = model.links
+        meshes = _link_meshes(robot)
+        self._geoms = [_bvh(*meshes[l]) for l in self.links]
+        self._objs = [fcl.CollisionObject(g, fcl.Transform()) for g in self._geoms]
+        c, R, h = scene_boxes(scene)
+        self._boxes = []
+        for k in range(len(c)):
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = R[k], c[k]
+            self._boxes.append(fcl.CollisionObject(fcl.Box(*(2 * h[k])), _tf(T)))
+        self._box_c, self._box_h = c, h
+        self._box_r = np.linalg.norm(h, axis=1)
+        self._link_r = np.array([np.max(np.linalg.norm(meshes[l][0], axis=1)) for l in self.links])
+        self._pairs = [tuple(p) for p in model.pairs]
+        self._static_ground = {i for i, l in enumerate(self.links) if l in robot.static_ground_links}
+        self._base_k = self.object_ids.index(BASE_ID) if BASE_ID in self.object_ids else -1
+        self._finger = {i for i, l in enumerate(self.links) if l in robot.gripper.finger_links}
+        self._hand = [i for i, l in enumerate(self.links) if l in robot.gripper.hand_links]
+        self._req = fcl.CollisionRequest()
+
+    def _collide(self, a, b) -> bool:
+        res = self._fcl.CollisionResult()
+        return self._fcl.collide(a, b, self._req, res) > 0
+
+    def _touch_index(self, allow_touch: str | None) -> int:
+        if allow_touch is None:
+            return -1
+        if allow_touch not in self.object_ids:
+            raise RobotError(f"allow_touch: no object {allow_touch!r} in {self.scene.scene_id}")
+        return self.object_ids.index(allow_touch)
+
+    def _links_vs_boxes(self, poses: np.ndarray, rows: list[int], touch: int) -> np.ndarray:
+        hit = np.zeros(len(self._boxes), dtype=bool)
+        for i in rows:
+            self._objs[i].setTransform(_tf(poses[i]))
+        for k, box in enumerate(self._boxes):
+            for i in rows:
+                if (k == self._base_k and i in self._static_ground) or (k == touch and i in self._finger):
+                    continue
+                # cheap bounding-sphere reject before the mesh test
+                if np.linalg.norm(poses[i][:3, 3] - self._box_c[k]) > self._link_r[i] + self._box_r[k]:
+                    continue
+                if self._collide(self._objs[i], box):
+                    hit[k] = True
+                    break
+        return hit
+
+    def check(self, q: np.ndarray, attached: Attachment | None = None, allow_touch: str | None = None) -> CollisionReport:
+        q = np.atleast_2d(np.asarray(q, dtype=np.float64))
+        touch = self._touch_index(allow_touch)
+        P = self.robot.link_poses(q, list(self.links))
+        B, N = len(q), len(self._boxes)
+        objs = np.zeros((B, N), dtype=bool)
+        selfc = np.zeros(B, dtype=bool)
+        rows = list(range(len(self.links)))
+        for b in range(B):
+            objs[b] = self._links_vs_boxes(P[b], rows, touch)
+            for i, j in self._pairs:
+                if np.linalg.norm(P[b, i][:3, 3] - P[b, j][:3, 3]) > self._link_r[i] + self._link_r[j]:
+                    continue
+                if self._collide(self._objs[i], self._objs[j]):
+                    selfc[b] = True
+                    break
+        if attached is not None:
+            fcl = self._fcl
+            T = self.robot.tcp_pose(q) @ attached.tcp_T_box
+            box = fcl.CollisionObject(fcl.Box(*(2 * np.asarray(attached.half_extents))), fcl.Transform())
+            arm = [i for i in rows if i not in self._hand]
+            for b in range(B):
+                box.setTransform(_tf(T[b]))
+                for k, other in enumerate(self._boxes):
+                    if self.object_ids[k] not in attached.ignore and self._collide(box, other):
+                        objs[b, k] = True
+                for i in arm:
+                    self._objs[i].setTransform(_tf(P[b, i]))
+                    if self._collide(box, self._objs[i]):
+                        selfc[b] = True
+                        break
+        return CollisionReport(objs.any(axis=1) | selfc, objs, selfc)
+
+    def check_gripper(self, tcp_poses: np.ndarray, allow_touch: str | None = None) -> np.ndarray:
+        T = np.asarray(tcp_poses, dtype=np.float64).reshape(-1, 4, 4)
+        touch = self._touch_index(allow_touch)
+        home = self.robot.home[None]
+        Ph = self.robot.link_poses(home, list(self.links))[0]
+        inv = np.linalg.inv(self.robot.tcp_pose(home)[0])
+        rel = {i: inv @ Ph[i] for i in self._hand}
+        out = np.zeros((len(T), len(self._boxes)), dtype=bool)
+        for b in range(len(T)):
+            poses = np.repeat(np.eye(4)[None], len(self.links), axis=0)
+            for i in self._hand:
+                poses[i] = T[b] @ rel[i]
+            out[b] = self._links_vs_boxes(poses, self._hand, touch)
+        return out

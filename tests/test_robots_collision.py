@@ -1,0 +1,101 @@
+"""Sphere checker vs the exact FCL mesh checker: conservative, and in close agreement."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from grnfactory.errors import RobotError
+from grnfactory.robots import get_robot
+from grnfactory.robots.collision import Attachment, CollisionWorld
+from grnfactory.robots.exact import ExactChecker
+from grnfactory.robots.grasps import sample_grasps
+from grnfactory.robots.testing import near_obstacle_configurations, random_box_scene
+from grnfactory.scene import ObjectKind, Pose, Scene, SceneObject
+
+
+@pytest.mark.parametrize("name,n", [("panda", 400), ("pr2_right", 150)])
+def test_conservative_and_agreeing(name: str, n: int) -> None:
+    robot = get_robot(name)
+    rng = np.random.default_rng(31)
+    scene = random_box_scene(robot, rng)
+    q = near_obstacle_configurations(robot, scene, n, rng)
+    fast = CollisionWorld(robot, scene).check(q)
+    exact = ExactChecker(robot, scene).check(q)
+    assert exact.objects.any(axis=1).mean() > 0.1  # the sample really is near obstacles
+    assert not np.any(exact.objects & ~fast.objects)  # never free where the meshes touch
+    assert not np.any(exact.self_collision & ~fast.self_collision)
+    assert not np.any(exact.in_collision & ~fast.in_collision)
+    assert np.mean(exact.in_collision == fast.in_collision) >= 0.99
+
+
+def test_home_free_in_empty_scene() -> None:
+    for name in ("panda", "pr2_right", "pr2_left"):
+        robot = get_robot(name)
+        scene = random_box_scene(robot, np.random.default_rng(0), n_boxes=0)
+        assert not CollisionWorld(robot, scene).check(robot.home[None]).in_collision[0]
+        assert not ExactChecker(robot, scene).check(robot.home[None]).in_collision[0]
+
+
+def _one_object_scene(robot, dims, pose) -> Scene:
+    base = SceneObject("base", ObjectKind.BASE, (3.0, 3.0, 0.1), Pose(0, 0, -0.05, 0), Pose(0, 0, -0.05, 0), "world", True, True)
+    rel = Pose(pose.x, pose.y, pose.z + 0.05, pose.yaw)
+    obj = SceneObject("object0", ObjectKind.MOVABLE, dims, rel, pose, "base", False, False)
+    return Scene("scene_0", "test", robot.name, "test", 0, 0, (base, obj))
+
+
+@pytest.mark.parametrize("name", ["panda", "pr2_right"])
+def test_gripper_check_and_allow_touch(name: str) -> None:
+    robot = get_robot(name)
+    # a box wider than the opening: the fingers must touch it, the palm must not
+    dims = (0.12, 0.12, 0.12)
+    pose = Pose(0.6, -0.2, 0.5, 0.3)
+    scene = _one_object_scene(robot, dims, pose)
+    fast, exact = CollisionWorld(robot, scene), ExactChecker(robot, scene)
+    gs = sample_grasps(scene.get("object0"), robot)
+    poses = np.concatenate([g.poses for g in gs.values()])
+    pre = np.concatenate([g.pregrasp for g in gs.values()])
+    k = scene.index_of("object0")
+    assert exact.check_gripper(poses)[:, k].all()  # fingers in the box
+    assert not exact.check_gripper(poses, allow_touch="object0")[:, k].any()  # palm clear of it
+    assert not fast.check_gripper(pre, allow_touch="object0")[:, k].any()  # pre-grasp clear
+    f = fast.check_gripper(poses, allow_touch="object0")
+    e = exact.check_gripper(poses, allow_touch="object0")
+    assert not np.any(e & ~f)
+    with pytest.raises(RobotError, match="no object 'nope'"):
+        fast.check_gripper(poses, allow_touch="nope")
+
+
+def test_attached_box() -> None:
+    robot = get_robot("panda")
+    q = robot.home[None]
+    tcp = robot.tcp_pose(q)[0]
+    T = np.eye(4)
+    T[2, 3] = 0.06  # a 4 cm cube held 6 cm beyond the TCP, along the approach axis
+    centre = (tcp @ T)[:3, 3]
+    scene = _one_object_scene(robot, (0.03, 0.03, 0.03), Pose(float(centre[0]), float(centre[1]), float(centre[2]), 0.0))
+    world, exact = CollisionWorld(robot, scene), ExactChecker(robot, scene)
+    k = scene.index_of("object0")
+    assert not world.check(q).in_collision[0]  # the robot alone does not reach it
+    att = Attachment(T, np.array([0.02, 0.02, 0.02]))
+    assert exact.check(q, attached=att).objects[0, k]
+    assert world.check(q, attached=att).objects[0, k]
+    ign = Attachment(T, np.array([0.02, 0.02, 0.02]), ignore=("object0",))
+    assert not world.check(q, attached=ign).in_collision[0]
+    assert not exact.check(q, attached=ign).in_collision[0]
+    # the held box swung into the arm counts as self-collision
+    into_arm = Attachment(np.linalg.inv(tcp) @ robot.fk(q)["panda_link4"][0], np.array([0.03, 0.03, 0.03]), ignore=("object0",))
+    assert world.check(q, attached=into_arm).self_collision[0]
+    assert exact.check(q, attached=into_arm).self_collision[0]
+
+
+def test_sphere_phase_alone_is_conservative() -> None:
+    """Without the triangle narrow phase the spheres alone must still never miss a collision."""
+    robot = get_robot("panda")
+    rng = np.random.default_rng(41)
+    scene = random_box_scene(robot, rng)
+    q = near_obstacle_configurations(robot, scene, 300, rng)
+    coarse = CollisionWorld(robot, scene, narrow_phase=False).check(q)
+    exact = ExactChecker(robot, scene).check(q)
+    assert not np.any(exact.objects & ~coarse.objects)
+    assert not np.any(exact.self_collision & ~coarse.self_collision)
