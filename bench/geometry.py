@@ -119,9 +119,14 @@ def bench_collision(name: str, tmp: Path, n_exact: int) -> None:
 
     t_pb = _timeit(pb_one, 300)
     print(f"collision {name}: pybullet performCollisionDetection {t_pb * 1e6:8.1f} us/config")
-    for B in (1, 64, 1024):
-        t = _timeit(lambda: world.check(q[:B]), max(1, 2000 // B)) / B
-        print(f"collision {name}: ours batch {B:5d} {t * 1e6:8.2f} us/config  speed-up x{t_pb / t:6.1f}")
+    coarse = CollisionWorld(robot, scene, narrow_phase=False)
+    coarse.check(q[:1])
+    qr = robot.sample_configurations(1024, rng)  # uniform configurations: a planner's usual workload
+    for label, w, qq in (("spheres+triangles, near-obstacle", world, q), ("spheres only, near-obstacle", coarse, q),
+                         ("spheres+triangles, uniform q", world, qr), ("spheres only, uniform q", coarse, qr)):
+        for B in (1, 64, 1024):
+            t = _timeit(lambda: w.check(qq[:B]), max(1, 2000 // B)) / B
+            print(f"collision {name}: ours [{label}] batch {B:5d} {t * 1e6:8.2f} us/config  speed-up x{t_pb / t:6.1f}")
     p.disconnect(cid)
     if n_exact:
         exact = ExactChecker(robot, scene)
@@ -138,6 +143,10 @@ def bench_collision(name: str, tmp: Path, n_exact: int) -> None:
         print(f"exactness {name}: {len(qe)} near-obstacle configs, exact in collision {e.in_collision.mean():.3f} "
               f"(self {e.self_collision.mean():.3f}); false-free configs {ff_any} (objects {ff_obj}, self {ff_self}); "
               f"agreement {100 * agree:.2f} % (per object cell {100 * agree_obj:.2f} %); FCL {te * 1e6:.0f} us/config")
+        c = coarse.check(qe)
+        print(f"exactness {name} [spheres only]: false-free configs {int(np.sum(e.in_collision & ~c.in_collision))}, "
+              f"agreement {100 * np.mean(e.in_collision == c.in_collision):.2f} % "
+              f"(per object cell {100 * np.mean(e.objects == c.objects):.2f} %, self {100 * np.mean(e.self_collision == c.self_collision):.2f} %)")
 
 
 def main() -> None:

@@ -124,3 +124,15 @@ def test_geometry_layer_imports_no_heavy_backend() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=Path(__file__).parents[1], env=env)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == ""
+
+
+def test_numba_frames_equal_numpy_reference() -> None:
+    robot = get_robot("pr2_left")
+    q = robot.sample_configurations(50, np.random.default_rng(4))
+    fast = robot.tree.frames(q)
+    robot.tree.use_numba = False
+    try:
+        ref = robot.tree.frames(q)
+    finally:
+        robot.tree.use_numba = True
+    np.testing.assert_allclose(fast, ref, atol=1e-12)

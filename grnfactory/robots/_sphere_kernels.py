@@ -37,6 +37,22 @@ def _sphere_box(cx, cy, cz, r, bc, bR, bh):
     return d2 <= r * r
 
 
+@njit(cache=True, inline="always")
+def _sphere_box_d2(cx, cy, cz, bc, bR, bh):
+    dx = cx - bc[0]
+    dy = cy - bc[1]
+    dz = cz - bc[2]
+    d2 = 0.0
+    for a in range(3):
+        t = dx * bR[0, a] + dy * bR[1, a] + dz * bR[2, a]
+        h = bh[a]
+        if t > h:
+            d2 += (t - h) * (t - h)
+        elif t < -h:
+            d2 += (t + h) * (t + h)
+    return d2
+
+
 @njit(cache=True)
 def _tri_box(V, bh, E, ax):
     """Triangle V [3,3] (box frame) vs the box [-bh, bh]: SAT over 13 axes (E, ax: buffers)."""
@@ -137,9 +153,14 @@ def _to_world(F, p, out):
 
 
 @njit(cache=True)
-def _sphere_tris_hit_box(F, tri, tc, tr, t0, tn, bc, bR, bh, V, w, E, ax):
-    """Any triangle t0..t0+tn (frame F; centroid tc, bounding radius tr) touches the box?"""
+def _sphere_tris_hit_box(F, tri, tc, tr, tid, stamp, cur, t0, tn, bc, bR, bh, V, w, E, ax):
+    """Any triangle t0..t0+tn (frame F; centroid tc, bounding radius tr) touches the box?
+    Triangles already tested for this (link, box) -- stamp[tid] == cur -- are skipped."""
     for t in range(t0, t0 + tn):
+        g = tid[t]
+        if stamp[g] == cur:
+            continue
+        stamp[g] = cur
         _to_world(F, tc[t], w)
         if not _sphere_box(w[0], w[1], w[2], tr[t], bc, bR, bh):
             continue
@@ -153,34 +174,28 @@ def _sphere_tris_hit_box(F, tri, tc, tr, t0, tn, bc, bR, bh, V, w, E, ax):
 
 
 @njit(cache=True)
-def _sphere_tris_hit_tris(Fa, ta0, tan, ca, ra, Fb, tb0, tbn, cb, rb, tri, tc, tr, A, Bt, w, EA, EB, nA, nB, ax):
-    """Any triangle of sphere a (centre ca, radius ra, world) touches one of sphere b's?"""
-    nb = 0
-    for t in range(tb0, tb0 + tbn):  # b's triangles that reach into sphere a
-        _to_world(Fb, tc[t], w)
-        d2 = (w[0] - ca[0]) ** 2 + (w[1] - ca[1]) ** 2 + (w[2] - ca[2]) ** 2
-        if d2 > (tr[t] + ra) ** 2:
+def _gather(F, tri, tc, tr, tid, stamp, cur, t0, tn, c, r, G, GC, GR, n, w):
+    """Append to G (world vertices), GC, GR the not yet gathered triangles t0..t0+tn whose bounding
+    sphere reaches the ball (c, r); returns the new count."""
+    for t in range(t0, t0 + tn):
+        g = tid[t]
+        if stamp[g] == cur:
             continue
-        for i in range(3):
-            _to_world(Fb, tri[t, i], Bt[nb, i])
-        nb += 1
-    if nb == 0:
-        return False
-    for s in range(ta0, ta0 + tan):
-        _to_world(Fa, tc[s], w)
-        d2 = (w[0] - cb[0]) ** 2 + (w[1] - cb[1]) ** 2 + (w[2] - cb[2]) ** 2
-        if d2 > (tr[s] + rb) ** 2:
+        _to_world(F, tc[t], w)
+        d2 = (w[0] - c[0]) ** 2 + (w[1] - c[1]) ** 2 + (w[2] - c[2]) ** 2
+        if d2 > (tr[t] + r) ** 2:
             continue
+        stamp[g] = cur
+        GC[n, 0], GC[n, 1], GC[n, 2] = w[0], w[1], w[2]
+        GR[n] = tr[t]
         for i in range(3):
-            _to_world(Fa, tri[s, i], A[i])
-        for t in range(nb):
-            if _tri_tri(A, Bt[t], EA, EB, nA, nB, ax):
-                return True
-    return False
+            _to_world(F, tri[t, i], G[n, i])
+        n += 1
+    return n
 
 
 @njit(cache=True)
-def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, tr, l_first, l_count, l_bc, l_br,
+def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, tr, tid, l_first, l_count, l_bc, l_br,
                   l_frame, allowed, box_c, box_R, box_h, pairs, exact, out_obj, out_self):
     """Fill out_obj [B,N] (links vs boxes where allowed [L,N]) and out_self [B] (link pairs [P,2]).
     ``exact``: confirm sphere hits on the triangles (else the sphere result is returned)."""
@@ -201,6 +216,28 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
     for s in range(S):
         maxt = max(maxt, s_tcount[s])
     Bt = np.empty((maxt, 3, 3))
+    ntid = 1
+    for t in range(tid.shape[0]):
+        ntid = max(ntid, tid[t] + 1)
+    stamp = np.zeros(ntid, dtype=np.int64)
+    cur = 0
+    maxs = 1
+    for l in range(L):
+        maxs = max(maxs, l_count[l])
+    hit_s = np.empty(maxs, dtype=np.int64)
+    hit_p = np.empty(maxs)
+    maxl = 1
+    for l in range(L):
+        n_l = 0
+        for s in range(l_first[l], l_first[l] + l_count[l]):
+            n_l += s_tcount[s]
+        maxl = max(maxl, n_l)
+    GA = np.empty((maxl, 3, 3))
+    GB = np.empty((maxl, 3, 3))
+    GC = np.empty((maxl, 3))
+    HC = np.empty((maxl, 3))
+    GR = np.empty(maxl)
+    HR = np.empty(maxl)
     for b in range(B):
         for s in range(S):
             _to_world(frames[b, s_frame[s]], s_local[s], W[s])
@@ -213,12 +250,32 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
                     continue
                 if not _sphere_box(LB[l, 0], LB[l, 1], LB[l, 2], l_br[l], box_c[n], box_R[n], box_h[n]):
                     continue
+                # spheres of link l touching box n, deepest first (likeliest to hold a real contact)
+                nh = 0
                 for s in range(l_first[l], l_first[l] + l_count[l]):
-                    if _sphere_box(W[s, 0], W[s, 1], W[s, 2], s_rad[s], box_c[n], box_R[n], box_h[n]):
-                        if not exact or _sphere_tris_hit_box(frames[b, s_frame[s]], tri, tc, tr, s_tfirst[s], s_tcount[s],
-                                                             box_c[n], box_R[n], box_h[n], V, w, E, ax):
-                            hit = True
-                            break
+                    d2 = _sphere_box_d2(W[s, 0], W[s, 1], W[s, 2], box_c[n], box_R[n], box_h[n])
+                    if d2 <= s_rad[s] * s_rad[s]:
+                        pen = s_rad[s] - np.sqrt(d2)
+                        i = nh
+                        while i > 0 and hit_p[i - 1] < pen:
+                            hit_p[i] = hit_p[i - 1]
+                            hit_s[i] = hit_s[i - 1]
+                            i -= 1
+                        hit_p[i] = pen
+                        hit_s[i] = s
+                        nh += 1
+                if nh == 0:
+                    continue
+                if not exact:
+                    hit = True
+                    break
+                cur += 1
+                for i in range(nh):
+                    s = hit_s[i]
+                    if _sphere_tris_hit_box(frames[b, s_frame[s]], tri, tc, tr, tid, stamp, cur, s_tfirst[s], s_tcount[s],
+                                            box_c[n], box_R[n], box_h[n], V, w, E, ax):
+                        hit = True
+                        break
                 if hit:
                     break
             out_obj[b, n] = hit
@@ -232,20 +289,92 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
             rr = l_br[i] + l_br[j]
             if dx * dx + dy * dy + dz * dz > rr * rr:
                 continue
+            if not exact:
+                for s in range(l_first[i], l_first[i] + l_count[i]):
+                    for t in range(l_first[j], l_first[j] + l_count[j]):
+                        dx = W[s, 0] - W[t, 0]
+                        dy = W[s, 1] - W[t, 1]
+                        dz = W[s, 2] - W[t, 2]
+                        rr = s_rad[s] + s_rad[t]
+                        if dx * dx + dy * dy + dz * dz <= rr * rr:
+                            coll = True
+                            break
+                    if coll:
+                        break
+                if coll:
+                    break
+                continue
+            # gather, once each, the triangles of link i (resp. j) reaching into an overlapping
+            # sphere of the other link, then test those two sets against each other
+            cur += 1
+            na = 0
+            nb = 0
             for s in range(l_first[i], l_first[i] + l_count[i]):
                 for t in range(l_first[j], l_first[j] + l_count[j]):
                     dx = W[s, 0] - W[t, 0]
                     dy = W[s, 1] - W[t, 1]
                     dz = W[s, 2] - W[t, 2]
                     rr = s_rad[s] + s_rad[t]
-                    if dx * dx + dy * dy + dz * dz <= rr * rr:
-                        if not exact or _sphere_tris_hit_tris(frames[b, s_frame[s]], s_tfirst[s], s_tcount[s], W[s], s_rad[s],
-                                                              frames[b, s_frame[t]], s_tfirst[t], s_tcount[t], W[t], s_rad[t],
-                                                              tri, tc, tr, V, Bt, w, E, E2, nA, nB, ax):
-                            coll = True
-                            break
+                    if dx * dx + dy * dy + dz * dz > rr * rr:
+                        continue
+                    na = _gather(frames[b, s_frame[s]], tri, tc, tr, tid, stamp, cur, s_tfirst[s], s_tcount[s],
+                                 W[t], s_rad[t], GA, GC, GR, na, w)
+                    nb = _gather(frames[b, s_frame[t]], tri, tc, tr, tid, stamp, cur, s_tfirst[t], s_tcount[t],
+                                 W[s], s_rad[s], GB, HC, HR, nb, w)
+            for u in range(na):
+                for v in range(nb):
+                    dx = GC[u, 0] - HC[v, 0]
+                    dy = GC[u, 1] - HC[v, 1]
+                    dz = GC[u, 2] - HC[v, 2]
+                    rr = GR[u] + HR[v]
+                    if dx * dx + dy * dy + dz * dz > rr * rr:
+                        continue
+                    if _tri_tri(GA[u], GB[v], E, E2, nA, nB, ax):
+                        coll = True
+                        break
                 if coll:
                     break
             if coll:
                 break
         out_self[b] = coll
+
+
+@njit(cache=True)
+def fk_frames(q, prismatic, axes, offsets, parent, out):
+    """Moving frames out [B, dof+1, 4, 4] (last = root identity) for q [B, dof]; joint k hangs
+    from frame parent[k] (-1 = root) at offsets[k] [4,4], turning about / sliding along axes[k]."""
+    B, D = q.shape
+    M = np.empty((4, 4))
+    P = np.empty((4, 4))
+    for b in range(B):
+        for i in range(4):
+            for j in range(4):
+                out[b, D, i, j] = 1.0 if i == j else 0.0
+        for k in range(D):
+            x, y, z = axes[k, 0], axes[k, 1], axes[k, 2]
+            v = q[b, k]
+            for i in range(4):
+                for j in range(4):
+                    M[i, j] = 1.0 if i == j else 0.0
+            if prismatic[k]:
+                M[0, 3], M[1, 3], M[2, 3] = x * v, y * v, z * v
+            else:
+                c, s = np.cos(v), np.sin(v)
+                C = 1.0 - c
+                M[0, 0], M[0, 1], M[0, 2] = c + x * x * C, x * y * C - z * s, x * z * C + y * s
+                M[1, 0], M[1, 1], M[1, 2] = y * x * C + z * s, c + y * y * C, y * z * C - x * s
+                M[2, 0], M[2, 1], M[2, 2] = z * x * C - y * s, z * y * C + x * s, c + z * z * C
+            pf = parent[k] if parent[k] >= 0 else D
+            # P = offsets[k] @ M ; out[b, k] = out[b, pf] @ P
+            for i in range(4):
+                for j in range(4):
+                    acc = 0.0
+                    for m in range(4):
+                        acc += offsets[k, i, m] * M[m, j]
+                    P[i, j] = acc
+            for i in range(4):
+                for j in range(4):
+                    acc = 0.0
+                    for m in range(4):
+                        acc += out[b, pf, i, m] * P[m, j]
+                    out[b, k, i, j] = acc

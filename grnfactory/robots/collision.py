@@ -80,6 +80,7 @@ class SphereModel:
     tri: np.ndarray  # [T,3,3] collision triangles in the sphere's moving frame
     tc: np.ndarray  # [T,3] triangle bounding-sphere centres (moving frame)
     tr: np.ndarray  # [T] their radii
+    tid: np.ndarray  # [T] robot-wide id of the mesh face (the same face listed under several spheres)
     l_bc: np.ndarray
     l_br: np.ndarray
     l_frame: np.ndarray
@@ -103,8 +104,9 @@ def sphere_model(robot: Robot) -> SphereModel:
         raise RobotError(f"cannot read collision triangles {tri_path}: {exc}") from None
     tree = robot.tree
     links, l_first, l_count, s_frame, s_local, s_rad, l_bc, l_br, l_frame, per_link = [], [], [], [], [], [], [], [], [], []
-    s_tfirst, s_tcount, tris, per_link_tris = [], [], [], []
+    s_tfirst, s_tcount, tris, per_link_tris, tids = [], [], [], [], []
     n_tri = 0
+    face_base = 0
     for link in tree.link_names:  # topological order
         if link not in data["links"]:
             continue
@@ -139,7 +141,9 @@ def sphere_model(robot: Robot) -> SphereModel:
             s_tcount.append(len(faces))
             n_tri += len(faces)
             tris.append(Vf[Fc[faces]])
+            tids.append(face_base + faces)
             lt.append(V[Fc[faces]])
+        face_base += len(Fc)
         per_link_tris.append(tuple(lt))
     # self-collision pairs; pairs hanging from the same moving frame keep a fixed relative pose
     # (e.g. the frozen arm's links for the other arm) and are not checked by either checker.
@@ -163,6 +167,7 @@ def sphere_model(robot: Robot) -> SphereModel:
         tri=np.concatenate(tris).astype(np.float64),
         tc=np.concatenate(tris).mean(axis=1),
         tr=np.linalg.norm(np.concatenate(tris) - np.concatenate(tris).mean(axis=1)[:, None], axis=2).max(axis=1) + 1e-9,
+        tid=np.concatenate(tids).astype(np.int64),
         l_bc=np.array(l_bc, dtype=np.float64),
         l_br=np.array(l_br, dtype=np.float64),
         l_frame=np.array(l_frame, dtype=np.int64),
@@ -286,7 +291,7 @@ class CollisionWorld:
         B, N = len(q), len(self.object_ids)
         out_obj = np.zeros((B, N), dtype=np.bool_)
         out_self = np.zeros(B, dtype=np.bool_)
-        self._k.check_spheres(F, m.s_frame, m.s_local, m.s_rad, m.s_tfirst, m.s_tcount, m.tri, m.tc, m.tr, m.l_first, m.l_count,
+        self._k.check_spheres(F, m.s_frame, m.s_local, m.s_rad, m.s_tfirst, m.s_tcount, m.tri, m.tc, m.tr, m.tid, m.l_first, m.l_count,
                               m.l_bc, m.l_br, m.l_frame, self._allowed_for(allow_touch), self.box_c, self.box_R,
                               self.box_h, m.pairs, self.narrow_phase, out_obj, out_self)
         if attached is not None:
@@ -329,6 +334,6 @@ class CollisionWorld:
         sf, sl, sr, tf, tcn, trr, lf, lc, lbc, lbr, lfr = self._hand
         tcen = trr.mean(axis=1)
         trad = np.linalg.norm(trr - tcen[:, None], axis=2).max(axis=1) + 1e-9
-        self._k.check_spheres(T[:, None], sf, sl, sr, tf, tcn, trr, tcen, trad, lf, lc, lbc, lbr, lfr, allowed, self.box_c, self.box_R,
+        self._k.check_spheres(T[:, None], sf, sl, sr, tf, tcn, trr, tcen, trad, np.arange(len(trr)), lf, lc, lbc, lbr, lfr, allowed, self.box_c, self.box_R,
                               self.box_h, self._no_pairs, self.narrow_phase, out_obj, out_self)
         return out_obj

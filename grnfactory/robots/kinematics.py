@@ -127,6 +127,13 @@ class KinematicTree:
         self.joint_offset = np.stack(jp_off)
         self._types = [model.joints[j].type for j in planning_joints]
         self._axes = [model.joints[j].axis for j in planning_joints]
+        # Rodrigues terms per joint: R = c I + s [a]x + (1 - c) a a^T
+        self._K = np.stack([np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]]) for a in self._axes])
+        self._aaT = np.stack([np.outer(a, a) for a in self._axes])
+        self._prismatic = np.array([t == "prismatic" for t in self._types])
+        self._axes_arr = np.stack(self._axes).astype(np.float64)
+        #: compute frames with the numba kernel (same maths; the numpy path is kept as reference)
+        self.use_numba = True
 
     @property
     def dof(self) -> int:
@@ -136,14 +143,28 @@ class KinematicTree:
         """Moving frames [B, dof+1, 4, 4] in the root frame: entry k (< dof) is the frame right after
         planning joint k; the last entry is the root (identity), so frame index -1 selects it."""
         q = np.atleast_2d(np.asarray(q, dtype=np.float64))
-        if q.shape[1] != self.dof:
-            raise RobotError(f"configuration has {q.shape[1]} values, robot has {self.dof} joints")
+        if q.ndim != 2 or q.shape[1] != self.dof:
+            raise RobotError(f"configuration has {q.shape[-1]} values, robot has {self.dof} joints")
         B = q.shape[0]
         F = np.empty((B, self.dof + 1, 4, 4))
+        if self.use_numba:
+            from grnfactory.robots._sphere_kernels import fk_frames
+
+            fk_frames(np.ascontiguousarray(q), self._prismatic, self._axes_arr, self.joint_offset, self.joint_parent_frame, F)
+            return F
         F[:, self.dof] = np.eye(4)
+        eye3 = np.eye(3)
         for k in range(self.dof):
             parent = F[:, self.joint_parent_frame[k]]
-            M = _joint_motion_batch(self._types[k], self._axes[k], q[:, k])
+            M = np.zeros((B, 4, 4))
+            M[:, 3, 3] = 1.0
+            v = q[:, k, None, None]
+            if self._types[k] == "prismatic":
+                M[:, :3, :3] = eye3
+                M[:, :3, 3] = self._axes[k][None, :] * q[:, k, None]
+            else:
+                c, s_ = np.cos(v), np.sin(v)
+                M[:, :3, :3] = c * eye3 + s_ * self._K[k] + (1.0 - c) * self._aaT[k]
             F[:, k] = parent @ (self.joint_offset[k] @ M)
         return F
 
