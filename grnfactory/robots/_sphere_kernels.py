@@ -195,6 +195,22 @@ def _gather(F, tri, tc, tr, tid, stamp, cur, t0, tn, c, r, G, GC, GR, n, w):
 
 
 @njit(cache=True)
+def _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
+    """Any triangle of GA[:na] touches one of GB[:nb] (bounding-sphere prefilter, then SAT)?"""
+    for u in range(na):
+        for v in range(nb):
+            dx = GC[u, 0] - HC[v, 0]
+            dy = GC[u, 1] - HC[v, 1]
+            dz = GC[u, 2] - HC[v, 2]
+            rr = GR[u] + HR[v]
+            if dx * dx + dy * dy + dz * dz > rr * rr:
+                continue
+            if _tri_tri(GA[u], GB[v], E, E2, nA, nB, ax):
+                return True
+    return False
+
+
+@njit(cache=True)
 def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, tr, tid, l_first, l_count, l_bc, l_br,
                   l_frame, allowed, box_c, box_R, box_h, pairs, exact, out_obj, out_self):
     """Fill out_obj [B,N] (links vs boxes where allowed [L,N]) and out_self [B] (link pairs [P,2]).
@@ -238,6 +254,9 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
     HC = np.empty((maxl, 3))
     GR = np.empty(maxl)
     HR = np.empty(maxl)
+    PS = np.empty(maxs * maxs, dtype=np.int64)
+    PT = np.empty(maxs * maxs, dtype=np.int64)
+    PP = np.empty(maxs * maxs)
     for b in range(B):
         for s in range(S):
             _to_world(frames[b, s_frame[s]], s_local[s], W[s])
@@ -289,52 +308,68 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
             rr = l_br[i] + l_br[j]
             if dx * dx + dy * dy + dz * dz > rr * rr:
                 continue
-            if not exact:
-                for s in range(l_first[i], l_first[i] + l_count[i]):
-                    for t in range(l_first[j], l_first[j] + l_count[j]):
-                        dx = W[s, 0] - W[t, 0]
-                        dy = W[s, 1] - W[t, 1]
-                        dz = W[s, 2] - W[t, 2]
-                        rr = s_rad[s] + s_rad[t]
-                        if dx * dx + dy * dy + dz * dz <= rr * rr:
-                            coll = True
-                            break
-                    if coll:
-                        break
-                if coll:
-                    break
-                continue
-            # gather, once each, the triangles of link i (resp. j) reaching into an overlapping
-            # sphere of the other link, then test those two sets against each other
-            cur += 1
-            na = 0
-            nb = 0
+            # overlapping sphere pairs (a sphere of i is first tested against j's bounding sphere)
+            npair = 0
             for s in range(l_first[i], l_first[i] + l_count[i]):
+                dx = W[s, 0] - LB[j, 0]
+                dy = W[s, 1] - LB[j, 1]
+                dz = W[s, 2] - LB[j, 2]
+                rr = s_rad[s] + l_br[j]
+                if dx * dx + dy * dy + dz * dz > rr * rr:
+                    continue
                 for t in range(l_first[j], l_first[j] + l_count[j]):
                     dx = W[s, 0] - W[t, 0]
                     dy = W[s, 1] - W[t, 1]
                     dz = W[s, 2] - W[t, 2]
                     rr = s_rad[s] + s_rad[t]
-                    if dx * dx + dy * dy + dz * dz > rr * rr:
-                        continue
-                    na = _gather(frames[b, s_frame[s]], tri, tc, tr, tid, stamp, cur, s_tfirst[s], s_tcount[s],
-                                 W[t], s_rad[t], GA, GC, GR, na, w)
-                    nb = _gather(frames[b, s_frame[t]], tri, tc, tr, tid, stamp, cur, s_tfirst[t], s_tcount[t],
-                                 W[s], s_rad[s], GB, HC, HR, nb, w)
-            for u in range(na):
-                for v in range(nb):
-                    dx = GC[u, 0] - HC[v, 0]
-                    dy = GC[u, 1] - HC[v, 1]
-                    dz = GC[u, 2] - HC[v, 2]
-                    rr = GR[u] + HR[v]
-                    if dx * dx + dy * dy + dz * dz > rr * rr:
-                        continue
-                    if _tri_tri(GA[u], GB[v], E, E2, nA, nB, ax):
-                        coll = True
-                        break
-                if coll:
+                    d2 = dx * dx + dy * dy + dz * dz
+                    if d2 <= rr * rr:
+                        if npair < PS.shape[0]:
+                            PS[npair] = s
+                            PT[npair] = t
+                            PP[npair] = rr - np.sqrt(d2)
+                        npair += 1
+                        if not exact:
+                            break
+                if npair > 0 and not exact:
                     break
-            if coll:
+            if npair == 0:
+                continue
+            if not exact:
+                coll = True
+                break
+            if npair > PS.shape[0]:  # buffer overflow (never expected): conservative answer
+                coll = True
+                break
+            # 1) the most deeply overlapping sphere pair first: a real contact is most likely there
+            k = 0
+            for u in range(1, npair):
+                if PP[u] > PP[k]:
+                    k = u
+            bs, bt = PS[k], PT[k]
+            cur += 1
+            na = _gather(frames[b, s_frame[bs]], tri, tc, tr, tid, stamp, cur, s_tfirst[bs], s_tcount[bs],
+                         W[bt], s_rad[bt], GA, GC, GR, 0, w)
+            nb = _gather(frames[b, s_frame[bt]], tri, tc, tr, tid, stamp, cur, s_tfirst[bt], s_tcount[bt],
+                         W[bs], s_rad[bs], GB, HC, HR, 0, w)
+            if _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
+                coll = True
+                break
+            if npair == 1:
+                continue
+            # 2) gather, once each, the triangles of link i (resp. j) reaching into an overlapping
+            # sphere of the other link, then test those two sets against each other
+            cur += 1
+            na = 0
+            nb = 0
+            for u in range(npair):
+                s_, t_ = PS[u], PT[u]
+                na = _gather(frames[b, s_frame[s_]], tri, tc, tr, tid, stamp, cur, s_tfirst[s_], s_tcount[s_],
+                             W[t_], s_rad[t_], GA, GC, GR, na, w)
+                nb = _gather(frames[b, s_frame[t_]], tri, tc, tr, tid, stamp, cur, s_tfirst[t_], s_tcount[t_],
+                             W[s_], s_rad[s_], GB, HC, HR, nb, w)
+            if _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
+                coll = True
                 break
         out_self[b] = coll
 

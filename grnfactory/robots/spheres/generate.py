@@ -1,19 +1,20 @@
-"""Regenerate the sphere models ``panda.json`` and ``pr2.json`` from the URDF collision meshes.
+"""Regenerate the collision model ``<robot>.json`` (spheres) and ``<robot>_triangles.npz``.
 
-    python -m grnfactory.robots.spheres.generate        # rewrites both files beside this script
+    python -m grnfactory.robots.spheres.generate [panda] [pr2]   # rewrites the files beside this script
 
-For every link with collision geometry, its shapes (meshes, boxes) are merged in the link frame,
-triangles are subdivided to at most ``MAX_EDGE`` m, sphere centres are placed by k-means over a
-deterministic grid of points inside the link's convex hull (so centres lie on the medial region),
-and every triangle is assigned to the centre that minimises its farthest vertex. A sphere's radius
-is the largest distance from its centre to a vertex of an assigned triangle (+ 1e-6 m): a sphere
-containing a triangle's three vertices contains the whole triangle (convexity), so the union of
-the spheres covers every point of the collision surface. Therefore a box that intersects the mesh
-surface intersects some sphere, and the sphere checker is conservative with respect to an exact
-triangle-mesh checker (FCL), by construction.
+For every link with collision geometry, its shapes (meshes, boxes, ...) are merged in the link frame.
+Sphere centres come from a greedy set cover of deterministic surface samples: candidates are
+offset inwards (and outwards, for meshes with inconsistent normals) from the samples, a candidate's
+radius is its distance to the surface plus a slack that grows until at most ``MAX_SPHERES`` cover
+every sample. Then the rigorous step: the mesh is subdivided (edges <= ``MAX_EDGE``), each piece
+is assigned to the sphere needing the least growth to contain its three vertices, and radii grow
+to contain them all (+1e-6 m). A ball containing a triangle's vertices contains the triangle
+(convexity), so the spheres cover every point of the collision surface: a box or mesh touching the
+link touches one of its spheres, and the sphere checker is conservative by construction.
 
-Deterministic: no random numbers (grid points, farthest-point initialisation, fixed iterations).
-Needs trimesh (a development-time dependency of this script only).
+The npz stores, per link, the mesh (``<link>/vertices``, ``<link>/faces``) and per sphere the
+faces having a piece inside it (``<link>/sphere_ptr``, ``<link>/sphere_faces``), used by the exact
+triangle narrow phase. Deterministic: no random numbers. Needs trimesh (this script only).
 """
 
 from __future__ import annotations
