@@ -174,14 +174,18 @@ def _sphere_tris_hit_box(F, tri, tc, tr, tid, stamp, cur, t0, tn, bc, bR, bh, V,
 
 
 @njit(cache=True)
-def _gather(F, tri, tc, tr, tid, stamp, cur, t0, tn, c, r, G, GC, GR, n, w):
+def _gather(F, tri, tc, tr, tid, stamp, cur, t0, tn, c, r, G, GC, GR, n, w, wstamp, wcur, WC):
     """Append to G (world vertices), GC, GR the not yet gathered triangles t0..t0+tn whose bounding
-    sphere reaches the ball (c, r); returns the new count."""
+    sphere reaches the ball (c, r); returns the new count. World centroids are cached in WC for
+    the current configuration (wstamp[g] == wcur)."""
     for t in range(t0, t0 + tn):
         g = tid[t]
         if stamp[g] == cur:
             continue
-        _to_world(F, tc[t], w)
+        if wstamp[g] != wcur:
+            _to_world(F, tc[t], WC[g])
+            wstamp[g] = wcur
+        w[0], w[1], w[2] = WC[g, 0], WC[g, 1], WC[g, 2]
         d2 = (w[0] - c[0]) ** 2 + (w[1] - c[1]) ** 2 + (w[2] - c[2]) ** 2
         if d2 > (tr[t] + r) ** 2:
             continue
@@ -236,6 +240,8 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
     for t in range(tid.shape[0]):
         ntid = max(ntid, tid[t] + 1)
     stamp = np.zeros(ntid, dtype=np.int64)
+    wstamp = np.zeros(ntid, dtype=np.int64)  # world centroid cache, valid when == config index + 1
+    WC = np.empty((ntid, 3))
     cur = 0
     maxs = 1
     for l in range(L):
@@ -349,9 +355,9 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
             bs, bt = PS[k], PT[k]
             cur += 1
             na = _gather(frames[b, s_frame[bs]], tri, tc, tr, tid, stamp, cur, s_tfirst[bs], s_tcount[bs],
-                         W[bt], s_rad[bt], GA, GC, GR, 0, w)
+                         W[bt], s_rad[bt], GA, GC, GR, 0, w, wstamp, b + 1, WC)
             nb = _gather(frames[b, s_frame[bt]], tri, tc, tr, tid, stamp, cur, s_tfirst[bt], s_tcount[bt],
-                         W[bs], s_rad[bs], GB, HC, HR, 0, w)
+                         W[bs], s_rad[bs], GB, HC, HR, 0, w, wstamp, b + 1, WC)
             if _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
                 coll = True
                 break
@@ -365,9 +371,9 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
             for u in range(npair):
                 s_, t_ = PS[u], PT[u]
                 na = _gather(frames[b, s_frame[s_]], tri, tc, tr, tid, stamp, cur, s_tfirst[s_], s_tcount[s_],
-                             W[t_], s_rad[t_], GA, GC, GR, na, w)
+                             W[t_], s_rad[t_], GA, GC, GR, na, w, wstamp, b + 1, WC)
                 nb = _gather(frames[b, s_frame[t_]], tri, tc, tr, tid, stamp, cur, s_tfirst[t_], s_tcount[t_],
-                             W[s_], s_rad[s_], GB, HC, HR, nb, w)
+                             W[s_], s_rad[s_], GB, HC, HR, nb, w, wstamp, b + 1, WC)
             if _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
                 coll = True
                 break
