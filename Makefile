@@ -1,5 +1,5 @@
 # grnfactory developer entry points. `make demo` and `make test` set themselves up on a fresh machine.
-PYTHON ?= python3.11
+PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
@@ -9,14 +9,16 @@ DEMO   ?= out/demo
 
 $(STAMP): pyproject.toml constraints.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -c constraints.txt -e '.[dev]'
 	@touch $(STAMP)
 
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m grnfactory.demo $(DEMO)
+	$(PY) -m grnfactory generate --recipe demo --out $(DEMO) --workers 2
+	$(PY) -m grnfactory validate $(DEMO)
+	$(PY) -m grnfactory show $(DEMO) --scene scene_0 --split train --out $(DEMO)/scene_0.png
+	@echo "demo outputs: scenes $(DEMO)/scenes/, manifest $(DEMO)/manifest.json, picture $(DEMO)/scene_0.png"
 
 test: $(STAMP)
 	$(PY) -m pytest -q
