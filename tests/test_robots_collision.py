@@ -99,3 +99,17 @@ def test_sphere_phase_alone_is_conservative() -> None:
     exact = ExactChecker(robot, scene).check(q)
     assert not np.any(exact.objects & ~coarse.objects)
     assert not np.any(exact.self_collision & ~coarse.self_collision)
+
+
+@pytest.mark.parametrize("recipe,robots", [("panda-3d-4", ("panda",)), ("pr2-3d-4", ("pr2_right", "pr2_left"))])
+def test_home_clear_of_generated_scenes(recipe: str, robots: tuple[str, ...]) -> None:
+    """Homes stay out of the volume the built-in recipes place structures and objects in."""
+    from grnfactory.generate import generate_scene
+    from grnfactory.recipes import load_recipe
+
+    rec = load_recipe(recipe)
+    for i in range(8):
+        scene = generate_scene(rec, "train", i)
+        for name in robots:
+            robot = get_robot(name)
+            assert not CollisionWorld(robot, scene).check(robot.home[None]).in_collision[0], (name, scene.scene_id)

@@ -33,11 +33,13 @@ ROBOT_NAMES: tuple[str, ...] = ("panda", "pr2_left", "pr2_right")
 PANDA_HOME = (0.0, -0.96, 0.0, -2.24, 0.0, 1.0, math.pi / 4)
 PANDA_FINGER_OPENING = 0.04  # per finger (m); 0.08 m between the pads
 
-#: PR2 home (right arm; the left arm is its mirror): torso low, shoulder panned back, elbow folded:
-#: the arm's meshes stay at x <= 0.09 m (the base's front is at 0.334 m) and reach farthest
-#: (0.73 m) behind-sideways, at bearing -2.1 rad -- clear of the area in front where objects go.
+#: PR2 home: both arms tucked in front of the torso (close to the standard PR2 "tuck arms" pose,
+#: perturbed until the exact mesh checker finds no forearm-forearm contact), torso at 0.10 m. Every
+#: arm mesh point stays within |x|, |y| <= 0.35 m, inside the base/torso keep-out volume
+#: (|x|, |y| <= 0.36 m) that the PR2 recipes keep objects out of. Collision-free for both arms.
 PR2_TORSO_HOME = 0.10
-PR2_RIGHT_ARM_HOME = (-2.2, 0.5, -1.0, -2.3, 0.0, -0.3, 0.0)
+PR2_RIGHT_ARM_HOME = (-0.0173, 1.1893, -1.4362, -2.1986, -1.1989, -2.0002, 0.135)
+PR2_LEFT_ARM_HOME = (0.1724, 1.2544, 2.0294, -1.6608, -1.8103, -0.1415, -0.2174)
 PR2_GRIPPER_OPENING = 0.548  # rad, finger joint fully open
 PR2_CONTINUOUS_BOUNDS = (-math.pi, math.pi)
 
@@ -153,11 +155,8 @@ def _pr2_disabled_pairs(srdf: Path) -> frozenset[frozenset[str]]:
 
 
 def pr2_arm_home(side: str) -> tuple[float, ...]:
-    """7 arm joint values of the home pose; the left arm mirrors the right (roll/pan negated)."""
-    r = PR2_RIGHT_ARM_HOME
-    if side == "right":
-        return r
-    return (-r[0], r[1], -r[2], r[3], -r[4], r[5], -r[6])
+    """7 arm joint values of the home pose of ``side`` ("right" or "left")."""
+    return PR2_RIGHT_ARM_HOME if side == "right" else PR2_LEFT_ARM_HOME
 
 
 PR2_ARM_JOINTS = ("shoulder_pan", "shoulder_lift", "upper_arm_roll", "elbow_flex", "forearm_roll", "wrist_flex", "wrist_roll")
