@@ -33,13 +33,18 @@ ROBOT_NAMES: tuple[str, ...] = ("panda", "pr2_left", "pr2_right")
 PANDA_HOME = (0.0, -0.96, 0.0, -2.24, 0.0, 1.0, math.pi / 4)
 PANDA_FINGER_OPENING = 0.04  # per finger (m); 0.08 m between the pads
 
-#: PR2 home: both arms tucked in front of the torso (close to the standard PR2 "tuck arms" pose,
-#: perturbed until the exact mesh checker finds no forearm-forearm contact), torso at 0.10 m. Every
-#: arm mesh point stays within |x|, |y| <= 0.35 m, inside the base/torso keep-out volume
-#: (|x|, |y| <= 0.36 m) that the PR2 recipes keep objects out of. Collision-free for both arms.
+#: PR2 home of the planning arm: tucked in front of the torso (close to the standard PR2 "tuck
+#: arms" pose), torso at 0.10 m; its meshes stay within |x|, |y| <= 0.35 m, inside the base/torso
+#: keep-out volume (|x|, |y| <= 0.36 m) of the PR2 recipes. Collision-free (tested).
 PR2_TORSO_HOME = 0.10
 PR2_RIGHT_ARM_HOME = (-0.0173, 1.1893, -1.4362, -2.1986, -1.1989, -2.0002, 0.135)
-PR2_LEFT_ARM_HOME = (0.1724, 1.2544, 2.0294, -1.6608, -1.8103, -0.1415, -0.2174)
+PR2_LEFT_ARM_HOME = (0.0173, 1.1893, 1.4362, -2.1986, 1.1989, -2.0002, -0.135)  # mirror of the right
+#: Where the OTHER arm is frozen while one arm plans: shoulder panned back, elbow folded (meshes at
+#: x <= 0.09 m, farthest point 0.73 m away at bearing -2.1 rad for the right arm, +2.1 for the
+#: left). Not the tuck: a tucked other arm lies under the planning arm's shoulder and would block
+#: its shoulder-pan joint over most of its range (FCL distance sweep: free only in [-0.32, 0.24]).
+PR2_RIGHT_ARM_STOW = (-2.2, 0.5, -1.0, -2.3, 0.0, -0.3, 0.0)
+PR2_LEFT_ARM_STOW = (2.2, 0.5, 1.0, -2.3, 0.0, -0.3, 0.0)
 PR2_GRIPPER_OPENING = 0.548  # rad, finger joint fully open
 PR2_CONTINUOUS_BOUNDS = (-math.pi, math.pi)
 
@@ -169,7 +174,8 @@ def _build_pr2(side: str) -> Robot:
     other = "l" if p == "r" else "r"
     arm = tuple(f"{p}_{j}_joint" for j in PR2_ARM_JOINTS)
     joints = ("torso_lift_joint",) + arm
-    frozen = {f"{other}_{j}_joint": v for j, v in zip(PR2_ARM_JOINTS, pr2_arm_home("left" if other == "l" else "right"))}
+    stow = PR2_LEFT_ARM_STOW if other == "l" else PR2_RIGHT_ARM_STOW
+    frozen = {f"{other}_{j}_joint": v for j, v in zip(PR2_ARM_JOINTS, stow)}
     frozen[f"{p}_gripper_l_finger_joint"] = PR2_GRIPPER_OPENING
     frozen[f"{other}_gripper_l_finger_joint"] = PR2_GRIPPER_OPENING
     tree = KinematicTree(model, joints, frozen)
