@@ -27,15 +27,24 @@ from grnfactory.robots.urdf import load_urdf, rpy_to_matrix
 
 ROBOT_NAMES: tuple[str, ...] = ("panda", "pr2_left", "pr2_right")
 
-#: Panda home: arm folded up and back over its base, hand pointing down, TCP at about
-#: (0.10, 0, 0.45) m -- clear of the area in front of the robot where objects are placed.
-PANDA_HOME = (0.0, -1.30, 0.0, -2.90, 0.0, 1.80, math.pi / 4)
+#: Panda home: arm folded over its base; every arm/hand mesh point is within 0.28 m (horizontal)
+#: of the base axis and between z 0.40 and 0.84 m (objects are placed at radius >= 0.25 m and
+#: structures at >= 0.45 m by the built-in recipes). Collision-free (tested with both checkers).
+PANDA_HOME = (0.0, -0.96, 0.0, -2.24, 0.0, 1.0, math.pi / 4)
 PANDA_FINGER_OPENING = 0.04  # per finger (m); 0.08 m between the pads
 
-#: PR2 home (right arm; the left arm is its mirror): torso down, upper arm raised sideways and
-#: back, elbow folded, so the gripper is beside the shoulder, well behind x = 0.3 m.
+#: PR2 home of the planning arm: tucked in front of the torso (close to the standard PR2 "tuck
+#: arms" pose), torso at 0.10 m; its meshes stay within |x|, |y| <= 0.35 m, inside the base/torso
+#: keep-out volume (|x|, |y| <= 0.36 m) of the PR2 recipes. Collision-free (tested).
 PR2_TORSO_HOME = 0.10
-PR2_RIGHT_ARM_HOME = (-1.9, 0.30, -1.2, -2.0, 0.0, -0.5, 0.0)
+PR2_RIGHT_ARM_HOME = (-0.0173, 1.1893, -1.4362, -2.1986, -1.1989, -2.0002, 0.135)
+PR2_LEFT_ARM_HOME = (0.0173, 1.1893, 1.4362, -2.1986, 1.1989, -2.0002, -0.135)  # mirror of the right
+#: Where the OTHER arm is frozen while one arm plans: shoulder panned back, elbow folded (meshes at
+#: x <= 0.09 m, farthest point 0.73 m away at bearing -2.1 rad for the right arm, +2.1 for the
+#: left). Not the tuck: a tucked other arm lies under the planning arm's shoulder and would block
+#: its shoulder-pan joint over most of its range (FCL distance sweep: free only in [-0.32, 0.24]).
+PR2_RIGHT_ARM_STOW = (-2.2, 0.5, -1.0, -2.3, 0.0, -0.3, 0.0)
+PR2_LEFT_ARM_STOW = (2.2, 0.5, 1.0, -2.3, 0.0, -0.3, 0.0)
 PR2_GRIPPER_OPENING = 0.548  # rad, finger joint fully open
 PR2_CONTINUOUS_BOUNDS = (-math.pi, math.pi)
 
@@ -138,17 +147,21 @@ def _panda_disabled_pairs() -> frozenset[frozenset[str]]:
     return frozenset(pairs)
 
 
+#: Pairs the SRDF leaves enabled that the exact mesh checker never found in collision over random
+#: in-limit configurations (the SRDF's own "Never" criterion), disabled here as well.
+PR2_EXTRA_DISABLED = (("r_shoulder_pan_link", "l_shoulder_pan_link"),)
+
+
 def _pr2_disabled_pairs(srdf: Path) -> frozenset[frozenset[str]]:
     root = ET.parse(srdf).getroot()
-    return frozenset(frozenset((d.get("link1"), d.get("link2"))) for d in root.findall("disable_collisions"))
+    pairs = {frozenset((d.get("link1"), d.get("link2"))) for d in root.findall("disable_collisions")}
+    pairs |= {frozenset(p) for p in PR2_EXTRA_DISABLED}
+    return frozenset(pairs)
 
 
 def pr2_arm_home(side: str) -> tuple[float, ...]:
-    """7 arm joint values of the home pose; the left arm mirrors the right (roll/pan negated)."""
-    r = PR2_RIGHT_ARM_HOME
-    if side == "right":
-        return r
-    return (-r[0], r[1], -r[2], r[3], -r[4], r[5], -r[6])
+    """7 arm joint values of the home pose of ``side`` ("right" or "left")."""
+    return PR2_RIGHT_ARM_HOME if side == "right" else PR2_LEFT_ARM_HOME
 
 
 PR2_ARM_JOINTS = ("shoulder_pan", "shoulder_lift", "upper_arm_roll", "elbow_flex", "forearm_roll", "wrist_flex", "wrist_roll")
@@ -161,7 +174,8 @@ def _build_pr2(side: str) -> Robot:
     other = "l" if p == "r" else "r"
     arm = tuple(f"{p}_{j}_joint" for j in PR2_ARM_JOINTS)
     joints = ("torso_lift_joint",) + arm
-    frozen = {f"{other}_{j}_joint": v for j, v in zip(PR2_ARM_JOINTS, pr2_arm_home("left" if other == "l" else "right"))}
+    stow = PR2_LEFT_ARM_STOW if other == "l" else PR2_RIGHT_ARM_STOW
+    frozen = {f"{other}_{j}_joint": v for j, v in zip(PR2_ARM_JOINTS, stow)}
     frozen[f"{p}_gripper_l_finger_joint"] = PR2_GRIPPER_OPENING
     frozen[f"{other}_gripper_l_finger_joint"] = PR2_GRIPPER_OPENING
     tree = KinematicTree(model, joints, frozen)
