@@ -1,0 +1,193 @@
+"""A BiTRRT-style bidirectional planner (Devaurs, Siméon, Cortés 2013), implemented here.
+
+Two trees grow from the start and the goal. Each iteration samples a configuration, extends the
+current tree's nearest node toward it by at most ``range``, and accepts the new node only if
+
+1. the **transition test** on the state cost accepts the move (T-RRT): moves that lower the cost
+   always pass; an uphill move of cost increase dc passes when exp(-dc / T) > 0.5, which *cools*
+   the temperature T /= exp(dc / (0.1 * cost_range)); a rejection *heats* it, T *= exp(0.1)
+   (the adaptation rule of Devaurs et al. and OMPL's BiTRRT), and
+2. the edge is valid: all of its interpolated states (per-joint step <= ``resolution``) go to the
+   checker in ONE ``check_batch`` call.
+
+After each accepted node the planner attempts to **connect** the other tree: its nearest node is
+joined to the new one by a straight edge when they are within ``connect_range``, and the connecting
+move must pass the transition test too. ``connect_range`` is a distance in joint space, independent
+of the checking resolution (OMPL's C++ BiTRRT ties it to the resolution and then fails to connect
+in free space at fine resolutions).
+
+State cost (our choice, documented in the README): the *joint-limit cost*
+c(q) = mean_i ((q_i - mid_i) / half_range_i)^2 in [0, 1], cheap and vectorised. With it the
+transition test steers growth away from joint limits; it is NOT a clearance cost, so in the
+collision sense the planner behaves like a bidirectional RRT with a mild bias, and with a uniform
+cost (``cost=None`` in :class:`BiTRRTConfig` replaced by a constant) it degenerates to an
+RRT-Connect-like search with single-step extension. Devaurs' "min expand control" (refinement
+control) is not implemented. The search is sampling-based: when the budget or the iteration cap
+is spent the verdict is TIMEOUT (undecided), never a proof of infeasibility.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from grnfactory.planning.path import CountingChecker
+
+CostFn = Callable[[np.ndarray], np.ndarray]  # [B, dof] -> [B]
+SampleFn = Callable[[np.random.Generator], np.ndarray]  # rng -> [dof]
+
+
+def joint_limit_cost(lower: np.ndarray, upper: np.ndarray) -> CostFn:
+    """c(q) = mean_i ((q_i - mid_i) / half_range_i)^2 : 0 at mid-range, 1 at every limit."""
+    mid = (np.asarray(lower) + np.asarray(upper)) / 2.0
+    half = np.maximum((np.asarray(upper) - np.asarray(lower)) / 2.0, 1e-12)
+
+    def cost(q: np.ndarray) -> np.ndarray:
+        return np.mean(((np.atleast_2d(q) - mid) / half) ** 2, axis=1)
+
+    return cost
+
+
+@dataclass(frozen=True)
+class BiTRRTConfig:
+    """Tuning of :class:`BiTRRT`. Distances are Euclidean in joint space (rad / m).
+
+    range: max extension step; None = 0.2 x the diagonal of the joint box (OMPL's default rule).
+    connect_range: max length of a tree-connection edge; None = unlimited.
+    max_iterations: iteration cap (a cap reached is TIMEOUT).
+    init_temperature, temp_change_factor: T-RRT temperature start and heating factor.
+    cost_threshold: states costlier than this are never added.
+    """
+
+    range: float | None = None
+    connect_range: float | None = None
+    max_iterations: int = 5000
+    init_temperature: float = 100.0
+    temp_change_factor: float = math.exp(0.1)
+    cost_threshold: float = math.inf
+
+
+class _Tree:
+    """Nodes [n, dof] with parent indices and costs; brute-force nearest neighbour (trees are small)."""
+
+    def __init__(self, root: np.ndarray, root_cost: float, capacity: int = 256) -> None:
+        dof = len(root)
+        self.nodes = np.empty((capacity, dof))
+        self.parent = np.empty(capacity, dtype=np.int64)
+        self.cost = np.empty(capacity)
+        self.n = 0
+        self.add(root, -1, root_cost)
+
+    def add(self, q: np.ndarray, parent: int, cost: float) -> int:
+        if self.n == len(self.nodes):
+            grow = len(self.nodes)
+            self.nodes = np.concatenate([self.nodes, np.empty_like(self.nodes[:grow])])
+            self.parent = np.concatenate([self.parent, np.empty(grow, dtype=np.int64)])
+            self.cost = np.concatenate([self.cost, np.empty(grow)])
+        self.nodes[self.n] = q
+        self.parent[self.n] = parent
+        self.cost[self.n] = cost
+        self.n += 1
+        return self.n - 1
+
+    def nearest(self, q: np.ndarray) -> tuple[int, float]:
+        d2 = np.sum((self.nodes[: self.n] - q) ** 2, axis=1)
+        i = int(np.argmin(d2))
+        return i, math.sqrt(float(d2[i]))
+
+    def branch(self, i: int) -> np.ndarray:
+        """Root -> node i, [k, dof]."""
+        idx = []
+        while i >= 0:
+            idx.append(i)
+            i = int(self.parent[i])
+        return self.nodes[idx[::-1]].copy()
+
+
+class BiTRRT:
+    """Bidirectional T-RRT over small callables: ``sample(rng)``, ``cost(q[B]) -> [B]`` and a
+    :class:`CountingChecker` for edges. Interpolation is linear, distance Euclidean."""
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, checker: CountingChecker, resolution: float,
+                 config: BiTRRTConfig = BiTRRTConfig(), cost: CostFn | None = None,
+                 sample: SampleFn | None = None) -> None:
+        self.lower = np.asarray(lower, dtype=np.float64)
+        self.upper = np.asarray(upper, dtype=np.float64)
+        self.checker = checker
+        self.resolution = float(resolution)
+        self.config = config
+        extent = float(np.linalg.norm(self.upper - self.lower))
+        self.range = config.range if config.range is not None else 0.2 * extent
+        self.connect_range = config.connect_range if config.connect_range is not None else math.inf
+        self.cost = cost if cost is not None else joint_limit_cost(self.lower, self.upper)
+        self.sample = sample if sample is not None else (lambda rng: rng.uniform(self.lower, self.upper))
+        self.temperature = config.init_temperature
+        self.best_cost = math.inf
+        self.worst_cost = -math.inf
+        self.iterations = 0
+
+    # --- T-RRT transition test ----------------------------------------------------------------
+    def _note_cost(self, c: float) -> None:
+        self.best_cost = min(self.best_cost, c)
+        self.worst_cost = max(self.worst_cost, c)
+
+    def transition_test(self, parent_cost: float, child_cost: float) -> bool:
+        if child_cost > self.config.cost_threshold:
+            return False
+        dc = child_cost - parent_cost
+        if dc <= 0.0:
+            return True
+        if math.exp(-dc / max(self.temperature, 1e-300)) > 0.5:
+            cost_range = self.worst_cost - self.best_cost
+            if cost_range > 1e-12:
+                self.temperature /= math.exp(dc / (0.1 * cost_range))
+            return True
+        self.temperature *= self.config.temp_change_factor
+        return False
+
+    # --- search -------------------------------------------------------------------------------
+    def solve(self, start: np.ndarray, goal: np.ndarray, deadline: float, rng: np.random.Generator) -> np.ndarray | None:
+        """A path [T, dof] start -> goal whose edges are valid at ``resolution``, or None when the
+        deadline (time.perf_counter value) or the iteration cap is reached first. Start and goal
+        must already be known valid."""
+        c_start, c_goal = (float(c) for c in self.cost(np.stack([start, goal])))
+        self._note_cost(c_start)
+        self._note_cost(c_goal)
+        # The direct edge first: in free space this answers in one batched check.
+        if self.checker.edge_valid(start, goal, self.resolution):
+            return np.stack([start, goal])
+        trees = [_Tree(start, c_start), _Tree(goal, c_goal)]
+        a = 0  # index of the tree extended this iteration (0 = start tree)
+        while self.iterations < self.config.max_iterations and time.perf_counter() < deadline:
+            self.iterations += 1
+            ta, tb = trees[a], trees[1 - a]
+            q_rand = self.sample(rng)
+            i_near, d = ta.nearest(q_rand)
+            if d < 1e-12:
+                a = 1 - a
+                continue
+            q_near = ta.nodes[i_near]
+            q_new = q_near + (q_rand - q_near) * min(1.0, self.range / d)
+            c_new = float(self.cost(q_new[None])[0])
+            if not self.transition_test(float(ta.cost[i_near]), c_new) or not self.checker.edge_valid(
+                q_near, q_new, self.resolution
+            ):
+                a = 1 - a
+                continue
+            self._note_cost(c_new)
+            i_new = ta.add(q_new, i_near, c_new)
+            # Connection attempt: the other tree's nearest node straight to the new node.
+            j_near, dj = tb.nearest(q_new)
+            if dj <= self.connect_range and self.transition_test(float(tb.cost[j_near]), c_new):
+                if self.checker.edge_valid(tb.nodes[j_near], q_new, self.resolution):
+                    pa = ta.branch(i_new)
+                    pb = tb.branch(j_near)[::-1]
+                    path = np.concatenate([pa, pb], axis=0) if a == 0 else np.concatenate([pb[::-1], pa[::-1]], axis=0)
+                    return path
+            a = 1 - a
+        return None
+
