@@ -1,0 +1,89 @@
+"""Straight-line TCP motions (approach, lift) by damped-least-squares Jacobian steps, batched.
+
+The Jacobian is numerical (forward differences through ``robot.tcp_pose`` on one batch of
+[M * (dof + 1)] configurations per iteration), so the code needs nothing from a robot but its FK.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+TcpFn = Callable[[np.ndarray], np.ndarray]  # [B, dof] -> [B, 4, 4]
+
+_FD_STEP = 1e-6
+_DAMPING = 1e-4
+
+
+def rotation_error(r_target: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Axis-angle vector w (rad, base frame) with exp(w) r ~= r_target; [..., 3]. Small-angle accurate."""
+    e = r_target @ np.swapaxes(r, -1, -2)
+    v = 0.5 * np.stack([e[..., 2, 1] - e[..., 1, 2], e[..., 0, 2] - e[..., 2, 0], e[..., 1, 0] - e[..., 0, 1]], axis=-1)
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    c = (np.trace(e, axis1=-2, axis2=-1)[..., None] - 1.0) / 2.0
+    ang = np.arctan2(s, c)
+    return np.where(s > 1e-12, v / np.maximum(s, 1e-12) * ang, v)
+
+
+def pose_error(target: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """[..., 6]: position error (m) then rotation error (rad), both in the base frame."""
+    return np.concatenate([target[..., :3, 3] - pose[..., :3, 3], rotation_error(target[..., :3, :3], pose[..., :3, :3])], axis=-1)
+
+
+def jacobian(tcp: TcpFn, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(TCP poses [M,4,4], geometric Jacobians [M,6,dof]) by forward differences."""
+    m, dof = q.shape
+    qs = np.repeat(q[:, None, :], dof + 1, axis=1)
+    qs[:, 1:, :] += np.eye(dof)[None] * _FD_STEP
+    poses = tcp(qs.reshape(-1, dof)).reshape(m, dof + 1, 4, 4)
+    base = poses[:, 0]
+    dp = (poses[:, 1:, :3, 3] - base[:, None, :3, 3]) / _FD_STEP  # [M, dof, 3]
+    dr = rotation_error(poses[:, 1:, :3, :3], np.repeat(base[:, None, :3, :3], dof, axis=1)) / _FD_STEP
+    return base, np.concatenate([dp, dr], axis=2).transpose(0, 2, 1)
+
+
+def dls_step(j: np.ndarray, err: np.ndarray) -> np.ndarray:
+    """dq [M, dof] = J^T (J J^T + lambda^2 I)^-1 err."""
+    jjt = j @ np.swapaxes(j, 1, 2) + _DAMPING**2 * np.eye(6)[None]
+    return np.einsum("mji,mj->mi", j, np.linalg.solve(jjt, err[..., None])[..., 0])
+
+
+def follow_line(tcp: TcpFn, q0: np.ndarray, delta: np.ndarray, lower: np.ndarray, upper: np.ndarray, step: float,
+                pos_tol: float, rot_tol: float, corrections: int = 2, max_joint_step: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+    """Move the TCP of each start configuration in a straight line by ``delta`` at fixed orientation.
+
+    Args:
+        q0: [M, dof] start configurations; delta: [3] or [M, 3] TCP translation (m, base frame).
+        step: TCP distance per waypoint (m); pos_tol / rot_tol: max deviation from the line (m, rad)
+            at every waypoint; the final pose must be within 1 mm and 0.5 deg of the line's end.
+        max_joint_step: a larger joint change between waypoints means a branch flip: rejected.
+
+    Returns (Q [M, S+1, dof] waypoints with Q[:, 0] = q0, ok [M] bool: followable within limits).
+    """
+    q0 = np.atleast_2d(np.asarray(q0, dtype=np.float64))
+    m, dof = q0.shape
+    delta = np.broadcast_to(np.asarray(delta, dtype=np.float64), (m, 3))
+    n_steps = max(1, int(math.ceil(float(np.max(np.linalg.norm(delta, axis=1))) / step)))
+    start_pose = tcp(q0)
+    out = np.empty((m, n_steps + 1, dof))
+    out[:, 0] = q0
+    ok = np.ones(m, dtype=bool)
+    q = q0.copy()
+    for s in range(1, n_steps + 1):
+        target = start_pose.copy()
+        target[:, :3, 3] += delta * (s / n_steps)
+        for _ in range(corrections + (2 if s == n_steps else 0)):
+            pose, jac = jacobian(tcp, q)
+            q = q + dls_step(jac, pose_error(target, pose))
+        err = pose_error(target, tcp(q))
+        pos_err = np.linalg.norm(err[:, :3], axis=1)
+        rot_err = np.linalg.norm(err[:, 3:], axis=1)
+        ok &= (pos_err <= pos_tol) & (rot_err <= rot_tol)
+        ok &= np.all((q >= lower - 1e-9) & (q <= upper + 1e-9), axis=1)
+        ok &= np.max(np.abs(q - out[:, s - 1]), axis=1) <= max_joint_step
+        if s == n_steps:
+            ok &= (pos_err <= 1e-3) & (rot_err <= math.radians(0.5))
+        out[:, s] = q
+    return out, ok

@@ -1,0 +1,73 @@
+"""Annotation parameters: distances, resolutions and budgets of the pick pipeline.
+
+They are robot parameters (defaults per robot in :func:`default_params`) and are recorded verbatim
+in the labels manifest, so a label set says exactly how it was made.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+from grnfactory.errors import PlanningError
+from grnfactory.planning import BACKENDS
+
+
+@dataclass(frozen=True)
+class AnnotateParams:
+    """Pick-pipeline settings (metres, radians, seconds).
+
+    planner: "bitrrt" (default) or "rrtconnect-ompl".
+    plan_budget_s: wall-clock budget of one home -> pre-grasp query (a backstop; see plan_max_iterations).
+    plan_max_iterations: BiTRRT iteration cap per query. Labels are reproducible whatever the load
+        as long as this cap, not the wall clock, ends unsuccessful searches.
+    plan_resolution: max per-joint step of edge checks while planning (rad).
+    dense_resolution: max per-joint step of every re-check of a path that is kept (rad).
+    cartesian_step: TCP step of straight-line approach / lift following (m).
+    gripper_approach_step: TCP spacing of the stage-1 gripper poses along the approach (m).
+    lift_height: straight-up lift distance with the object attached (m).
+    lift_support_allowance: the attached object may touch its own support while it has risen less
+        than this (m): at the start it rests on it.
+    max_ik: IK solutions per candidate (<= 8).
+    max_plans_per_candidate: home -> pre-grasp queries tried per grasp candidate (one per IK
+        solution, nearest to home first).
+    line_pos_tol, line_rot_tol: max TCP deviation from the straight line while following it (m, rad).
+    """
+
+    planner: str = "bitrrt"
+    plan_budget_s: float = 2.0
+    plan_max_iterations: int = 1500
+    plan_resolution: float = 0.05
+    dense_resolution: float = 0.01
+    cartesian_step: float = 0.01
+    gripper_approach_step: float = 0.02
+    lift_height: float = 0.10
+    lift_support_allowance: float = 0.01
+    max_ik: int = 8
+    max_plans_per_candidate: int = 2
+    line_pos_tol: float = 0.003
+    line_rot_tol: float = 0.02
+
+    def __post_init__(self) -> None:
+        if self.planner not in BACKENDS:
+            raise PlanningError(f"unknown planner backend {self.planner!r}; known: {', '.join(BACKENDS)}")
+        if not 1 <= self.max_ik <= 8:
+            raise PlanningError("max_ik must be in 1..8")
+        if self.dense_resolution > 0.01 + 1e-12:
+            raise PlanningError("dense_resolution must be <= 0.01 rad")
+        for name in ("plan_budget_s", "plan_resolution", "dense_resolution", "cartesian_step", "lift_height"):
+            if getattr(self, name) <= 0:
+                raise PlanningError(f"{name} must be positive")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def with_planner(self, planner: str | None) -> "AnnotateParams":
+        return self if planner is None else replace(self, planner=planner)
+
+
+def default_params(robot_name: str) -> AnnotateParams:
+    """Per-robot defaults. The PR2 arm has 8 planning joints (torso first) and a longer reach."""
+    if robot_name.startswith("pr2"):
+        return AnnotateParams(lift_height=0.10, plan_max_iterations=1500)
+    return AnnotateParams()

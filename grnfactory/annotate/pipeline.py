@@ -1,0 +1,349 @@
+"""The pick pipeline of one movable object (../shared/design/labels.md), batched per stage.
+
+Stages per grasp candidate, in order; the first failed stage is its outcome:
+
+1. gripper alone (hand + fingers, no arm) at the grasp pose and at TCP poses every
+   ``gripper_approach_step`` along the approach (pre-grasp -> grasp): one ``check_gripper`` batch
+   for all candidates of all types, fingers may touch the target -> ``eef_obstructed`` + objects;
+2. IK at the grasp pose, up to 8 solutions, for EVERY candidate (``no_ik_count``) -> ``no_ik``;
+3. full robot at each IK solution (fingers may touch the target), one batch -> ``arm_collision``
+   (objects of the least-obstructed solution) or ``self_collision``;
+4. approach: from an IK solution the TCP is moved back along the approach to the pre-grasp pose
+   by Jacobian steps (motion.follow_line), every joint segment re-checked at ``dense_resolution``
+   -> ``approach`` when no collision-free solution is followable without collision;
+5. motion plan home -> pre-grasp configuration (BiTRRT or OMPL; dense re-check) -> a proof of
+   impossibility (home in collision) is ``motion_planning``; a spent budget is ``planner_timeout``;
+6. lift: straight up ``lift_height`` with the object attached (its contact with its own support is
+   allowed for the first ``lift_support_allowance``) -> ``lift``.
+
+Only stage 5 is expensive, so stage 6 of an IK solution is computed before its planning query:
+a solution whose lift fails is planned only if the candidate has nothing better (to tell
+``lift`` from ``motion_planning``). Each candidate gets at most ``max_plans_per_candidate`` queries,
+nearest-to-home solutions first. A type stops planning after its first feasible candidate; later
+candidates that pass stages 1-4 are ``not_planned``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from grnfactory.annotate.motion import follow_line
+from grnfactory.annotate.params import AnnotateParams
+from grnfactory.labels import (
+    GRASP_TYPES,
+    AnnotationStatus,
+    GraspTypeLabels,
+    ObjectAnnotation,
+    Outcome,
+    failing_stage_of,
+)
+from grnfactory.planning import PlanStatus, densify, plan
+from grnfactory.scene import Scene
+
+STAGES = ("grasps", "gripper", "ik", "collision", "approach", "lift", "planning")
+
+
+@dataclass
+class _Candidate:
+    grasp_type: str
+    index: int  # index within its type's GraspSet
+    pose: np.ndarray  # [4,4] TCP at grasp
+    pregrasp: np.ndarray  # [4,4] TCP at standoff
+    outcome: Outcome | None = None
+    obstructors: tuple[str, ...] = ()
+    solutions: np.ndarray | None = None  # [k, dof]
+    free: list[int] = field(default_factory=list)  # collision-free solution indices, nearest home first
+    approach: dict[int, np.ndarray | None] = field(default_factory=dict)  # sol -> [S, dof] pre -> grasp
+    lift: dict[int, np.ndarray | None] = field(default_factory=dict)  # sol -> [S, dof] grasp -> up
+    trajectory: np.ndarray | None = None
+
+
+def _attachment(obj, pose: np.ndarray, ignore: tuple[str, ...]):
+    """The target box rigidly attached to the TCP at ``pose`` (robots.collision.Attachment)."""
+    from grnfactory.robots.collision import Attachment
+
+    return Attachment.from_object(obj, pose, ignore=ignore)
+
+
+class ObjectAnnotator:
+    """Annotates the movable objects of one scene for one robot (the CollisionWorld is built once)."""
+
+    def __init__(self, robot, scene: Scene, params: AnnotateParams, world=None) -> None:
+        from grnfactory.robots.collision import CollisionWorld
+
+        self.robot = robot
+        self.scene = scene
+        self.params = params
+        self.world = world if world is not None else CollisionWorld(robot, scene)
+        self.lower = np.asarray(robot.lower, dtype=np.float64)
+        self.upper = np.asarray(robot.upper, dtype=np.float64)
+        self.home = np.asarray(robot.home, dtype=np.float64)
+        self._home_valid: bool | None = None
+        self.ids = tuple(self.world.object_ids)
+
+    # --- helpers -----------------------------------------------------------------------------
+    def _valid(self, q: np.ndarray) -> np.ndarray:
+        return ~np.asarray(self.world.check(np.atleast_2d(q)).in_collision, dtype=bool)
+
+    def home_valid(self) -> bool:
+        if self._home_valid is None:
+            self._home_valid = bool(self._valid(self.home[None])[0])
+        return self._home_valid
+
+    def _dense_ok(self, paths: list[np.ndarray], **check_kw: Any) -> np.ndarray:
+        """Each polyline densified at dense_resolution; all states of all paths in one check."""
+        if not paths:
+            return np.zeros(0, dtype=bool)
+        dense = [densify(p, self.params.dense_resolution) for p in paths]
+        owner = np.concatenate([np.full(len(d), i) for i, d in enumerate(dense)])
+        bad = np.asarray(self.world.check(np.concatenate(dense), **check_kw).in_collision, dtype=bool)
+        return ~np.bincount(owner, weights=bad, minlength=len(paths)).astype(bool)
+
+    # --- stage 4 and 6 for a batch of (candidate, solution) pairs -------------------------------
+    def _approach(self, oid: str, pairs: list[tuple[_Candidate, int]]) -> None:
+        if not pairs:
+            return
+        p = self.params
+        q0 = np.stack([c.solutions[s] for c, s in pairs])
+        delta = np.stack([c.pregrasp[:3, 3] - c.pose[:3, 3] for c, _ in pairs])
+        lines, ok = follow_line(self.robot.tcp_pose, q0, delta, self.lower, self.upper, p.cartesian_step,
+                                p.line_pos_tol, p.line_rot_tol)
+        idx = [i for i in range(len(pairs)) if ok[i]]
+        free = self._dense_ok([lines[i] for i in idx], allow_touch=oid)
+        good = {i for i, f in zip(idx, free) if f}
+        for i, (c, s) in enumerate(pairs):
+            c.approach[s] = lines[i][::-1].copy() if i in good else None  # pre-grasp -> grasp
+
+    def _lift(self, obj, pairs: list[tuple[_Candidate, int]]) -> None:
+        if not pairs:
+            return
+        p = self.params
+        q0 = np.stack([c.solutions[s] for c, s in pairs])
+        lines, ok = follow_line(self.robot.tcp_pose, q0, np.array([0.0, 0.0, p.lift_height]), self.lower, self.upper,
+                                p.cartesian_step, p.line_pos_tol, p.line_rot_tol)
+        for i, (c, s) in enumerate(pairs):
+            c.lift[s] = None
+            if not ok[i]:
+                continue
+            dense = densify(lines[i], p.dense_resolution)
+            rise = self.robot.tcp_pose(dense)[:, 2, 3] - c.pose[2, 3]
+            near = rise < p.lift_support_allowance
+            bad = np.zeros(len(dense), dtype=bool)
+            for mask, ignore in ((near, (obj.id, obj.frame_id)), (~near, (obj.id,))):
+                if mask.any():
+                    att = _attachment(obj, c.pose, ignore)
+                    bad[mask] = np.asarray(self.world.check(dense[mask], attached=att, allow_touch=obj.id).in_collision, bool)
+            if not bad.any():
+                c.lift[s] = lines[i].copy()
+
+    # --- the object ---------------------------------------------------------------------------
+    def annotate(self, object_id: str, rng: np.random.Generator) -> ObjectAnnotation:
+        from grnfactory.robots.grasps import sample_grasps
+        from grnfactory.robots.ik import solve_ik
+
+        p = self.params
+        t_start = time.perf_counter()
+        times = dict.fromkeys(STAGES, 0.0)
+        obj = self.scene.get(object_id)
+        col = {oid: i for i, oid in enumerate(self.ids)}
+
+        t = time.perf_counter()
+        grasp_sets = sample_grasps(obj, self.robot)
+        cands: list[_Candidate] = []
+        for g in GRASP_TYPES:
+            gs = grasp_sets[g]
+            for i in range(len(gs.poses)):
+                cands.append(_Candidate(g, i, np.asarray(gs.poses[i]), np.asarray(gs.pregrasp[i])))
+        times["grasps"] += time.perf_counter() - t
+
+        # 1. gripper alone along the approach (one batch)
+        t = time.perf_counter()
+        n_along = max(2, int(np.ceil(max(np.linalg.norm(c.pregrasp[:3, 3] - c.pose[:3, 3]) for c in cands)
+                                     / p.gripper_approach_step)) + 1)
+        alphas = np.linspace(0.0, 1.0, n_along)
+        tcp = np.empty((len(cands), n_along, 4, 4))
+        for k, c in enumerate(cands):
+            tcp[k] = c.pose
+            tcp[k, :, :3, 3] = c.pose[:3, 3][None] + alphas[:, None] * (c.pregrasp[:3, 3] - c.pose[:3, 3])[None]
+        hits = np.asarray(self.world.check_gripper(tcp.reshape(-1, 4, 4), allow_touch=object_id), bool)
+        hits = hits.reshape(len(cands), n_along, -1).any(axis=1)
+        for k, c in enumerate(cands):
+            if hits[k].any():
+                c.outcome = Outcome.EEF_OBSTRUCTED
+                c.obstructors = tuple(self.ids[j] for j in np.flatnonzero(hits[k]))
+        times["gripper"] += time.perf_counter() - t
+
+        # 2. IK for every candidate, whatever its stage-1 outcome
+        t = time.perf_counter()
+        for c in cands:
+            c.solutions = np.asarray(solve_ik(self.robot, c.pose, max_solutions=p.max_ik, rng=rng), dtype=np.float64).reshape(-1, len(self.lower))
+            if c.outcome is None and len(c.solutions) == 0:
+                c.outcome = Outcome.NO_IK
+        times["ik"] += time.perf_counter() - t
+
+        # 3. full robot at every IK solution (one batch)
+        t = time.perf_counter()
+        live = [c for c in cands if c.outcome is None]
+        if live:
+            qs = np.concatenate([c.solutions for c in live])
+            rep = self.world.check(qs, allow_touch=object_id)
+            in_col = np.asarray(rep.in_collision, bool)
+            objs = np.asarray(rep.objects, bool)
+            k0 = 0
+            for c in live:
+                k = len(c.solutions)
+                sl = slice(k0, k0 + k)
+                k0 += k
+                free = np.flatnonzero(~in_col[sl])
+                if len(free):
+                    d = np.linalg.norm(c.solutions[free] - self.home, axis=1)
+                    c.free = [int(i) for i in free[np.argsort(d, kind="stable")]]
+                    continue
+                n_obj = objs[sl].sum(axis=1)
+                best = int(np.argmin(n_obj))
+                if n_obj[best] == 0:
+                    c.outcome = Outcome.SELF_COLLISION
+                else:
+                    c.outcome = Outcome.ARM_COLLISION
+                    c.obstructors = tuple(self.ids[j] for j in np.flatnonzero(objs[sl][best]))
+        times["collision"] += time.perf_counter() - t
+
+        # 4. approach: nearest-home solution first; the next one only for candidates that failed
+        t = time.perf_counter()
+        pending = [c for c in cands if c.outcome is None]
+        for rnd in range(p.max_ik):
+            pairs = [(c, c.free[rnd]) for c in pending if rnd < len(c.free)]
+            self._approach(object_id, pairs)
+            pending = [c for c, s in pairs if c.approach[s] is None]
+            if not pending:
+                break
+        for c in cands:
+            if c.outcome is None and not any(v is not None for v in c.approach.values()):
+                c.outcome = Outcome.APPROACH
+        times["approach"] += time.perf_counter() - t
+
+        # 5 + 6 per type, in candidate order, stopping after the first feasible candidate
+        home_ok = self.home_valid()
+        for g in GRASP_TYPES:
+            done = False
+            for c in (c for c in cands if c.grasp_type == g and c.outcome is None):
+                if done:
+                    c.outcome = Outcome.NOT_PLANNED
+                    continue
+                c.outcome = self._plan_candidate(c, obj, rng, home_ok, times)
+                done = c.outcome is Outcome.FEASIBLE
+
+        types = []
+        for g in GRASP_TYPES:
+            cs = [c for c in cands if c.grasp_type == g]
+            counts = Counter(c.outcome.value for c in cs)
+            obst = Counter(oid for c in cs for oid in c.obstructors)
+            types.append(GraspTypeLabels(
+                grasp_type=g,
+                grasps_tried=len(cs),
+                outcomes=dict(counts),
+                no_ik_count=sum(1 for c in cs if len(c.solutions) == 0),
+                obstructors=tuple(sorted(obst.items(), key=lambda kv: (-kv[1], col.get(kv[0], 1 << 30), kv[0]))),
+            ))
+        types_t = tuple(types)
+        chosen = next((c for c in cands if c.outcome is Outcome.FEASIBLE), None)
+        return ObjectAnnotation(
+            scene_id=self.scene.scene_id, object_id=object_id, split=self.scene.split, robot=self.robot.name,
+            status=AnnotationStatus.OK, types=types_t, failing_stage=failing_stage_of(types_t),
+            planning_time_s=time.perf_counter() - t_start, planner=p.planner, planner_budget_s=p.plan_budget_s,
+            trajectory=None if chosen is None else chosen.trajectory,
+            trajectory_grasp_type=None if chosen is None else chosen.grasp_type,
+            trajectory_grasp_index=None if chosen is None else chosen.index,
+            stage_times_s=times,
+        )
+
+    def _plan_candidate(self, c: _Candidate, obj, rng: np.random.Generator, home_ok: bool, times: dict[str, float]) -> Outcome:
+        """Stages 5 and 6 of one candidate that passed stage 4; returns its outcome."""
+        p = self.params
+        planned_ok_lift_bad = False
+        timed_out = False
+        proved = False
+        n_plans = 0
+        lift_failed: list[int] = []
+
+        def approach_of(s: int) -> np.ndarray | None:
+            if s not in c.approach:
+                t = time.perf_counter()
+                self._approach(obj.id, [(c, s)])
+                times["approach"] += time.perf_counter() - t
+            return c.approach[s]
+
+        def query(s: int):
+            t = time.perf_counter()
+            r = plan(self.home, c.approach[s][0], self.lower, self.upper, self._valid, p.plan_resolution,
+                     p.plan_budget_s, rng, p.planner, dense_resolution=p.dense_resolution,
+                     config=_bitrrt_config(p))
+            times["planning"] += time.perf_counter() - t
+            return r
+
+        for s in c.free:
+            if n_plans >= p.max_plans_per_candidate:
+                break
+            if approach_of(s) is None:
+                continue
+            if s not in c.lift:
+                t = time.perf_counter()
+                self._lift(obj, [(c, s)])
+                times["lift"] += time.perf_counter() - t
+            if c.lift[s] is None:
+                lift_failed.append(s)
+                continue
+            if not home_ok:
+                return Outcome.MOTION_PLANNING  # home in collision: no plan from home exists
+            r = query(s)
+            n_plans += 1
+            if r.status is PlanStatus.FEASIBLE:
+                c.trajectory = np.concatenate([r.path, c.approach[s][1:], c.lift[s][1:]], axis=0)
+                return Outcome.FEASIBLE
+            if r.status in (PlanStatus.INVALID_START, PlanStatus.INVALID_GOAL, PlanStatus.INFEASIBLE):
+                proved = True
+            else:
+                timed_out = True
+        # No feasible solution. Tell `lift` (a plan exists but lifting fails) from stage-5 failures.
+        if not home_ok:
+            return Outcome.MOTION_PLANNING
+        for s in lift_failed:
+            if n_plans >= p.max_plans_per_candidate:
+                break
+            r = query(s)
+            n_plans += 1
+            if r.status is PlanStatus.FEASIBLE:
+                planned_ok_lift_bad = True
+                break
+            if r.status in (PlanStatus.INVALID_START, PlanStatus.INVALID_GOAL, PlanStatus.INFEASIBLE):
+                proved = True
+            else:
+                timed_out = True
+        if planned_ok_lift_bad:
+            return Outcome.LIFT
+        if timed_out or not proved:
+            return Outcome.PLANNER_TIMEOUT
+        return Outcome.MOTION_PLANNING
+
+
+def _bitrrt_config(p: AnnotateParams):
+    from grnfactory.planning import BiTRRTConfig
+
+    return BiTRRTConfig(max_iterations=p.plan_max_iterations)
+
+
+def error_annotation(scene: Scene, object_id: str, robot_name: str, params: AnnotateParams, message: str) -> ObjectAnnotation:
+    """The row stored for an object whose annotation raised (after one retry)."""
+    return ObjectAnnotation(scene_id=scene.scene_id, object_id=object_id, split=scene.split, robot=robot_name,
+                            status=AnnotationStatus.ERROR, failing_stage="error", planner=params.planner,
+                            planner_budget_s=params.plan_budget_s, error=message or "error")
+
+
+def annotate_object(scene: Scene, object_id: str, robot, params: AnnotateParams, rng: np.random.Generator) -> ObjectAnnotation:
+    """Labels of one movable object (builds the scene's CollisionWorld; use ObjectAnnotator for many)."""
+    return ObjectAnnotator(robot, scene, params).annotate(object_id, rng)

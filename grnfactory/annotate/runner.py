@@ -1,0 +1,265 @@
+"""``annotate_dataset``: the parallel, resumable annotation run over a dataset directory.
+
+Layout: ``labels/<robot>/labels-<split>-<NNNNN>.parquet``, label shard k of a split holding the
+scenes [k*C, (k+1)*C) of that split in scene-shard order (C = ``scenes_per_shard``, recorded in
+the manifest), rows in scene then object order. A shard is written (atomically, by the parent
+only) when all of its scenes are done, then ``labels/<robot>/manifest.json`` is rewritten with its
+checksum. A rerun skips every shard that the manifest lists with a matching checksum and scene
+range and redoes the rest, so an interrupted run (SIGINT or SIGKILL) ends with exactly the rows of
+an uninterrupted one. Worker crashes (BrokenProcessPool) rebuild the pool; the scenes that were in
+flight are re-run one at a time, and a scene that crashes a worker on its own becomes error rows.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+from grnfactory import __version__
+from grnfactory.annotate.params import AnnotateParams, default_params
+from grnfactory.annotate.worker import annotate_scene_task, c_stdout_silenced, init_worker
+from grnfactory.dataset import layout
+from grnfactory.dataset.labels_io import LABELS_SCHEMA_NAME, LABELS_SCHEMA_VERSION, write_label_shard
+from grnfactory.dataset.scenes_io import read_scene_shard, scene_shard_paths
+from grnfactory.dataset.shards import remove_stale_temporaries, sha256_of, write_atomic_json
+from grnfactory.errors import DatasetError
+from grnfactory.labels import AnnotationStatus, ObjectAnnotation
+from grnfactory.scene import Scene
+
+DEFAULT_SCENES_PER_SHARD = 32
+
+
+@dataclass
+class _Chunk:
+    split: str
+    shard: int
+    scenes: list[Scene]
+    results: dict[int, list[ObjectAnnotation]] = field(default_factory=dict)
+
+    @property
+    def key(self) -> str:
+        return f"{self.split}-{self.shard:05d}"
+
+    @property
+    def n_objects(self) -> int:
+        return sum(len(s.movable) for s in self.scenes)
+
+
+def _chunks(root: Path, limit: int | None, per_shard: int) -> Iterator[_Chunk]:
+    """Fixed chunks of scenes per split, in order; ``limit`` caps the total number of scenes."""
+    taken = 0
+    for split in layout.SPLITS:
+        buf: list[Scene] = []
+        shard = 0
+        for path in scene_shard_paths(root, split):
+            for scene in read_scene_shard(path):
+                if limit is not None and taken >= limit:
+                    break
+                buf.append(scene)
+                taken += 1
+                if len(buf) == per_shard:
+                    yield _Chunk(split, shard, buf)
+                    buf, shard = [], shard + 1
+        if buf:
+            yield _Chunk(split, shard, buf)
+
+
+def _entry_matches(entry: dict[str, Any] | None, chunk: _Chunk, directory: Path) -> bool:
+    if not entry:
+        return False
+    path = directory / entry["file"]
+    return (
+        path.is_file()
+        and entry.get("n_scenes") == len(chunk.scenes)
+        and entry.get("first_scene") == chunk.scenes[0].scene_id
+        and entry.get("last_scene") == chunk.scenes[-1].scene_id
+        and path.stat().st_size == entry.get("bytes")
+        and sha256_of(path) == entry.get("sha256")
+    )
+
+
+def _load_manifest(path: Path, expect: dict[str, Any]) -> dict[str, Any]:
+    import json
+
+    if not path.is_file():
+        return {}
+    try:
+        m = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise DatasetError(f"{path}: unreadable labels manifest ({exc})") from None
+    for key in ("robot", "params", "scenes_per_shard"):
+        if m.get(key) != expect[key]:
+            raise DatasetError(
+                f"{path}: existing labels were made with a different {key} ({m.get(key)!r} != {expect[key]!r}); "
+                "remove that directory or annotate into another dataset copy"
+            )
+    return m
+
+
+def annotate_dataset(root: Path, robot_name: str, workers: int = 1, limit: int | None = None,
+                     planner: str | None = None, params: AnnotateParams | None = None,
+                     scenes_per_shard: int = DEFAULT_SCENES_PER_SHARD, progress: bool = True) -> dict[str, Any]:
+    """Annotate the movable objects of a dataset for ``robot_name``; returns the labels manifest.
+
+    ``workers=0`` runs inline in this process (same code, same rows). Resumable: see module doc.
+    Raises DatasetError (no scenes, incompatible existing labels) and RobotError (unknown robot).
+    """
+    from grnfactory.robots import robot_names
+
+    root = Path(root)
+    if robot_name not in robot_names():
+        from grnfactory.errors import RobotError
+
+        raise RobotError(f"unknown robot {robot_name!r}; known: {', '.join(robot_names())}")
+    if not scene_shard_paths(root):
+        raise DatasetError(f"{root}: no scene shards (run `grnfactory generate` first)")
+    params = (params or default_params(robot_name)).with_planner(planner)
+    directory = layout.labels_dir(root, robot_name)
+    mpath = layout.labels_manifest_path(root, robot_name)
+    base = {
+        "schema": LABELS_SCHEMA_NAME,
+        "schema_version": LABELS_SCHEMA_VERSION,
+        "grnfactory_version": __version__,
+        "robot": robot_name,
+        "params": params.to_dict(),
+        "scenes_per_shard": scenes_per_shard,
+        "dense_resolution_rad": params.dense_resolution,
+        "seeding": "numpy Generator per object from sha256(robot|scene_id|object_id)",
+    }
+    manifest = _load_manifest(mpath, base) or dict(base, shards={})
+    manifest.update(base)
+    directory.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(directory)
+
+    chunks = list(_chunks(root, limit, scenes_per_shard))
+    todo = [c for c in chunks if not _entry_matches(manifest["shards"].get(c.key), c, directory)]
+    total = sum(c.n_objects for c in chunks)
+    done_objects = total - sum(c.n_objects for c in todo)
+
+    def finish(chunk: _Chunk) -> None:
+        rows = [a for i in range(len(chunk.scenes)) for a in chunk.results[i]]
+        path = layout.label_shard_path(root, robot_name, chunk.split, chunk.shard)
+        entry = write_label_shard(path, rows)
+        entry.update(split=chunk.split, shard=chunk.shard, n_scenes=len(chunk.scenes),
+                     first_scene=chunk.scenes[0].scene_id, last_scene=chunk.scenes[-1].scene_id,
+                     errors=sum(a.status is AnnotationStatus.ERROR for a in rows))
+        manifest["shards"][chunk.key] = entry
+        manifest["complete"] = False
+        write_atomic_json(mpath, manifest)
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, initial=done_objects, unit="obj", desc=f"annotate {robot_name}", disable=not progress,
+               dynamic_ncols=True, smoothing=0.1)
+    t0 = time.perf_counter()
+    try:
+        if workers == 0:
+            _run_inline(todo, robot_name, params, finish, bar)
+        else:
+            _run_pool(todo, robot_name, params, workers, finish, bar)
+    finally:
+        bar.close()
+    keys = {c.key for c in chunks}
+    manifest["shards"] = {k: v for k, v in sorted(manifest["shards"].items()) if k in keys}
+    manifest["complete"] = True
+    manifest["objects"] = sum(e["rows"] for e in manifest["shards"].values())
+    manifest["errors"] = sum(e.get("errors", 0) for e in manifest["shards"].values())
+    manifest["last_run_s"] = round(time.perf_counter() - t0, 3)
+    manifest["last_run_workers"] = workers
+    write_atomic_json(mpath, manifest)
+    return manifest
+
+
+def _run_inline(todo: list[_Chunk], robot_name: str, params: AnnotateParams, finish, bar) -> None:
+    with c_stdout_silenced():
+        init_worker(robot_name, params, silence=False)
+    for chunk in todo:
+        for i, scene in enumerate(chunk.scenes):
+            with c_stdout_silenced():
+                chunk.results[i] = annotate_scene_task(scene.to_dict())
+            bar.update(len(chunk.results[i]))
+        finish(chunk)
+
+
+def _context() -> mp.context.BaseContext:
+    methods = mp.get_all_start_methods()
+    return mp.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+def _run_pool(todo: list[_Chunk], robot_name: str, params: AnnotateParams, workers: int, finish, bar) -> None:
+    from concurrent.futures.process import BrokenProcessPool
+
+    from grnfactory.annotate.pipeline import error_annotation
+
+    def new_pool() -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(max_workers=workers, mp_context=_context(), initializer=init_worker,
+                                      initargs=(robot_name, params))
+
+    queue = deque((ci, si) for ci, c in enumerate(todo) for si in range(len(c.scenes)))
+    suspects: deque[tuple[int, int]] = deque()
+    remaining = {ci: len(c.scenes) for ci, c in enumerate(todo)}
+    next_to_finish = 0
+    window = 2 * workers
+    pool = new_pool()
+    in_flight: dict[cf.Future, tuple[tuple[int, int], bool]] = {}
+
+    def deliver(task: tuple[int, int], rows: list[ObjectAnnotation]) -> None:
+        nonlocal next_to_finish
+        ci, si = task
+        todo[ci].results[si] = rows
+        remaining[ci] -= 1
+        bar.update(len(rows))
+        # Shards are finished in order, so the files on disk are always a prefix of the run.
+        while next_to_finish < len(todo) and remaining[next_to_finish] == 0:
+            finish(todo[next_to_finish])
+            todo[next_to_finish].results = {}
+            next_to_finish += 1
+
+    try:
+        while queue or suspects or in_flight:
+            if suspects:
+                if not in_flight:  # a suspect runs alone, so a crash is its own
+                    task = suspects.popleft()
+                    in_flight[pool.submit(annotate_scene_task, todo[task[0]].scenes[task[1]].to_dict())] = (task, True)
+            else:
+                while queue and len(in_flight) < window:
+                    task = queue.popleft()
+                    in_flight[pool.submit(annotate_scene_task, todo[task[0]].scenes[task[1]].to_dict())] = (task, False)
+            done, _ = cf.wait(list(in_flight), return_when=cf.FIRST_COMPLETED)
+            crashed: list[tuple[tuple[int, int], bool]] = []
+            for fut in done:
+                task, alone = in_flight.pop(fut)
+                try:
+                    rows = fut.result()
+                except BrokenProcessPool:
+                    crashed.append((task, alone))
+                    continue
+                except Exception as exc:  # the task itself failed outside the per-object guard
+                    scene = todo[task[0]].scenes[task[1]]
+                    rows = [error_annotation(scene, o.id, robot_name, params, f"{type(exc).__name__}: {exc}")
+                            for o in scene.movable]
+                deliver(task, rows)
+            if crashed:
+                crashed += list(in_flight.values())
+                in_flight.clear()
+                pool.shutdown(wait=True, cancel_futures=True)
+                pool = new_pool()
+                for task, alone in crashed:
+                    if alone:
+                        scene = todo[task[0]].scenes[task[1]]
+                        deliver(task, [error_annotation(scene, o.id, robot_name, params, "worker process crashed")
+                                       for o in scene.movable])
+                    else:
+                        suspects.append(task)
+    except KeyboardInterrupt:
+        # Workers ignore SIGINT; end them now rather than after their current scene.
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        raise
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)

@@ -1,0 +1,198 @@
+"""``verify_labels``: independent re-checks of stored labels (labels.md "What verification checks").
+
+For each sampled object row:
+
+- feasible: its trajectory is replayed densely (per-joint step <= 0.005 rad) against the EXACT
+  mesh checker (robots.exact.ExactChecker), in three segments found by FK: transit (home ->
+  pre-grasp, nothing may touch), approach (pre-grasp -> grasp, fingers may touch the target), lift
+  (object attached, its support allowed during the first ``lift_support_allowance``); it must start
+  at home, stay within joint limits, and its grasp configuration must put the TCP on the stored
+  grasp pose (<= 1 mm, <= 0.5 deg);
+- IK: every candidate's IK is re-solved by a more exhaustive search (the annotation's own seed
+  plus extra independent restarts); the number of candidates without a solution must equal the
+  stored ``no_ik_count`` of each type;
+- stage 1: every object the fast checker names at stage 1 must also intersect the gripper under
+  the exact checker at one of the same TCP poses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from grnfactory.annotate.motion import pose_error
+from grnfactory.annotate.params import AnnotateParams
+from grnfactory.annotate.worker import task_rng
+from grnfactory.labels import GRASP_TYPES, AnnotationStatus, ObjectAnnotation
+from grnfactory.planning import densify
+from grnfactory.scene import Scene
+
+REPLAY_RESOLUTION = 0.005
+EXTRA_IK_RESTARTS = 3
+POS_TOL, ROT_TOL = 1e-3, np.radians(0.5)
+
+
+@dataclass(frozen=True)
+class Disagreement:
+    scene_id: str
+    object_id: str
+    check: str  # "trajectory", "grasp_pose", "ik", "obstructor"
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.scene_id}/{self.object_id} [{self.check}] {self.message}"
+
+
+def _pose_close(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    e = pose_error(a, b)
+    return (np.linalg.norm(e[..., :3], axis=-1) <= POS_TOL) & (np.linalg.norm(e[..., 3:], axis=-1) <= ROT_TOL)
+
+
+class LabelVerifier:
+    """Re-checks the rows of one scene with the exact checker and exhaustive IK."""
+
+    def __init__(self, robot, scene: Scene, params: AnnotateParams) -> None:
+        from grnfactory.robots.collision import CollisionWorld
+        from grnfactory.robots.exact import ExactChecker
+
+        self.robot, self.scene, self.params = robot, scene, params
+        self.exact = ExactChecker(robot, scene)
+        self.fast = CollisionWorld(robot, scene)
+        self.ids = tuple(self.fast.object_ids)
+
+    def verify(self, a: ObjectAnnotation) -> list[Disagreement]:
+        from grnfactory.robots.grasps import sample_grasps
+
+        obj = self.scene.get(a.object_id)
+        grasps = sample_grasps(obj, self.robot)
+        out: list[Disagreement] = []
+        out += self._ik(a, grasps)
+        out += self._stage1(a, obj, grasps)
+        if a.action_feasible:
+            out += self._trajectory(a, obj, grasps)
+        return out
+
+    def _d(self, a: ObjectAnnotation, check: str, msg: str) -> Disagreement:
+        return Disagreement(a.scene_id, a.object_id, check, msg)
+
+    def _ik(self, a: ObjectAnnotation, grasps) -> list[Disagreement]:
+        from grnfactory.robots.ik import solve_ik
+
+        rng = task_rng(self.robot.name, a.scene_id, a.object_id)  # the annotation's own IK stream first
+        extra = [np.random.default_rng([k, 7919]) for k in range(EXTRA_IK_RESTARTS)]
+        out = []
+        solved = {g: np.zeros(len(grasps[g].poses), dtype=bool) for g in GRASP_TYPES}
+        for g in GRASP_TYPES:
+            for i, pose in enumerate(grasps[g].poses):
+                solved[g][i] = len(solve_ik(self.robot, pose, max_solutions=self.params.max_ik, rng=rng)) > 0
+        for g in GRASP_TYPES:
+            for i, pose in enumerate(grasps[g].poses):
+                for r in extra:
+                    if solved[g][i]:
+                        break
+                    solved[g][i] = len(solve_ik(self.robot, pose, max_solutions=self.params.max_ik, rng=r)) > 0
+            t = a.type_labels(g)
+            n_no = int((~solved[g]).sum())
+            if t.grasps_tried != len(solved[g]):
+                out.append(self._d(a, "ik", f"{g}: {t.grasps_tried} grasps stored, the sampler gives {len(solved[g])}"))
+            elif n_no != t.no_ik_count:
+                out.append(self._d(a, "ik", f"{g}: no_ik_count {t.no_ik_count} stored, exhaustive IK leaves {n_no} unsolved"))
+        return out
+
+    def _stage1(self, a: ObjectAnnotation, obj, grasps) -> list[Disagreement]:
+        step = self.params.gripper_approach_step
+        out = []
+        for g in GRASP_TYPES:
+            gs = grasps[g]
+            for i in range(len(gs.poses)):
+                pose, pre = np.asarray(gs.poses[i]), np.asarray(gs.pregrasp[i])
+                n = max(2, int(np.ceil(np.linalg.norm(pre[:3, 3] - pose[:3, 3]) / step)) + 1)
+                tcp = np.repeat(pose[None], n, axis=0)
+                tcp[:, :3, 3] = pose[:3, 3] + np.linspace(0, 1, n)[:, None] * (pre[:3, 3] - pose[:3, 3])
+                fast = np.asarray(self.fast.check_gripper(tcp, allow_touch=obj.id), bool)
+                if not fast.any():
+                    continue
+                exact = np.asarray(self.exact.check_gripper(tcp, allow_touch=obj.id), bool)
+                for j in np.flatnonzero(fast.any(axis=0)):
+                    if not exact[:, j].any():
+                        out.append(self._d(a, "obstructor", f"{g} grasp {i}: {self.ids[j]} named at stage 1 but the exact checker finds no contact"))
+            stored = dict(a.type_labels(g).obstructors)
+            for oid, n in stored.items():
+                if oid not in self.ids:
+                    out.append(self._d(a, "obstructor", f"{g}: obstructor {oid!r} is not a scene object"))
+        return out
+
+    def _trajectory(self, a: ObjectAnnotation, obj, grasps) -> list[Disagreement]:
+        from grnfactory.annotate.pipeline import _attachment
+
+        traj = np.asarray(a.trajectory)
+        out = []
+        gs = grasps[a.trajectory_grasp_type]
+        grasp, pre = np.asarray(gs.poses[a.trajectory_grasp_index]), np.asarray(gs.pregrasp[a.trajectory_grasp_index])
+        if not np.allclose(traj[0], self.robot.home, atol=1e-9):
+            out.append(self._d(a, "trajectory", "does not start at the home configuration"))
+        lo, hi = np.asarray(self.robot.lower), np.asarray(self.robot.upper)
+        if np.any(traj < lo - 1e-9) or np.any(traj > hi + 1e-9):
+            out.append(self._d(a, "trajectory", "leaves the joint limits"))
+        tcp = self.robot.tcp_pose(traj)
+        at_grasp = np.flatnonzero(_pose_close(grasp[None], tcp))
+        if len(at_grasp) == 0:
+            return out + [self._d(a, "grasp_pose", "no configuration of the trajectory puts the TCP on the grasp pose")]
+        ig = int(at_grasp[0])
+        at_pre = np.flatnonzero(_pose_close(pre[None], tcp[: ig + 1]))
+        if len(at_pre) == 0:
+            return out + [self._d(a, "trajectory", "no configuration before the grasp reaches the pre-grasp pose")]
+        ip = int(at_pre[-1])
+        checks = [("transit", traj[: ip + 1], {}), ("approach", traj[ip : ig + 1], {"allow_touch": obj.id})]
+        for name, seg, kw in checks:
+            dense = densify(seg, REPLAY_RESOLUTION)
+            bad = np.asarray(self.exact.check(dense, **kw).in_collision, bool)
+            if bad.any():
+                out.append(self._d(a, "trajectory", f"{name} segment collides at {int(bad.sum())} of {len(dense)} dense states (exact checker)"))
+        lift = densify(traj[ig:], REPLAY_RESOLUTION)
+        rise = self.robot.tcp_pose(lift)[:, 2, 3] - grasp[2, 3]
+        near = rise < self.params.lift_support_allowance
+        bad = np.zeros(len(lift), dtype=bool)
+        for mask, ignore in ((near, (obj.id, obj.frame_id)), (~near, (obj.id,))):
+            if mask.any():
+                bad[mask] = np.asarray(self.exact.check(lift[mask], attached=_attachment(obj, grasp, ignore), allow_touch=obj.id).in_collision, bool)
+        if bad.any():
+            out.append(self._d(a, "trajectory", f"lift segment collides at {int(bad.sum())} of {len(lift)} dense states (exact checker)"))
+        if rise[-1] < self.params.lift_height - 2e-3:
+            out.append(self._d(a, "trajectory", f"lift rises {rise[-1]:.3f} m < {self.params.lift_height} m"))
+        return out
+
+
+def verify_labels(root: Path, robot_name: str, sample: int | None = None, seed: int = 0, progress: bool = True):
+    """Verify (a seeded sample of) the ok rows of ``labels/<robot>``; returns (n_checked, [Disagreement])."""
+    import json
+
+    from tqdm import tqdm
+
+    from grnfactory.dataset import layout
+    from grnfactory.dataset.labels_io import iter_annotations
+    from grnfactory.dataset.scenes_io import iter_scenes
+    from grnfactory.robots import get_robot
+
+    root = Path(root)
+    mpath = layout.labels_manifest_path(root, robot_name)
+    params = AnnotateParams(**json.loads(mpath.read_text())["params"]) if mpath.is_file() else AnnotateParams()
+    rows = [a for a in iter_annotations(root, robot_name) if a.status is AnnotationStatus.OK]
+    if sample is not None and sample < len(rows):
+        keep = np.sort(np.random.default_rng(seed).choice(len(rows), size=sample, replace=False))
+        rows = [rows[i] for i in keep]
+    wanted = {a.scene_id for a in rows}
+    scenes = {s.scene_id: s for s in iter_scenes(root) if s.scene_id in wanted}
+    robot = get_robot(robot_name)
+    found: list[Disagreement] = []
+    verifier = None
+    for a in tqdm(rows, unit="obj", desc="verify", disable=not progress):
+        if verifier is None or verifier.scene.scene_id != a.scene_id:
+            verifier = LabelVerifier(robot, scenes[a.scene_id], params)
+        found += verifier.verify(a)
+    return len(rows), found
+
+
+__all__ = ["Disagreement", "LabelVerifier", "verify_labels"]

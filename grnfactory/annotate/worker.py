@@ -1,0 +1,106 @@
+"""Worker-process side of ``annotate_dataset``: heavy state once per process, one scene per task.
+
+Pure functions of plain data: a task is a scene dict; the result is its annotation records (an
+error record, after one retry, for an object whose annotation raised). The per-object rng is
+seeded from (robot, scene_id, object_id) only, so labels do not depend on which worker ran what.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import signal
+import traceback
+from typing import Iterator
+
+import numpy as np
+
+from grnfactory.annotate.params import AnnotateParams
+from grnfactory.labels import ObjectAnnotation
+from grnfactory.scene import Scene
+
+#: Test hook (documented in the README): "scene_id/object_id:raise" makes that object's annotation
+#: raise; "scene_id/object_id:crash" kills the worker process there. Comma-separated.
+FAULT_ENV = "GRNFACTORY_ANNOTATE_FAULT"
+
+_STATE: dict[str, object] = {}
+
+
+def task_rng(robot: str, scene_id: str, object_id: str) -> np.random.Generator:
+    """The generator of one annotation task, a function of its id alone."""
+    digest = hashlib.sha256(f"{robot}|{scene_id}|{object_id}".encode()).digest()
+    return np.random.default_rng([int.from_bytes(digest[i : i + 8], "little") for i in range(0, 32, 8)])
+
+
+@contextlib.contextmanager
+def c_stdout_silenced() -> Iterator[None]:
+    """Send file descriptor 1 to /dev/null (C-level prints of pybullet / IK libraries) meanwhile."""
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+def init_worker(robot_name: str, params: AnnotateParams, silence: bool = True) -> None:
+    """Pool initializer: silence C-level stdout/stderr for good, ignore SIGINT (the parent handles
+    it), load the robot once."""
+    if silence:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        os.close(devnull)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from grnfactory.robots import get_robot
+
+    _STATE["robot"] = get_robot(robot_name)
+    _STATE["params"] = params
+
+
+def _faults() -> dict[str, str]:
+    spec = os.environ.get(FAULT_ENV, "")
+    out = {}
+    for item in filter(None, (s.strip() for s in spec.split(","))):
+        key, _, kind = item.rpartition(":")
+        out[key] = kind
+    return out
+
+
+def annotate_scene_task(scene_dict: dict) -> list[ObjectAnnotation]:
+    """Annotate every movable object of one scene (in object order)."""
+    from grnfactory.annotate.pipeline import ObjectAnnotator, error_annotation
+
+    robot = _STATE["robot"]
+    params: AnnotateParams = _STATE["params"]  # type: ignore[assignment]
+    scene = Scene.from_dict(scene_dict)
+    faults = _faults()
+    out: list[ObjectAnnotation] = []
+    annotator = None
+    for obj in scene.movable:
+        message = ""
+        for _attempt in range(2):  # one retry
+            try:
+                kind = faults.get(f"{scene.scene_id}/{obj.id}")
+                if kind == "crash":
+                    os._exit(3)
+                if kind == "raise":
+                    raise RuntimeError(f"injected fault for {scene.scene_id}/{obj.id}")
+                if annotator is None:
+                    annotator = ObjectAnnotator(robot, scene, params)
+                a = annotator.annotate(obj.id, task_rng(robot.name, scene.scene_id, obj.id))  # type: ignore[attr-defined]
+                a.validate()
+                out.append(a)
+                break
+            except Exception as exc:  # becomes an error row: never a lost object
+                message = f"{type(exc).__name__}: {exc}".strip()
+                tb = traceback.extract_tb(exc.__traceback__)
+                if tb:
+                    message += f" (at {os.path.basename(tb[-1].filename)}:{tb[-1].lineno})"
+        else:
+            out.append(error_annotation(scene, obj.id, robot.name, params, message))  # type: ignore[attr-defined]
+    return out
