@@ -24,6 +24,7 @@ class AnnotateParams:
     plan_resolution: max per-joint step of edge checks while planning (rad).
     dense_resolution: max per-joint step of every re-check of a path that is kept (rad).
     cartesian_step: TCP step of straight-line approach / lift following (m).
+    line_corrections: damped-least-squares iterations per Cartesian step (+2 at the end).
     gripper_approach_step: TCP spacing of the stage-1 gripper poses along the approach (m).
     lift_height: straight-up lift distance with the object attached (m).
     lift_support_allowance: the attached object may touch its own support while it has risen less
@@ -39,7 +40,8 @@ class AnnotateParams:
     plan_max_iterations: int = 1500
     plan_resolution: float = 0.05
     dense_resolution: float = 0.01
-    cartesian_step: float = 0.01
+    cartesian_step: float = 0.02
+    line_corrections: int = 1
     gripper_approach_step: float = 0.02
     lift_height: float = 0.10
     lift_support_allowance: float = 0.01

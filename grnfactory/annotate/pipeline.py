@@ -66,8 +66,10 @@ class _Candidate:
 def _attachment(obj, pose: np.ndarray, ignore: tuple[str, ...]):
     """The target box rigidly attached to the TCP at ``pose`` (robots.collision.Attachment)."""
     from grnfactory.robots.collision import Attachment
+    from grnfactory.robots.grasps import object_pose_matrix
 
-    return Attachment.from_object(obj, pose, ignore=ignore)
+    return Attachment(tcp_T_box=np.linalg.inv(pose) @ object_pose_matrix(obj),
+                      half_extents=np.asarray(obj.dimensions, dtype=np.float64) / 2.0, ignore=ignore)
 
 
 class ObjectAnnotator:
@@ -112,7 +114,7 @@ class ObjectAnnotator:
         q0 = np.stack([c.solutions[s] for c, s in pairs])
         delta = np.stack([c.pregrasp[:3, 3] - c.pose[:3, 3] for c, _ in pairs])
         lines, ok = follow_line(self.robot.tcp_pose, q0, delta, self.lower, self.upper, p.cartesian_step,
-                                p.line_pos_tol, p.line_rot_tol)
+                                p.line_pos_tol, p.line_rot_tol, corrections=p.line_corrections)
         idx = [i for i in range(len(pairs)) if ok[i]]
         free = self._dense_ok([lines[i] for i in idx], allow_touch=oid)
         good = {i for i, f in zip(idx, free) if f}
@@ -125,20 +127,22 @@ class ObjectAnnotator:
         p = self.params
         q0 = np.stack([c.solutions[s] for c, s in pairs])
         lines, ok = follow_line(self.robot.tcp_pose, q0, np.array([0.0, 0.0, p.lift_height]), self.lower, self.upper,
-                                p.cartesian_step, p.line_pos_tol, p.line_rot_tol)
+                                p.cartesian_step, p.line_pos_tol, p.line_rot_tol, corrections=p.line_corrections)
         for i, (c, s) in enumerate(pairs):
             c.lift[s] = None
             if not ok[i]:
                 continue
+            # The straight-up lift keeps the TCP's height rising monotonically, so the states
+            # within the support allowance are a prefix of the densified path.
             dense = densify(lines[i], p.dense_resolution)
             rise = self.robot.tcp_pose(dense)[:, 2, 3] - c.pose[2, 3]
             near = rise < p.lift_support_allowance
-            bad = np.zeros(len(dense), dtype=bool)
+            bad = False
             for mask, ignore in ((near, (obj.id, obj.frame_id)), (~near, (obj.id,))):
-                if mask.any():
+                if mask.any() and not bad:
                     att = _attachment(obj, c.pose, ignore)
-                    bad[mask] = np.asarray(self.world.check(dense[mask], attached=att, allow_touch=obj.id).in_collision, bool)
-            if not bad.any():
+                    bad = bool(np.any(self.world.check(dense[mask], attached=att, allow_touch=obj.id).in_collision))
+            if not bad:
                 c.lift[s] = lines[i].copy()
 
     # --- the object ---------------------------------------------------------------------------
@@ -227,7 +231,19 @@ class ObjectAnnotator:
                 c.outcome = Outcome.APPROACH
         times["approach"] += time.perf_counter() - t
 
-        # 5 + 6 per type, in candidate order, stopping after the first feasible candidate
+        # 6 first, batched, for the first approach-valid solution of each type's first live
+        # candidate: usually the only ones that get planned
+        t = time.perf_counter()
+        firsts = []
+        for g in GRASP_TYPES:
+            c = next((c for c in cands if c.grasp_type == g and c.outcome is None), None)
+            if c is not None:
+                s = next(s for s in c.free if c.approach.get(s) is not None)
+                firsts.append((c, s))
+        self._lift(obj, firsts)
+        times["lift"] += time.perf_counter() - t
+
+        # 5 (+ 6 where not yet done) per type, in candidate order, stopping after the first feasible
         home_ok = self.home_valid()
         for g in GRASP_TYPES:
             done = False

@@ -39,7 +39,7 @@ class _Chunk:
     split: str
     shard: int
     scenes: list[Scene]
-    results: dict[int, list[ObjectAnnotation]] = field(default_factory=dict)
+    results: dict[int, dict[str, ObjectAnnotation]] = field(default_factory=dict)  # scene index -> id -> row
 
     @property
     def key(self) -> str:
@@ -129,7 +129,7 @@ def annotate_dataset(root: Path, robot_name: str, workers: int = 1, limit: int |
         "params": params.to_dict(),
         "scenes_per_shard": scenes_per_shard,
         "dense_resolution_rad": params.dense_resolution,
-        "seeding": "numpy Generator per object from sha256(robot|scene_id|object_id)",
+        "seeding": "numpy Generator per object from sha256(robot|split|scene_id|object_id)",
     }
     manifest = _load_manifest(mpath, base) or dict(base, shards={})
     manifest.update(base)
@@ -142,7 +142,7 @@ def annotate_dataset(root: Path, robot_name: str, workers: int = 1, limit: int |
     done_objects = total - sum(c.n_objects for c in todo)
 
     def finish(chunk: _Chunk) -> None:
-        rows = [a for i in range(len(chunk.scenes)) for a in chunk.results[i]]
+        rows = _rows_in_order(chunk)
         path = layout.label_shard_path(root, robot_name, chunk.split, chunk.shard)
         entry = write_label_shard(path, rows)
         entry.update(split=chunk.split, shard=chunk.shard, n_scenes=len(chunk.scenes),
@@ -175,20 +175,28 @@ def annotate_dataset(root: Path, robot_name: str, workers: int = 1, limit: int |
     return manifest
 
 
+def _rows_in_order(chunk: _Chunk) -> list[ObjectAnnotation]:
+    return [chunk.results[i][o.id] for i, scene in enumerate(chunk.scenes) for o in scene.movable]
+
+
 def _run_inline(todo: list[_Chunk], robot_name: str, params: AnnotateParams, finish, bar) -> None:
     with c_stdout_silenced():
         init_worker(robot_name, params, silence=False)
     for chunk in todo:
         for i, scene in enumerate(chunk.scenes):
             with c_stdout_silenced():
-                chunk.results[i] = annotate_scene_task(scene.to_dict())
-            bar.update(len(chunk.results[i]))
+                rows = annotate_scene_task(scene.to_dict())
+            chunk.results[i] = {a.object_id: a for a in rows}
+            bar.update(len(rows))
         finish(chunk)
 
 
 def _context() -> mp.context.BaseContext:
     methods = mp.get_all_start_methods()
     return mp.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+Task = tuple[int, int, "str | None"]  # (chunk index, scene index in chunk, only this object or None)
 
 
 def _run_pool(todo: list[_Chunk], robot_name: str, params: AnnotateParams, workers: int, finish, bar) -> None:
@@ -200,38 +208,49 @@ def _run_pool(todo: list[_Chunk], robot_name: str, params: AnnotateParams, worke
         return cf.ProcessPoolExecutor(max_workers=workers, mp_context=_context(), initializer=init_worker,
                                       initargs=(robot_name, params))
 
-    queue = deque((ci, si) for ci, c in enumerate(todo) for si in range(len(c.scenes)))
-    suspects: deque[tuple[int, int]] = deque()
-    remaining = {ci: len(c.scenes) for ci, c in enumerate(todo)}
+    for c in todo:
+        c.results = {i: {} for i in range(len(c.scenes))}
+    queue: deque[Task] = deque((ci, si, None) for ci, c in enumerate(todo) for si, s in enumerate(c.scenes) if s.movable)
+    suspects: deque[Task] = deque()
+    remaining = {ci: c.n_objects for ci, c in enumerate(todo)}
     next_to_finish = 0
     window = 2 * workers
-    pool = new_pool()
-    in_flight: dict[cf.Future, tuple[tuple[int, int], bool]] = {}
+    in_flight: dict[cf.Future, tuple[Task, bool]] = {}
 
-    def deliver(task: tuple[int, int], rows: list[ObjectAnnotation]) -> None:
-        nonlocal next_to_finish
-        ci, si = task
-        todo[ci].results[si] = rows
-        remaining[ci] -= 1
-        bar.update(len(rows))
+    def scene_of(task: Task) -> Scene:
+        return todo[task[0]].scenes[task[1]]
+
+    def flush() -> None:
         # Shards are finished in order, so the files on disk are always a prefix of the run.
+        nonlocal next_to_finish
         while next_to_finish < len(todo) and remaining[next_to_finish] == 0:
             finish(todo[next_to_finish])
             todo[next_to_finish].results = {}
             next_to_finish += 1
 
+    def deliver(task: Task, rows: list[ObjectAnnotation]) -> None:
+        ci, si, _ = task
+        for a in rows:
+            todo[ci].results[si][a.object_id] = a
+        remaining[ci] -= len(rows)
+        bar.update(len(rows))
+        flush()
+
+    def submit(task: Task, alone: bool) -> None:
+        in_flight[pool.submit(annotate_scene_task, scene_of(task).to_dict(), task[2])] = (task, alone)
+
+    flush()
+    pool = new_pool()
     try:
         while queue or suspects or in_flight:
             if suspects:
                 if not in_flight:  # a suspect runs alone, so a crash is its own
-                    task = suspects.popleft()
-                    in_flight[pool.submit(annotate_scene_task, todo[task[0]].scenes[task[1]].to_dict())] = (task, True)
+                    submit(suspects.popleft(), True)
             else:
                 while queue and len(in_flight) < window:
-                    task = queue.popleft()
-                    in_flight[pool.submit(annotate_scene_task, todo[task[0]].scenes[task[1]].to_dict())] = (task, False)
+                    submit(queue.popleft(), False)
             done, _ = cf.wait(list(in_flight), return_when=cf.FIRST_COMPLETED)
-            crashed: list[tuple[tuple[int, int], bool]] = []
+            crashed: list[tuple[Task, bool]] = []
             for fut in done:
                 task, alone = in_flight.pop(fut)
                 try:
@@ -240,9 +259,9 @@ def _run_pool(todo: list[_Chunk], robot_name: str, params: AnnotateParams, worke
                     crashed.append((task, alone))
                     continue
                 except Exception as exc:  # the task itself failed outside the per-object guard
-                    scene = todo[task[0]].scenes[task[1]]
+                    scene = scene_of(task)
                     rows = [error_annotation(scene, o.id, robot_name, params, f"{type(exc).__name__}: {exc}")
-                            for o in scene.movable]
+                            for o in scene.movable if task[2] in (None, o.id)]
                 deliver(task, rows)
             if crashed:
                 crashed += list(in_flight.values())
@@ -250,12 +269,15 @@ def _run_pool(todo: list[_Chunk], robot_name: str, params: AnnotateParams, worke
                 pool.shutdown(wait=True, cancel_futures=True)
                 pool = new_pool()
                 for task, alone in crashed:
-                    if alone:
-                        scene = todo[task[0]].scenes[task[1]]
-                        deliver(task, [error_annotation(scene, o.id, robot_name, params, "worker process crashed")
-                                       for o in scene.movable])
-                    else:
+                    scene = scene_of(task)
+                    if not alone:
                         suspects.append(task)
+                    elif task[2] is None and len(scene.movable) > 1:
+                        # the scene crashed on its own: find the object(s) responsible, one at a time
+                        suspects.extend((task[0], task[1], o.id) for o in scene.movable)
+                    else:
+                        deliver(task, [error_annotation(scene, o.id, robot_name, params, "worker process crashed")
+                                       for o in scene.movable if task[2] in (None, o.id)])
     except KeyboardInterrupt:
         # Workers ignore SIGINT; end them now rather than after their current scene.
         for proc in list(getattr(pool, "_processes", {}).values()):

@@ -80,7 +80,7 @@ class LabelVerifier:
     def _ik(self, a: ObjectAnnotation, grasps) -> list[Disagreement]:
         from grnfactory.robots.ik import solve_ik
 
-        rng = task_rng(self.robot.name, a.scene_id, a.object_id)  # the annotation's own IK stream first
+        rng = task_rng(self.robot.name, a.split, a.scene_id, a.object_id)  # the annotation's own IK stream first
         extra = [np.random.default_rng([k, 7919]) for k in range(EXTRA_IK_RESTARTS)]
         out = []
         solved = {g: np.zeros(len(grasps[g].poses), dtype=bool) for g in GRASP_TYPES}
@@ -183,14 +183,14 @@ def verify_labels(root: Path, robot_name: str, sample: int | None = None, seed: 
     if sample is not None and sample < len(rows):
         keep = np.sort(np.random.default_rng(seed).choice(len(rows), size=sample, replace=False))
         rows = [rows[i] for i in keep]
-    wanted = {a.scene_id for a in rows}
-    scenes = {s.scene_id: s for s in iter_scenes(root) if s.scene_id in wanted}
+    wanted = {(a.split, a.scene_id) for a in rows}
+    scenes = {(s.split, s.scene_id): s for s in iter_scenes(root) if (s.split, s.scene_id) in wanted}
     robot = get_robot(robot_name)
     found: list[Disagreement] = []
     verifier = None
     for a in tqdm(rows, unit="obj", desc="verify", disable=not progress):
-        if verifier is None or verifier.scene.scene_id != a.scene_id:
-            verifier = LabelVerifier(robot, scenes[a.scene_id], params)
+        if verifier is None or (verifier.scene.split, verifier.scene.scene_id) != (a.split, a.scene_id):
+            verifier = LabelVerifier(robot, scenes[(a.split, a.scene_id)], params)
         found += verifier.verify(a)
     return len(rows), found
 

@@ -2,7 +2,7 @@
 
 Pure functions of plain data: a task is a scene dict; the result is its annotation records (an
 error record, after one retry, for an object whose annotation raised). The per-object rng is
-seeded from (robot, scene_id, object_id) only, so labels do not depend on which worker ran what.
+seeded from (robot, split, scene_id, object_id) only, so labels do not depend on which worker ran what.
 """
 
 from __future__ import annotations
@@ -27,9 +27,9 @@ FAULT_ENV = "GRNFACTORY_ANNOTATE_FAULT"
 _STATE: dict[str, object] = {}
 
 
-def task_rng(robot: str, scene_id: str, object_id: str) -> np.random.Generator:
-    """The generator of one annotation task, a function of its id alone."""
-    digest = hashlib.sha256(f"{robot}|{scene_id}|{object_id}".encode()).digest()
+def task_rng(robot: str, split: str, scene_id: str, object_id: str) -> np.random.Generator:
+    """The generator of one annotation task, a function of its id alone (scene ids repeat across splits)."""
+    digest = hashlib.sha256(f"{robot}|{split}|{scene_id}|{object_id}".encode()).digest()
     return np.random.default_rng([int.from_bytes(digest[i : i + 8], "little") for i in range(0, 32, 8)])
 
 
@@ -71,8 +71,8 @@ def _faults() -> dict[str, str]:
     return out
 
 
-def annotate_scene_task(scene_dict: dict) -> list[ObjectAnnotation]:
-    """Annotate every movable object of one scene (in object order)."""
+def annotate_scene_task(scene_dict: dict, only: str | None = None) -> list[ObjectAnnotation]:
+    """Annotate every movable object of one scene (in object order), or only object ``only``."""
     from grnfactory.annotate.pipeline import ObjectAnnotator, error_annotation
 
     robot = _STATE["robot"]
@@ -82,6 +82,8 @@ def annotate_scene_task(scene_dict: dict) -> list[ObjectAnnotation]:
     out: list[ObjectAnnotation] = []
     annotator = None
     for obj in scene.movable:
+        if only is not None and obj.id != only:
+            continue
         message = ""
         for _attempt in range(2):  # one retry
             try:
@@ -92,7 +94,7 @@ def annotate_scene_task(scene_dict: dict) -> list[ObjectAnnotation]:
                     raise RuntimeError(f"injected fault for {scene.scene_id}/{obj.id}")
                 if annotator is None:
                     annotator = ObjectAnnotator(robot, scene, params)
-                a = annotator.annotate(obj.id, task_rng(robot.name, scene.scene_id, obj.id))  # type: ignore[attr-defined]
+                a = annotator.annotate(obj.id, task_rng(robot.name, scene.split, scene.scene_id, obj.id))  # type: ignore[attr-defined]
                 a.validate()
                 out.append(a)
                 break
