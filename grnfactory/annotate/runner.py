@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing as mp
+import os
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -22,7 +23,7 @@ from typing import Any, Iterator
 
 from grnfactory import __version__
 from grnfactory.annotate.params import AnnotateParams, default_params
-from grnfactory.annotate.worker import annotate_scene_task, c_stdout_silenced, init_worker
+from grnfactory.annotate.worker import FAULT_ENV, annotate_scene_task, c_stdout_silenced, init_worker
 from grnfactory.dataset import layout
 from grnfactory.dataset.labels_io import LABELS_SCHEMA_NAME, LABELS_SCHEMA_VERSION, write_label_shard
 from grnfactory.dataset.scenes_io import read_scene_shard, scene_shard_paths
@@ -181,7 +182,7 @@ def _rows_in_order(chunk: _Chunk) -> list[ObjectAnnotation]:
 
 def _run_inline(todo: list[_Chunk], robot_name: str, params: AnnotateParams, finish, bar) -> None:
     with c_stdout_silenced():
-        init_worker(robot_name, params, silence=False)
+        init_worker(robot_name, params, silence=False, faults=os.environ.get(FAULT_ENV, ""))
     for chunk in todo:
         for i, scene in enumerate(chunk.scenes):
             with c_stdout_silenced():
@@ -206,7 +207,7 @@ def _run_pool(todo: list[_Chunk], robot_name: str, params: AnnotateParams, worke
 
     def new_pool() -> cf.ProcessPoolExecutor:
         return cf.ProcessPoolExecutor(max_workers=workers, mp_context=_context(), initializer=init_worker,
-                                      initargs=(robot_name, params))
+                                      initargs=(robot_name, params, True, os.environ.get(FAULT_ENV, "")))
 
     for c in todo:
         c.results = {i: {} for i in range(len(c.scenes))}

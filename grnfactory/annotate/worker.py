@@ -47,9 +47,9 @@ def c_stdout_silenced() -> Iterator[None]:
         os.close(devnull)
 
 
-def init_worker(robot_name: str, params: AnnotateParams, silence: bool = True) -> None:
+def init_worker(robot_name: str, params: AnnotateParams, silence: bool = True, faults: str = "") -> None:
     """Pool initializer: silence C-level stdout/stderr for good, ignore SIGINT (the parent handles
-    it), load the robot once."""
+    it), load the robot once. ``faults``: the parent's FAULT_ENV value (test hook)."""
     if silence:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, 1)
@@ -60,10 +60,10 @@ def init_worker(robot_name: str, params: AnnotateParams, silence: bool = True) -
 
     _STATE["robot"] = get_robot(robot_name)
     _STATE["params"] = params
+    _STATE["faults"] = _parse_faults(faults)
 
 
-def _faults() -> dict[str, str]:
-    spec = os.environ.get(FAULT_ENV, "")
+def _parse_faults(spec: str) -> dict[str, str]:
     out = {}
     for item in filter(None, (s.strip() for s in spec.split(","))):
         key, _, kind = item.rpartition(":")
@@ -78,7 +78,7 @@ def annotate_scene_task(scene_dict: dict, only: str | None = None) -> list[Objec
     robot = _STATE["robot"]
     params: AnnotateParams = _STATE["params"]  # type: ignore[assignment]
     scene = Scene.from_dict(scene_dict)
-    faults = _faults()
+    faults: dict[str, str] = _STATE.get("faults", {})  # type: ignore[assignment]
     out: list[ObjectAnnotation] = []
     annotator = None
     for obj in scene.movable:
