@@ -146,15 +146,12 @@ class ObjectAnnotator:
                 c.lift[s] = lines[i].copy()
 
     # --- the object ---------------------------------------------------------------------------
-    def annotate(self, object_id: str, rng: np.random.Generator) -> ObjectAnnotation:
+    def _stages_1_to_4(self, obj, rng: np.random.Generator, times: dict[str, float]) -> list[_Candidate]:
         from grnfactory.robots.grasps import sample_grasps
         from grnfactory.robots.ik import solve_ik
 
         p = self.params
-        t_start = time.perf_counter()
-        times = dict.fromkeys(STAGES, 0.0)
-        obj = self.scene.get(object_id)
-        col = {oid: i for i, oid in enumerate(self.ids)}
+        object_id = obj.id
 
         t = time.perf_counter()
         grasp_sets = sample_grasps(obj, self.robot)
@@ -230,6 +227,17 @@ class ObjectAnnotator:
             if c.outcome is None and not any(v is not None for v in c.approach.values()):
                 c.outcome = Outcome.APPROACH
         times["approach"] += time.perf_counter() - t
+
+        return cands
+
+    def annotate(self, object_id: str, rng: np.random.Generator) -> ObjectAnnotation:
+        """All labels of one movable object (see the module docstring for the stages)."""
+        p = self.params
+        t_start = time.perf_counter()
+        times = dict.fromkeys(STAGES, 0.0)
+        obj = self.scene.get(object_id)
+        col = {oid: i for i, oid in enumerate(self.ids)}
+        cands = self._stages_1_to_4(obj, rng, times)
 
         # 6 first, batched, for the first approach-valid solution of each type's first live
         # candidate: usually the only ones that get planned
@@ -345,6 +353,19 @@ class ObjectAnnotator:
         if timed_out or not proved:
             return Outcome.PLANNER_TIMEOUT
         return Outcome.MOTION_PLANNING
+
+
+    def pick_queries(self, object_id: str, rng: np.random.Generator) -> list[tuple[str, np.ndarray]]:
+        """(grasp type, pre-grasp configuration [dof]) of the first candidate of each type that passes
+        stages 1-4: the home -> pre-grasp planning queries a pick of this object asks (benchmarks)."""
+        cands = self._stages_1_to_4(self.scene.get(object_id), rng, dict.fromkeys(STAGES, 0.0))
+        out = []
+        for g in GRASP_TYPES:
+            c = next((c for c in cands if c.grasp_type == g and c.outcome is None), None)
+            if c is not None:
+                s = next(s for s in c.free if c.approach.get(s) is not None)
+                out.append((g, c.approach[s][0].copy()))
+        return out
 
 
 def _bitrrt_config(p: AnnotateParams):

@@ -21,8 +21,10 @@ PLANNERS = ("bitrrt", "rrtconnect-ompl")
 @click.option("--scenes-per-shard", type=click.IntRange(min=1), default=32, show_default=True,
               help="Scenes per label shard (fixed for a label set; resume works per shard).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
+@click.option("--summary", is_flag=True, help="Print a short label table at the end.")
 @handle_errors
-def command(directory: Path, robot: str, workers: int, limit: int | None, planner: str, scenes_per_shard: int, quiet: bool) -> None:
+def command(directory: Path, robot: str, workers: int, limit: int | None, planner: str, scenes_per_shard: int, quiet: bool,
+            summary: bool) -> None:
     """Annotate DIRECTORY's scenes for ROBOT into DIRECTORY/labels/<robot>/ (resumable: rerun to continue).
 
     Example: grnfactory annotate out/demo --robot panda --workers 2
@@ -36,3 +38,7 @@ def command(directory: Path, robot: str, workers: int, limit: int | None, planne
         raise click.ClickException("interrupted; finished shards are kept, rerun the same command to resume") from None
     click.echo(f"annotated {manifest['objects']} objects for {robot} into {directory / 'labels' / robot} "
                f"({len(manifest['shards'])} shards, {manifest['errors']} error rows)")
+    if summary:
+        from grnfactory.annotate.summary import label_summary
+
+        click.echo(label_summary(directory, robot))
