@@ -102,3 +102,16 @@ def test_labels_do_not_depend_on_annotator_reuse(panda):
     for g in GRASP_TYPES:
         assert again.type_labels(g) == fresh.type_labels(g)
     np.testing.assert_array_equal(again.trajectory, fresh.trajectory)
+
+
+@pytest.mark.parametrize("name", ["panda", "pr2_right", "pr2_left"])
+def test_analytic_jacobian_matches_finite_differences(name):
+    from grnfactory.annotate.motion import analytic_jacobian, jacobian
+    from grnfactory.robots import get_robot
+
+    robot = get_robot(name)
+    q = robot.sample_configurations(5, np.random.default_rng(3))
+    pa, ja = analytic_jacobian(robot)(q)
+    pn, jn = jacobian(robot.tcp_pose, q)
+    np.testing.assert_allclose(pa, pn, atol=1e-12)
+    np.testing.assert_allclose(ja, jn, atol=2e-5)

@@ -44,6 +44,44 @@ def jacobian(tcp: TcpFn, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return base, np.concatenate([dp, dr], axis=2).transpose(0, 2, 1)
 
 
+JacFn = Callable[[np.ndarray], "tuple[np.ndarray, np.ndarray]"]  # q [M,dof] -> (poses [M,4,4], J [M,6,dof])
+
+
+def analytic_jacobian(robot) -> JacFn:
+    """The geometric TCP Jacobian from ONE forward-kinematics pass (``robot.tree.frames``).
+
+    For planning joint k with world axis a_k and origin o_k (frame k of ``frames``, which a
+    revolute motion about its own axis leaves in place): revolute columns [a_k x (p - o_k); a_k],
+    prismatic [a_k; 0]; joints that are not ancestors of the TCP link get zero columns.
+    Tested against :func:`jacobian` (finite differences).
+    """
+    tree = robot.tree
+    tcp_i = tree.link_index[robot.gripper.tcp_link]
+    tcp_frame = int(tree.link_frame[tcp_i])
+    tcp_off = tree.link_offset[tcp_i] @ robot.gripper.tcp_offset
+    ancestors = set()
+    f = tcp_frame
+    while f >= 0:
+        ancestors.add(f)
+        f = int(tree.joint_parent_frame[f])
+    joints = [tree.model.joints[n] for n in tree.planning_joints]
+    axes = np.array([np.asarray(j.axis, dtype=np.float64) / np.linalg.norm(j.axis) for j in joints])
+    prismatic = np.array([j.type == "prismatic" for j in joints])
+    active = np.array([k in ancestors for k in range(len(joints))])
+
+    def jac(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        frames = tree.frames(q)  # [M, dof+1, 4, 4]
+        pose = frames[:, tcp_frame] @ tcp_off
+        a = np.einsum("mkij,kj->mki", frames[:, :-1, :3, :3], axes)  # world axes [M, dof, 3]
+        o = frames[:, :-1, :3, 3]
+        lin = np.where(prismatic[None, :, None], a, np.cross(a, pose[:, None, :3, 3] - o))
+        ang = np.where(prismatic[None, :, None], 0.0, a)
+        j = np.concatenate([lin, ang], axis=2) * active[None, :, None]
+        return pose, j.transpose(0, 2, 1)
+
+    return jac
+
+
 def dls_step(j: np.ndarray, err: np.ndarray) -> np.ndarray:
     """dq [M, dof] = J^T (J J^T + lambda^2 I)^-1 err."""
     jjt = j @ np.swapaxes(j, 1, 2) + _DAMPING**2 * np.eye(6)[None]
@@ -51,7 +89,8 @@ def dls_step(j: np.ndarray, err: np.ndarray) -> np.ndarray:
 
 
 def follow_line(tcp: TcpFn, q0: np.ndarray, delta: np.ndarray, lower: np.ndarray, upper: np.ndarray, step: float,
-                pos_tol: float, rot_tol: float, corrections: int = 2, max_joint_step: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+                pos_tol: float, rot_tol: float, corrections: int = 2, max_joint_step: float = 0.3,
+                jac: JacFn | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Move the TCP of each start configuration in a straight line by ``delta`` at fixed orientation.
 
     Args:
@@ -59,6 +98,7 @@ def follow_line(tcp: TcpFn, q0: np.ndarray, delta: np.ndarray, lower: np.ndarray
         step: TCP distance per waypoint (m); pos_tol / rot_tol: max deviation from the line (m, rad)
             at every waypoint; the final pose must be within 1 mm and 0.5 deg of the line's end.
         max_joint_step: a larger joint change between waypoints means a branch flip: rejected.
+        jac: (poses, Jacobians) of q [M, dof]; default finite differences through ``tcp``.
 
     Returns (Q [M, S+1, dof] waypoints with Q[:, 0] = q0, ok [M] bool: followable within limits).
     """
@@ -66,18 +106,22 @@ def follow_line(tcp: TcpFn, q0: np.ndarray, delta: np.ndarray, lower: np.ndarray
     m, dof = q0.shape
     delta = np.broadcast_to(np.asarray(delta, dtype=np.float64), (m, 3))
     n_steps = max(1, int(math.ceil(float(np.max(np.linalg.norm(delta, axis=1))) / step)))
-    start_pose = tcp(q0)
+    jac_fn = jac if jac is not None else (lambda qq: jacobian(tcp, qq))
     out = np.empty((m, n_steps + 1, dof))
     out[:, 0] = q0
     ok = np.ones(m, dtype=bool)
     q = q0.copy()
+    pose, jm = jac_fn(q)
+    start_pose = pose.copy()
+    # One FK pass per iteration: the pose that the next DLS iteration linearises at is also the
+    # pose that checks the previous waypoint.
     for s in range(1, n_steps + 1):
         target = start_pose.copy()
         target[:, :3, 3] += delta * (s / n_steps)
-        for _ in range(corrections + (2 if s == n_steps else 0)):
-            pose, jac = jacobian(tcp, q)
-            q = q + dls_step(jac, pose_error(target, pose))
-        err = pose_error(target, tcp(q))
+        for _ in range(max(1, corrections) + (2 if s == n_steps else 0)):
+            q = q + dls_step(jm, pose_error(target, pose))
+            pose, jm = jac_fn(q)
+        err = pose_error(target, pose)
         pos_err = np.linalg.norm(err[:, :3], axis=1)
         rot_err = np.linalg.norm(err[:, 3:], axis=1)
         ok &= (pos_err <= pos_tol) & (rot_err <= rot_tol)

@@ -22,6 +22,8 @@ class AnnotateParams:
     plan_max_iterations: BiTRRT iteration cap per query. Labels are reproducible whatever the load
         as long as this cap, not the wall clock, ends unsuccessful searches.
     plan_resolution: max per-joint step of edge checks while planning (rad).
+    plan_range: BiTRRT extension step (Euclidean in joint space, rad); measured best of 0.3-2.6 on
+        panda-3d-4 pick queries (bench/annotate.py).
     dense_resolution: max per-joint step of every re-check of a path that is kept (rad).
     cartesian_step: TCP step of straight-line approach / lift following (m).
     line_corrections: damped-least-squares iterations per Cartesian step (+2 at the end).
@@ -39,6 +41,7 @@ class AnnotateParams:
     plan_budget_s: float = 2.0
     plan_max_iterations: int = 1500
     plan_resolution: float = 0.05
+    plan_range: float = 1.0
     dense_resolution: float = 0.01
     cartesian_step: float = 0.02
     line_corrections: int = 1

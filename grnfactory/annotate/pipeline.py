@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from grnfactory.annotate.motion import follow_line
+from grnfactory.annotate.motion import analytic_jacobian, follow_line
 from grnfactory.annotate.params import AnnotateParams
 from grnfactory.labels import (
     GRASP_TYPES,
@@ -42,7 +42,7 @@ from grnfactory.labels import (
     Outcome,
     failing_stage_of,
 )
-from grnfactory.planning import PlanStatus, densify, plan
+from grnfactory.planning import PlanStatus, densify, interpolate_edge, plan
 from grnfactory.scene import Scene
 
 STAGES = ("grasps", "gripper", "ik", "collision", "approach", "lift", "planning")
@@ -86,6 +86,7 @@ class ObjectAnnotator:
         self.upper = np.asarray(robot.upper, dtype=np.float64)
         self.home = np.asarray(robot.home, dtype=np.float64)
         self._home_valid: bool | None = None
+        self._jac = analytic_jacobian(robot) if hasattr(robot, "tree") else None
         self.ids = tuple(self.world.object_ids)
 
     # --- helpers -----------------------------------------------------------------------------
@@ -114,7 +115,7 @@ class ObjectAnnotator:
         q0 = np.stack([c.solutions[s] for c, s in pairs])
         delta = np.stack([c.pregrasp[:3, 3] - c.pose[:3, 3] for c, _ in pairs])
         lines, ok = follow_line(self.robot.tcp_pose, q0, delta, self.lower, self.upper, p.cartesian_step,
-                                p.line_pos_tol, p.line_rot_tol, corrections=p.line_corrections)
+                                p.line_pos_tol, p.line_rot_tol, corrections=p.line_corrections, jac=self._jac)
         idx = [i for i in range(len(pairs)) if ok[i]]
         free = self._dense_ok([lines[i] for i in idx], allow_touch=oid)
         good = {i for i, f in zip(idx, free) if f}
@@ -127,16 +128,21 @@ class ObjectAnnotator:
         p = self.params
         q0 = np.stack([c.solutions[s] for c, s in pairs])
         lines, ok = follow_line(self.robot.tcp_pose, q0, np.array([0.0, 0.0, p.lift_height]), self.lower, self.upper,
-                                p.cartesian_step, p.line_pos_tol, p.line_rot_tol, corrections=p.line_corrections)
+                                p.cartesian_step, p.line_pos_tol, p.line_rot_tol, corrections=p.line_corrections, jac=self._jac)
         for i, (c, s) in enumerate(pairs):
             c.lift[s] = None
             if not ok[i]:
                 continue
-            # The straight-up lift keeps the TCP's height rising monotonically, so the states
-            # within the support allowance are a prefix of the densified path.
-            dense = densify(lines[i], p.dense_resolution)
-            rise = self.robot.tcp_pose(dense)[:, 2, 3] - c.pose[2, 3]
-            near = rise < p.lift_support_allowance
+            # Straight up: the TCP rises monotonically, so the states within the support allowance
+            # lie in the segments that start within it; only those need their TCP height.
+            wp_rise = self.robot.tcp_pose(lines[i])[:, 2, 3] - c.pose[2, 3]
+            seg = [interpolate_edge(a, b, p.dense_resolution, include_start=k == 0)
+                   for k, (a, b) in enumerate(zip(lines[i][:-1], lines[i][1:]))]
+            dense = np.concatenate(seg)
+            n_low = sum(len(sg) for k, sg in enumerate(seg) if wp_rise[k] < p.lift_support_allowance)
+            near = np.zeros(len(dense), dtype=bool)
+            if n_low:
+                near[:n_low] = self.robot.tcp_pose(dense[:n_low])[:, 2, 3] - c.pose[2, 3] < p.lift_support_allowance
             bad = False
             for mask, ignore in ((near, (obj.id, obj.frame_id)), (~near, (obj.id,))):
                 if mask.any() and not bad:
@@ -371,7 +377,7 @@ class ObjectAnnotator:
 def _bitrrt_config(p: AnnotateParams):
     from grnfactory.planning import BiTRRTConfig
 
-    return BiTRRTConfig(max_iterations=p.plan_max_iterations)
+    return BiTRRTConfig(range=p.plan_range, max_iterations=p.plan_max_iterations)
 
 
 def error_annotation(scene: Scene, object_id: str, robot_name: str, params: AnnotateParams, message: str) -> ObjectAnnotation:
