@@ -115,3 +115,11 @@ def test_analytic_jacobian_matches_finite_differences(name):
     pn, jn = jacobian(robot.tcp_pose, q)
     np.testing.assert_allclose(pa, pn, atol=1e-12)
     np.testing.assert_allclose(ja, jn, atol=2e-5)
+
+
+def test_ompl_backend_labels_the_free_object_feasible(panda):
+    from dataclasses import replace
+
+    a = annotate(panda, S.free_object(), replace(default_params("panda"), planner="rrtconnect-ompl"))
+    assert a.action_feasible and a.planner == "rrtconnect-ompl"
+    np.testing.assert_allclose(a.trajectory[0], panda.home)

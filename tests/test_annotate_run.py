@@ -125,6 +125,18 @@ def test_resume_after_sigkill_gives_exactly_the_uninterrupted_rows(scenes, refer
     assert not list(layout.labels_dir(root, "panda").glob("*.tmp-*"))
 
 
+def test_cli_stdout_carries_only_its_own_lines(scenes, tmp_path):
+    # C-level prints of IK / collision / OMPL libraries in workers and in-process must not leak.
+    root = copy_scenes(scenes, tmp_path / "quiet")
+    for workers, planner in (("1", "bitrrt"), ("0", "rrtconnect-ompl")):
+        out = subprocess.run([sys.executable, "-m", "grnfactory", "annotate", str(root), "--robot", "panda", "--workers",
+                              workers, "--planner", planner, "--limit", "1", "-q"], cwd=ROOT, capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.splitlines() == [f"annotated 2 objects for panda into {root / 'labels' / 'panda'} (1 shards, 0 error rows)"]
+        assert out.stderr == ""
+        shutil.rmtree(root / "labels")
+
+
 def test_raising_and_crashing_objects_become_error_rows(scenes, reference, tmp_path):
     root = copy_scenes(scenes, tmp_path / "faults")
     env = {"GRNFACTORY_ANNOTATE_FAULT": "scene_1/object0:raise,scene_2/object1:crash"}

@@ -10,6 +10,9 @@ per-joint step, so it is at least as fine as the BiTRRT edge check.
 
 from __future__ import annotations
 
+import atexit
+import os
+
 import numpy as np
 
 from grnfactory.planning.path import CountingChecker
@@ -23,13 +26,22 @@ def _ompl():
     return ob, og, ou
 
 
+def _silence_exit_noise() -> None:
+    """nanobind prints "leaked instances" reports to stderr after interpreter shutdown; they are
+    harmless and must not reach a terminal or a data stream. Tracebacks print before atexit runs."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 2)
+    os.close(devnull)
+
+
 def seed_once(rng: np.random.Generator) -> None:
-    """Seed OMPL's process-wide RNG from ``rng`` the first time only; silence its log."""
+    """Seed OMPL's process-wide RNG from ``rng`` the first time only; silence its log and exit noise."""
     global _SEEDED
     ob, og, ou = _ompl()
     if not _SEEDED:
         ou.setLogLevel(ou.LOG_NONE)
         ou.RNG.setSeed(int(rng.integers(1, 2**31 - 1)))
+        atexit.register(_silence_exit_noise)
         _SEEDED = True
 
 
