@@ -162,3 +162,24 @@ def test_planning_package_imports_no_heavy_backend():
     code = "import sys, grnfactory.planning; print(any(m in sys.modules for m in ('ompl', 'pybullet', 'fcl', 'torch')))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_bitrrt_runs_on_custom_callables():
+    # Weighted distance, a sampler restricted to the upper half, and a uniform cost (then the
+    # transition test always passes: RRT-Connect-like behaviour).
+    import time
+
+    from grnfactory.planning import BiTRRT, CountingChecker
+
+    world = BoxWorld([([-0.1, -1.0], [0.1, 0.6])])
+    checker = CountingChecker(world)
+    w = np.array([1.0, 3.0])
+    planner = BiTRRT(LO2, HI2, checker, 0.02, BiTRRTConfig(range=0.3),
+                     cost=lambda q: np.zeros(len(np.atleast_2d(q))),
+                     sample=lambda rng: rng.uniform([-1.0, 0.0], [1.0, 1.0]),
+                     distance=lambda q, nodes: np.sqrt(np.sum(w * (nodes - q) ** 2, axis=1)))
+    start, goal = np.array([-0.5, 0.0]), np.array([0.5, 0.0])
+    path = planner.solve(start, goal, time.perf_counter() + 5.0, np.random.default_rng(4))
+    assert path is not None and planner.temperature == BiTRRTConfig().init_temperature  # never uphill
+    assert_densely_valid(world, densify(path, 0.02), start, goal)
+    assert checker.n_checks > 0 and max(world.batches) > 1

@@ -38,6 +38,11 @@ import numpy as np
 from grnfactory.planning.path import CountingChecker
 
 CostFn = Callable[[np.ndarray], np.ndarray]  # [B, dof] -> [B]
+DistanceFn = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (q [dof], nodes [n, dof]) -> [n]
+
+
+def euclidean(q: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.sum((nodes - q) ** 2, axis=1))
 SampleFn = Callable[[np.random.Generator], np.ndarray]  # rng -> [dof]
 
 
@@ -74,8 +79,9 @@ class BiTRRTConfig:
 class _Tree:
     """Nodes [n, dof] with parent indices and costs; brute-force nearest neighbour (trees are small)."""
 
-    def __init__(self, root: np.ndarray, root_cost: float, capacity: int = 256) -> None:
+    def __init__(self, root: np.ndarray, root_cost: float, distance: DistanceFn = euclidean, capacity: int = 256) -> None:
         dof = len(root)
+        self.distance = distance
         self.nodes = np.empty((capacity, dof))
         self.parent = np.empty(capacity, dtype=np.int64)
         self.cost = np.empty(capacity)
@@ -95,9 +101,9 @@ class _Tree:
         return self.n - 1
 
     def nearest(self, q: np.ndarray) -> tuple[int, float]:
-        d2 = np.sum((self.nodes[: self.n] - q) ** 2, axis=1)
-        i = int(np.argmin(d2))
-        return i, math.sqrt(float(d2[i]))
+        d = self.distance(q, self.nodes[: self.n])
+        i = int(np.argmin(d))
+        return i, float(d[i])
 
     def branch(self, i: int) -> np.ndarray:
         """Root -> node i, [k, dof]."""
@@ -109,12 +115,14 @@ class _Tree:
 
 
 class BiTRRT:
-    """Bidirectional T-RRT over small callables: ``sample(rng)``, ``cost(q[B]) -> [B]`` and a
-    :class:`CountingChecker` for edges. Interpolation is linear, distance Euclidean."""
+    """Bidirectional T-RRT over small callables: ``sample(rng) -> [dof]``, ``cost(q[B]) -> [B]``,
+    ``distance(q, nodes[n]) -> [n]`` (default Euclidean; used for nearest neighbours, and ``range``
+    is in its units) and a :class:`CountingChecker` wrapping ``check_batch`` for edges.
+    Interpolation is linear in the joint box (every planning joint has finite bounds)."""
 
     def __init__(self, lower: np.ndarray, upper: np.ndarray, checker: CountingChecker, resolution: float,
                  config: BiTRRTConfig = BiTRRTConfig(), cost: CostFn | None = None,
-                 sample: SampleFn | None = None) -> None:
+                 sample: SampleFn | None = None, distance: DistanceFn | None = None) -> None:
         self.lower = np.asarray(lower, dtype=np.float64)
         self.upper = np.asarray(upper, dtype=np.float64)
         self.checker = checker
@@ -125,6 +133,7 @@ class BiTRRT:
         self.connect_range = config.connect_range if config.connect_range is not None else math.inf
         self.cost = cost if cost is not None else joint_limit_cost(self.lower, self.upper)
         self.sample = sample if sample is not None else (lambda rng: rng.uniform(self.lower, self.upper))
+        self.distance = distance if distance is not None else euclidean
         self.temperature = config.init_temperature
         self.best_cost = math.inf
         self.worst_cost = -math.inf
@@ -160,7 +169,7 @@ class BiTRRT:
         # The direct edge first: in free space this answers in one batched check.
         if self.checker.edge_valid(start, goal, self.resolution):
             return np.stack([start, goal])
-        trees = [_Tree(start, c_start), _Tree(goal, c_goal)]
+        trees = [_Tree(start, c_start, self.distance), _Tree(goal, c_goal, self.distance)]
         a = 0  # index of the tree extended this iteration (0 = start tree)
         while self.iterations < self.config.max_iterations and time.perf_counter() < deadline:
             self.iterations += 1
@@ -171,7 +180,7 @@ class BiTRRT:
                 a = 1 - a
                 continue
             q_near = ta.nodes[i_near]
-            q_new = q_near + (q_rand - q_near) * min(1.0, self.range / d)
+            q_new = q_near + (q_rand - q_near) * min(1.0, self.range / d)  # a step of `range` in `distance` units
             c_new = float(self.cost(q_new[None])[0])
             if not self.transition_test(float(ta.cost[i_near]), c_new) or not self.checker.edge_valid(
                 q_near, q_new, self.resolution
