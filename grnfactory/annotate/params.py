@@ -38,7 +38,7 @@ class AnnotateParams:
     """
 
     planner: str = "bitrrt"
-    plan_budget_s: float = 2.0
+    plan_budget_s: float = 5.0
     plan_max_iterations: int = 1500
     plan_resolution: float = 0.05
     plan_range: float = 1.0
