@@ -61,7 +61,9 @@ def test_bitrrt_edges_are_checked_in_one_batch():
     world = BoxWorld([])
     r = plan(np.array([-0.9, 0.0]), np.array([0.9, 0.0]), LO2, HI2, world, 0.01, 1.0, np.random.default_rng(0))
     assert r.feasible
-    assert max(world.batches) >= 180  # the whole 1.8 rad edge at 0.01 went in one call
+    # start+goal, then the 1.8 rad edge at 0.01 (180 states) as every 4th state then the rest,
+    # then the whole path re-checked densely in one call
+    assert world.batches == [2, 45, 135, 181]
 
 
 @pytest.mark.parametrize("backend", BACKEND_NAMES)

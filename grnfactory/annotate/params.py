@@ -34,6 +34,8 @@ class AnnotateParams:
     max_ik: IK solutions per candidate (<= 8).
     max_plans_per_candidate: home -> pre-grasp queries tried per grasp candidate (one per IK
         solution, nearest to home first).
+    max_timeouts_per_type: after this many candidates of a type ended in planner_timeout, its
+        remaining candidates are not planned (``not_planned``: undecided, never infeasible).
     line_pos_tol, line_rot_tol: max TCP deviation from the straight line while following it (m, rad).
     """
 
@@ -50,6 +52,7 @@ class AnnotateParams:
     lift_support_allowance: float = 0.01
     max_ik: int = 8
     max_plans_per_candidate: int = 2
+    max_timeouts_per_type: int = 2
     line_pos_tol: float = 0.003
     line_rot_tol: float = 0.02
 

@@ -20,7 +20,10 @@ Only stage 5 is expensive, so stage 6 of an IK solution is computed before its p
 a solution whose lift fails is planned only if the candidate has nothing better (to tell
 ``lift`` from ``motion_planning``). Each candidate gets at most ``max_plans_per_candidate`` queries,
 nearest-to-home solutions first. A type stops planning after its first feasible candidate; later
-candidates that pass stages 1-4 are ``not_planned``.
+candidates that pass stages 1-4 are ``not_planned``. It also stops after ``max_timeouts_per_type``
+candidates ended in ``planner_timeout`` (neighbouring grasps of a type share their hard goal region,
+so more searches mostly burn time); the rest are ``not_planned`` too: neither feasible nor
+infeasible, and the type stays *undecided* unless another candidate decided it.
 """
 
 from __future__ import annotations
@@ -261,12 +264,14 @@ class ObjectAnnotator:
         home_ok = self.home_valid()
         for g in GRASP_TYPES:
             done = False
+            timeouts = 0
             for c in (c for c in cands if c.grasp_type == g and c.outcome is None):
-                if done:
+                if done or timeouts >= p.max_timeouts_per_type:
                     c.outcome = Outcome.NOT_PLANNED
                     continue
                 c.outcome = self._plan_candidate(c, obj, rng, home_ok, times)
                 done = c.outcome is Outcome.FEASIBLE
+                timeouts += c.outcome is Outcome.PLANNER_TIMEOUT
 
         types = []
         for g in GRASP_TYPES:

@@ -47,9 +47,19 @@ class CountingChecker:
         self.n_checks += len(q)
         return np.asarray(self._check(q), dtype=bool).reshape(len(q))
 
-    def edge_valid(self, a: np.ndarray, b: np.ndarray, resolution: float) -> bool:
-        """Whether every interpolated state of a -> b (a excluded: already known valid) is valid."""
-        return bool(np.all(self(interpolate_edge(a, b, resolution, include_start=False))))
+    def edge_valid(self, a: np.ndarray, b: np.ndarray, resolution: float, coarse_every: int = 4) -> bool:
+        """Whether every interpolated state of a -> b (a excluded: already known valid) is valid.
+
+        Two batches: every ``coarse_every``-th state first (most colliding edges fail there, at a
+        fraction of the cost), then the others. The verdict is exactly that of checking all states.
+        """
+        states = interpolate_edge(a, b, resolution, include_start=False)
+        if len(states) <= 2 * coarse_every:
+            return bool(np.all(self(states)))
+        coarse = np.zeros(len(states), dtype=bool)
+        coarse[coarse_every - 1 :: coarse_every] = True
+        coarse[-1] = True
+        return bool(np.all(self(states[coarse]))) and bool(np.all(self(states[~coarse])))
 
     def edge_valid_prefix(self, a: np.ndarray, b: np.ndarray, resolution: float) -> np.ndarray | None:
         """The furthest valid state of a -> b reachable from a (None if the first step is invalid)."""
