@@ -26,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from grnfactory.annotate import ObjectAnnotator, annotate_dataset, default_params, task_rng  # noqa: E402
-from grnfactory.annotate.pipeline import STAGES  # noqa: E402
+from grnfactory.annotate.pipeline import STAGES, _bitrrt_config  # noqa: E402
 from grnfactory.annotate.worker import c_stdout_silenced  # noqa: E402
 from grnfactory.dataset.scenes_io import iter_scenes  # noqa: E402
 from grnfactory.generate.dataset import generate_dataset  # noqa: E402
@@ -100,7 +100,8 @@ def backend_comparison(root: Path, n_queries: int, budget_s: float) -> dict:
         direct.append(CountingChecker(ann._valid).edge_valid(ann.home, q, params.dense_resolution))
         for backend in res:
             r = plan(ann.home, q, ann.lower, ann.upper, ann._valid, params.plan_resolution, budget_s,
-                     np.random.default_rng(i), backend, dense_resolution=params.dense_resolution)
+                     np.random.default_rng(i), backend, dense_resolution=params.dense_resolution,
+                     config=_bitrrt_config(params))  # BiTRRT exactly as annotation runs it
             res[backend].append((r.status, r.time_s))
     a = np.array([s is PlanStatus.FEASIBLE for s, _ in res["bitrrt"]])
     b = np.array([s is PlanStatus.FEASIBLE for s, _ in res["rrtconnect-ompl"]])
@@ -122,11 +123,12 @@ def main() -> None:
     ap.add_argument("--pr2-scenes", type=int, default=15)
     ap.add_argument("--speedup-scenes", type=int, default=24)
     ap.add_argument("--queries", type=int, default=200)
-    ap.add_argument("--budget", type=float, default=2.0, help="planner budget per comparison query (s)")
+    ap.add_argument("--budget", type=float, default=5.0, help="wall-clock budget per comparison query (s), both backends")
+    ap.add_argument("--only-backends", action="store_true", help="run only the backend comparison")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        for recipe, robot, n in (("panda-3d-4", "panda", a.panda_scenes), ("pr2-3d-4", "pr2_right", a.pr2_scenes)):
+        for recipe, robot, n in (() if a.only_backends else (("panda-3d-4", "panda", a.panda_scenes), ("pr2-3d-4", "pr2_right", a.pr2_scenes))):
             r = per_core(make_scenes(recipe, n, tmp / "pc"), robot)
             total = sum(r["stages"].values())
             shares = ", ".join(f"{k} {100 * v / total:.0f}%" for k, v in sorted(r["stages"].items(), key=lambda kv: -kv[1]) if v > 0)
@@ -135,8 +137,9 @@ def main() -> None:
             if recipe == "panda-3d-4":
                 print(f"  vs target 150 ms: {150 / r['median_ms']:.2f}x; vs the paper's ~600 ms: {600 / r['median_ms']:.1f}x faster")
             print(f"  time per stage: {shares}")
-        t1, t2, n = speedup(make_scenes("panda-3d-4", a.speedup_scenes, tmp / "sp"), "panda", tmp)
-        print(f"annotate_dataset panda-3d-4, {n} objects: 1 worker {t1:.1f} s, 2 workers {t2:.1f} s -> speed-up {t1 / t2:.2f}x")
+        if not a.only_backends:
+            t1, t2, n = speedup(make_scenes("panda-3d-4", a.speedup_scenes, tmp / "sp"), "panda", tmp)
+            print(f"annotate_dataset panda-3d-4, {n} objects: 1 worker {t1:.1f} s, 2 workers {t2:.1f} s -> speed-up {t1 / t2:.2f}x")
         c = backend_comparison(make_scenes("panda-3d-4", max(60, a.queries // 3), tmp / "bq"), a.queries, a.budget)
         faster = "BiTRRT" if c["total_s_bitrrt"] < c["total_s_ompl"] else "OMPL RRTConnect"
         ratio = max(c["total_s_bitrrt"], c["total_s_ompl"]) / max(min(c["total_s_bitrrt"], c["total_s_ompl"]), 1e-9)

@@ -62,4 +62,12 @@ def under_shelf() -> Scene:
     return _scene(4, [BASE, c, shelf, _box(c, "object0", ObjectKind.MOVABLE, (0.05, 0.05, 0.12), (0.45, 0.0, 0.36))])
 
 
-__all__ = ["BOXED_SIDE", "OPPOSITE", "boxed_in", "free_object", "out_of_reach", "under_shelf"]
+__all__ = ["BOXED_SIDE", "OPPOSITE", "boxed_in", "free_object", "out_of_reach", "under_shelf", "walled_object"]
+
+
+def walled_object() -> Scene:
+    """The free object with a 1 cm wall between the robot and the counter, above the object's
+    height: the straight joint-space path from home to any pre-grasp crosses it."""
+    c = counter()
+    wall = _box(BASE, "obstacle0", ObjectKind.OBSTACLE, (0.01, 0.8, 0.5), (0.34, 0.0, 0.75))
+    return _scene(5, [BASE, c, wall, _box(c, "object0", ObjectKind.MOVABLE, (0.05, 0.05, 0.12), (0.45, 0.0, 0.36))])

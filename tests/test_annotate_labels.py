@@ -123,3 +123,24 @@ def test_ompl_backend_labels_the_free_object_feasible(panda):
     a = annotate(panda, S.free_object(), replace(default_params("panda"), planner="rrtconnect-ompl"))
     assert a.action_feasible and a.planner == "rrtconnect-ompl"
     np.testing.assert_allclose(a.trajectory[0], panda.home)
+
+
+def test_planner_timeouts_are_undecided_never_infeasible(panda, tmp_path):
+    # A wall between the robot and the object: no straight joint path from home, and a planner
+    # allowed a single iteration runs out of budget on every query.
+    from dataclasses import replace
+
+    from grnfactory.dataset.labels_io import read_label_shard, write_label_shard
+
+    params = replace(default_params("panda"), plan_max_iterations=1)
+    a = annotate(panda, S.walled_object(), params)
+    assert not a.action_feasible and a.action_undecided and a.failing_stage == "undecided"
+    timed_out = [t for t in a.types if t.count(Outcome.PLANNER_TIMEOUT)]
+    assert timed_out and all(t.undecided and not t.feasible for t in timed_out)
+    assert all(t.count(Outcome.PLANNER_TIMEOUT) <= params.max_timeouts_per_type for t in a.types)
+    assert all(t.count(Outcome.MOTION_PLANNING) == 0 for t in a.types)  # a timeout is no proof
+    capped = [t for t in timed_out if t.count(Outcome.NOT_PLANNED)]
+    assert all(t.count(Outcome.PLANNER_TIMEOUT) == params.max_timeouts_per_type for t in capped)
+    write_label_shard(tmp_path / "l.parquet", [a])
+    back = read_label_shard(tmp_path / "l.parquet")[0]
+    assert back.action_undecided and back.types == a.types
