@@ -67,15 +67,22 @@ def per_core(root: Path, robot_name: str) -> dict:
             "stages": dict(stages), "feasible": feasible}
 
 
-def speedup(root: Path, robot_name: str, tmp: Path) -> tuple[float, float, int]:
-    walls = []
-    for w in (1, 2):
-        d = tmp / f"speed{w}"
-        shutil.copytree(root, d)
-        t = time.perf_counter()
-        m = annotate_dataset(d, robot_name, workers=w, progress=False)
-        walls.append(time.perf_counter() - t)
-    return walls[0], walls[1], m["objects"]
+def speedup(root: Path, robot_name: str, tmp: Path, repeats: int = 2) -> list[tuple[int, float, float]]:
+    """(workers, wall s, 1-min load average before) per run; 1 and 2 workers alternate so that a
+    load change on the shared machine hits both (the workers are forkserver children, so their CPU
+    time is not visible to getrusage here)."""
+    import os
+
+    out = []
+    for r in range(repeats):
+        for w in (1, 2):
+            d = tmp / f"speed{w}-{r}"
+            shutil.copytree(root, d)
+            load = os.getloadavg()[0]
+            t = time.perf_counter()
+            annotate_dataset(d, robot_name, workers=w, progress=False)
+            out.append((w, time.perf_counter() - t, load))
+    return out
 
 
 def backend_comparison(root: Path, n_queries: int, budget_s: float) -> dict:
@@ -138,8 +145,14 @@ def main() -> None:
                 print(f"  vs target 150 ms: {150 / r['median_ms']:.2f}x; vs the paper's ~600 ms: {600 / r['median_ms']:.1f}x faster")
             print(f"  time per stage: {shares}")
         if not a.only_backends:
-            t1, t2, n = speedup(make_scenes("panda-3d-4", a.speedup_scenes, tmp / "sp"), "panda", tmp)
-            print(f"annotate_dataset panda-3d-4, {n} objects: 1 worker {t1:.1f} s, 2 workers {t2:.1f} s -> speed-up {t1 / t2:.2f}x")
+            import os
+
+            runs = speedup(make_scenes("panda-3d-4", a.speedup_scenes, tmp / "sp"), "panda", tmp)
+            for w, wall, load in runs:
+                print(f"annotate_dataset panda-3d-4, {a.speedup_scenes} scenes, {w} worker(s): wall {wall:.1f} s, "
+                      f"load before {load:.1f} on {os.cpu_count()} CPUs")
+            best = {w: min(wall for ww, wall, _ in runs if ww == w) for w in (1, 2)}
+            print(f"  2-worker speed-up (best wall of each): {best[1] / best[2]:.2f}x")
         c = backend_comparison(make_scenes("panda-3d-4", max(60, a.queries // 3), tmp / "bq"), a.queries, a.budget)
         faster = "BiTRRT" if c["total_s_bitrrt"] < c["total_s_ompl"] else "OMPL RRTConnect"
         ratio = max(c["total_s_bitrrt"], c["total_s_ompl"]) / max(min(c["total_s_bitrrt"], c["total_s_ompl"]), 1e-9)
