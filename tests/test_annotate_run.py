@@ -103,11 +103,12 @@ def test_different_parameters_are_refused(reference):
     assert r.exit_code == 1 and "different scenes_per_shard" in r.output
 
 
-def test_resume_after_sigkill_gives_exactly_the_uninterrupted_rows(scenes, reference, tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
+def test_resume_after_a_kill_gives_exactly_the_uninterrupted_rows(scenes, reference, tmp_path, sig):
     root = copy_scenes(scenes, tmp_path / "killed")
     cmd = [sys.executable, "-m", "grnfactory", "annotate", str(root), "--robot", "panda", "--workers", "1",
            "--scenes-per-shard", "1", "-q"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     manifest = layout.labels_manifest_path(root, "panda")
     deadline = time.time() + 120
     while time.time() < deadline and proc.poll() is None:
@@ -115,8 +116,11 @@ def test_resume_after_sigkill_gives_exactly_the_uninterrupted_rows(scenes, refer
             break
         time.sleep(0.05)
     assert proc.poll() is None, "the run finished before it could be killed"
-    os.killpg(proc.pid, signal.SIGKILL)  # the CLI and its worker processes, mid-run
-    proc.wait()
+    os.killpg(proc.pid, sig)  # the CLI and its worker processes (Ctrl-C reaches the whole group too)
+    _, err = proc.communicate(timeout=60)
+    if sig == signal.SIGINT:
+        assert proc.returncode == 1
+        assert err.strip().splitlines()[-1] == "Error: interrupted; finished shards are kept, rerun the same command to resume"
     m = json.loads(manifest.read_text())
     assert 1 <= len(m["shards"]) < N_SCENES and not m["complete"]
     r = run("annotate", str(root), "--robot", "panda", "--workers", "1", "--scenes-per-shard", "1", "-q")
