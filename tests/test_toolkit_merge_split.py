@@ -2,6 +2,7 @@
 
 import json
 from collections import Counter
+from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -16,6 +17,20 @@ from grnfactory.toolkit.merge_split import split_assignment
 from grnfactory.generate.validate import validate_dataset
 from grnfactory.recipes import load_recipe
 from toolkit_fixtures import make_dataset
+
+
+def labels_schema_problems(root, robot="panda"):
+    """Violations of schemas/labels.schema.json by the labels manifest and every label row."""
+    import jsonschema
+
+    schema = json.loads((Path(__file__).resolve().parent.parent / "schemas" / "labels.schema.json").read_text())
+    row_schema = dict(schema["$defs"]["row"], **{"$defs": schema["$defs"]})
+    v_row, v_man = jsonschema.Draft202012Validator(row_schema), jsonschema.Draft202012Validator(schema["$defs"]["manifest"])
+    out = [e.message for e in v_man.iter_errors(json.loads(layout.labels_manifest_path(root, robot).read_text()))]
+    for p in layout.labels_dir(root, robot).glob("labels-*.parquet"):
+        for row in pq.read_table(p).to_pylist():
+            out += [f"{p.name}: {e.message}" for e in v_row.iter_errors(json.loads(json.dumps(row)))]
+    return out
 
 
 def _scenes(root):
@@ -68,11 +83,12 @@ def test_merge_renumbers_and_keeps_labels(tmp_path):
     assert man["splits"]["train"]["scenes"] == 7 and man["recipe_name"] == "demo"
     assert man["splits"]["train"]["first_scene_seed"] == m[0].seed
     assert validate_dataset(tmp_path / "m") == []  # the generate-schema manifest, checksums, invariants
+    assert labels_schema_problems(tmp_path / "m") == []
     rec = json.loads((tmp_path / "m" / "toolkit.json").read_text())
     assert rec["created_by"] == "grnfactory merge" and [i["source"] for i in rec["inputs"]] == [str(a), str(b)]
     assert rec["inputs"][1]["scene_offsets"] == {"train": 4, "val": 0, "test": 2}
     lman = json.loads((tmp_path / "m" / "labels" / "panda" / "manifest.json").read_text())
-    assert lman["objects"] == len(lab_m) and lman["complete"] is True and lman["params"]["budget_s"] == 2.0
+    assert lman["objects"] == len(lab_m) and lman["complete"] is True and lman["params"]["plan_budget_s"] == 5.0
     assert lman["scenes_per_shard"] == 3 and sorted(lman["shards"]) == [
         "test-00000", "train-00000", "train-00001", "train-00002", "val-00000"]
 
@@ -85,7 +101,7 @@ def test_merge_refusals(tmp_path):
         "recipe": dict(recipe="demo-b"),
         "content": dict(recipe_changes={"placement": {**load_recipe("demo").to_dict()["placement"],
                                                       "random": 1.0, "proximity": 0.0, "underneath": 0.0}}),
-        "params": dict(params={"planner": "bitrrt", "budget_s": 5.0}),
+        "params": dict(params={"plan_budget_s": 9.0}),
     }
     for name, kw in cases.items():
         make_dataset(tmp_path / name, seed=2, n_scenes={"train": 2}, **kw)
@@ -99,7 +115,7 @@ def test_merge_refusals(tmp_path):
                         f"{tmp_path / 'content'} (section 'placement')\n")
     r = _run("merge", a, tmp_path / "params", "--out", tmp_path / "o")
     assert r.output.endswith(f"Error: incompatible datasets: annotation params for 'panda' differ between {a} and "
-                        f"{tmp_path / 'params'} ('budget_s')\n")
+                        f"{tmp_path / 'params'} ('plan_budget_s')\n")
     # labelled robots differ: drop b's labels
     make_dataset(tmp_path / "nolab", seed=3, n_scenes={"train": 2})
     for p in (tmp_path / "nolab" / "labels" / "panda").iterdir():
@@ -157,6 +173,7 @@ def test_split_fractions_determinism_and_labels(tmp_path):
     lman = json.loads((tmp_path / "s1" / "labels" / "panda" / "manifest.json").read_text())
     assert lman["complete"] is True and lman["scenes_per_shard"] == 4 and lman["objects"] == len(lab)
     assert validate_dataset(tmp_path / "s1") == []
+    assert labels_schema_problems(tmp_path / "s1") == []
     man = json.loads((tmp_path / "s1" / "manifest.json").read_text())
     assert man["shard_size"] == 3 and man["counts"]["per_split"] == {"train": 10, "val": 5, "test": 5}
 

@@ -98,7 +98,7 @@ def make_annotation(rng: np.random.Generator, scene: Scene, object_id: str, robo
                     error_rate: float = 0.05) -> ObjectAnnotation:
     if rng.random() < error_rate:
         return ObjectAnnotation(scene.scene_id, object_id, scene.split, robot, AnnotationStatus.ERROR,
-                                error="RuntimeError: fixture failure")
+                                planner="bitrrt", error="RuntimeError: fixture failure")
     modes = ["feasible", "infeasible", "undecided", "all_no_ik", "blocked"]
     p = [0.3, 0.35, 0.05, 0.2, 0.1]
     types = tuple(make_type(rng, g, scene, object_id, modes[int(rng.choice(5, p=p))]) for g in GRASP_TYPES)
@@ -143,5 +143,9 @@ def make_dataset(root: Path, seed: int, n_scenes: dict[str, int] | None = None, 
         out.setdefault(split, []).extend(scenes)
         anns = [make_annotation(rng, s, o.id, rec.robot, error_rate) for s in scenes for o in s.movable]
         write_label_shard(layout.label_shard_path(root, rec.robot, split, k), anns)
-    write_labels_manifest(root, rec.robot, shard_size, {"params": params or {"planner": "bitrrt", "budget_s": 2.0}})
+    from grnfactory.annotate.params import default_params
+
+    write_labels_manifest(root, rec.robot, shard_size,
+                          {"params": {**default_params(rec.robot).to_dict(), **(params or {})},
+                           "dense_resolution_rad": default_params(rec.robot).dense_resolution})
     return out

@@ -282,9 +282,19 @@ def _import_into(src: Path, out: Path, robot: str, recipe: str, shard_size: int,
     if not counts:
         raise DatasetError(f"{src}: no train_set, val_set or test_set folder")
     # no generate manifest: an imported set has no recipe (see the module docstring)
-    write_dataset_manifests(out, "grnfactory import", None, {robot: (shard_size, None)},
+    write_dataset_manifests(out, "grnfactory import", None, {robot: (shard_size, {"params": imported_params()})},
                             {"source": str(src), "format": "grn", "recipe": recipe})
     return counts
+
+
+def imported_params() -> dict[str, Any]:
+    """The labels manifest's ``params`` of an imported set: every annotate parameter present and
+    unknown (None), planner ``imported``; ``annotate`` therefore refuses to extend such a set."""
+    from dataclasses import fields
+
+    from grnfactory.annotate.params import AnnotateParams
+
+    return {f.name: None for f in fields(AnnotateParams)} | {"planner": IMPORTED_PLANNER}
 
 
 def _flush(out: Path, split: str, shard: int, robot: str, scenes: list[Scene], anns: list[ObjectAnnotation]) -> None:

@@ -222,21 +222,23 @@ def write_generate_manifest(root: Path, template: dict[str, Any]) -> None:
 def write_labels_manifest(root: Path, robot: str, scenes_per_shard: int, template: dict[str, Any] | None) -> None:
     """``labels/<robot>/manifest.json`` in annotate's layout for the label shards now in ``root``.
 
-    Label shard k of a split must hold the scenes [k*C, (k+1)*C) of that split (C =
+    Label shard k of a split must hold the scenes at positions [k*C, (k+1)*C) of that split (C =
     ``scenes_per_shard``) with a row for every movable object; only such shards get an entry, and
     ``complete`` is true only if every chunk of every split has one.
     """
     from grnfactory import __version__
 
     root = Path(root)
-    n_movable: dict[tuple[str, int], int] = {}
-    n_scenes: dict[str, int] = {}
+    # annotate's chunks are positional: chunk k = the scenes at positions [k*C, (k+1)*C) of a split
+    order: dict[str, list[str]] = {}
+    n_movable: dict[tuple[str, str], int] = {}
     for s in layout.SPLITS:
         for p in scene_shard_paths(root, s):
-            t = pq.read_table(p, columns=["index", "objects"])
-            for i, objs in zip(t.column("index").to_pylist(), t.column("objects").to_pylist()):
-                n_movable[(s, i)] = sum(1 for o in objs if not o["fixed"])
-                n_scenes[s] = max(n_scenes.get(s, 0), i + 1)
+            t = pq.read_table(p, columns=["scene_id", "objects"])
+            for sid, objs in zip(t.column("scene_id").to_pylist(), t.column("objects").to_pylist()):
+                order.setdefault(s, []).append(sid)
+                n_movable[(s, sid)] = sum(1 for o in objs if not o["fixed"])
+    n_scenes = {s: len(v) for s, v in order.items()}
     shards: dict[str, Any] = {}
     objects = errors = 0
     for p in label_shard_paths(root, robot):
@@ -246,14 +248,13 @@ def write_labels_manifest(root: Path, robot: str, scenes_per_shard: int, templat
         n_err = sum(v == "error" for v in t.column("status").to_pylist())
         objects += t.num_rows
         errors += n_err
-        lo, hi = k * scenes_per_shard, min((k + 1) * scenes_per_shard, n_scenes.get(split, 0))
-        expect_ids = [f"scene_{i}" for i in range(lo, hi)]
+        expect_ids = order.get(split, [])[k * scenes_per_shard:(k + 1) * scenes_per_shard]
         seen = list(dict.fromkeys(ids))
-        if seen != expect_ids or t.num_rows != sum(n_movable[(split, i)] for i in range(lo, hi)):
+        if not expect_ids or seen != expect_ids or t.num_rows != sum(n_movable[(split, i)] for i in expect_ids):
             continue  # not a complete chunk: annotate will redo it
         shards[f"{split}-{k:05d}"] = {"file": p.name, "rows": t.num_rows, "sha256": sha256_of(p),
                                       "bytes": p.stat().st_size, "split": split, "shard": k,
-                                      "n_scenes": hi - lo, "first_scene": expect_ids[0],
+                                      "n_scenes": len(expect_ids), "first_scene": expect_ids[0],
                                       "last_scene": expect_ids[-1], "errors": n_err}
     chunks = sum(-(-n // scenes_per_shard) for n in n_scenes.values())
     # a template's run statistics describe another run; its params, seeding etc. still hold
