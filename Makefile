@@ -18,7 +18,8 @@ demo: $(STAMP)
 	$(PY) -m grnfactory generate --recipe demo --out $(DEMO) --workers 2
 	$(PY) -m grnfactory validate $(DEMO)
 	$(PY) -m grnfactory show $(DEMO) --scene scene_0 --split train --out $(DEMO)/scene_0.png
-	@echo "demo outputs: scenes $(DEMO)/scenes/, manifest $(DEMO)/manifest.json, picture $(DEMO)/scene_0.png"
+	$(PY) -m grnfactory annotate $(DEMO) --robot panda --workers 2 --summary
+	@echo "demo outputs: scenes $(DEMO)/scenes/, manifest $(DEMO)/manifest.json, picture $(DEMO)/scene_0.png, labels $(DEMO)/labels/panda/"
 
 test: $(STAMP)
 	$(PY) -m pytest -q

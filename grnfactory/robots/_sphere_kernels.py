@@ -1,14 +1,24 @@
-"""numba kernels of the sphere collision checker (compiled on first use, cached on disk).
+"""numba kernels of the collision checker (compiled on first use, cached on disk).
 
-Shapes: frames [B,F,4,4]; per sphere: frame index [S], centre in that frame [S,3], radius [S];
-per collision link: first sphere [L], sphere count [L], bounding-sphere centre in its frame [L,3],
-radius [L], frame [L]; boxes: centre [N,3], rotation [N,3,3] (columns = box axes), half extents [N,3].
+Two phases per (link, box) and per (link, link) pair:
+1. spheres (conservative cover of the link's collision surface), with a per-link bounding sphere
+   as broad phase;
+2. if ``exact``: the collision triangles attached to each overlapping sphere, tested exactly with a
+   separating-axis test (triangle vs box: 13 axes; triangle vs triangle: 17 axes incl. the
+   coplanar ones). Touching counts as collision.
+
+Shapes: frames [B,F,4,4]; per sphere: frame index [S], centre in that frame [S,3], radius [S],
+first triangle [S], triangle count [S]; triangles [T,3,3] (vertices in the sphere's frame);
+per collision link: first sphere [L], count [L], bounding-sphere centre in its frame [L,3], radius [L],
+frame [L]; boxes: centre [N,3], rotation [N,3,3] (columns = box axes), half extents [N,3].
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+_TOL = 1e-12
 
 
 @njit(cache=True, inline="always")
@@ -27,30 +37,237 @@ def _sphere_box(cx, cy, cz, r, bc, bR, bh):
     return d2 <= r * r
 
 
+@njit(cache=True, inline="always")
+def _sphere_box_d2(cx, cy, cz, bc, bR, bh):
+    dx = cx - bc[0]
+    dy = cy - bc[1]
+    dz = cz - bc[2]
+    d2 = 0.0
+    for a in range(3):
+        t = dx * bR[0, a] + dy * bR[1, a] + dz * bR[2, a]
+        h = bh[a]
+        if t > h:
+            d2 += (t - h) * (t - h)
+        elif t < -h:
+            d2 += (t + h) * (t + h)
+    return d2
+
+
 @njit(cache=True)
-def check_spheres(frames, s_frame, s_local, s_rad, l_first, l_count, l_bc, l_br, l_frame,
-                  allowed, box_c, box_R, box_h, pairs, out_obj, out_self):
-    """Fill out_obj [B,N] (link spheres vs boxes, where allowed [L,N]) and out_self [B]
-    (sphere pairs of the link pairs [P,2])."""
+def _tri_box(V, bh, E, ax):
+    """Triangle V [3,3] (box frame) vs the box [-bh, bh]: SAT over 13 axes (E, ax: buffers)."""
+    for a in range(3):
+        mn = min(V[0, a], V[1, a], V[2, a])
+        mx = max(V[0, a], V[1, a], V[2, a])
+        if mn > bh[a] + _TOL or mx < -bh[a] - _TOL:
+            return False
+    for i in range(3):
+        for a in range(3):
+            E[i, a] = V[(i + 1) % 3, a] - V[i, a]
+    # triangle normal
+    ax[0] = E[0, 1] * E[1, 2] - E[0, 2] * E[1, 1]
+    ax[1] = E[0, 2] * E[1, 0] - E[0, 0] * E[1, 2]
+    ax[2] = E[0, 0] * E[1, 1] - E[0, 1] * E[1, 0]
+    if not _axis_overlap_tri_box(V, bh, ax):
+        return False
+    for i in range(3):
+        # unit box axis e_a cross edge i
+        ax[0], ax[1], ax[2] = 0.0, -E[i, 2], E[i, 1]
+        if not _axis_overlap_tri_box(V, bh, ax):
+            return False
+        ax[0], ax[1], ax[2] = E[i, 2], 0.0, -E[i, 0]
+        if not _axis_overlap_tri_box(V, bh, ax):
+            return False
+        ax[0], ax[1], ax[2] = -E[i, 1], E[i, 0], 0.0
+        if not _axis_overlap_tri_box(V, bh, ax):
+            return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def _axis_overlap_tri_box(V, bh, ax):
+    n2 = ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2]
+    if n2 < 1e-24:
+        return True
+    p0 = V[0, 0] * ax[0] + V[0, 1] * ax[1] + V[0, 2] * ax[2]
+    p1 = V[1, 0] * ax[0] + V[1, 1] * ax[1] + V[1, 2] * ax[2]
+    p2 = V[2, 0] * ax[0] + V[2, 1] * ax[1] + V[2, 2] * ax[2]
+    r = bh[0] * abs(ax[0]) + bh[1] * abs(ax[1]) + bh[2] * abs(ax[2])
+    tol = _TOL * np.sqrt(n2)
+    return not (min(p0, p1, p2) > r + tol or max(p0, p1, p2) < -r - tol)
+
+
+@njit(cache=True, inline="always")
+def _axis_overlap_tri_tri(A, B, ax):
+    n2 = ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2]
+    if n2 < 1e-24:
+        return True
+    amin, amax, bmin, bmax = 1e300, -1e300, 1e300, -1e300
+    for i in range(3):
+        pa = A[i, 0] * ax[0] + A[i, 1] * ax[1] + A[i, 2] * ax[2]
+        pb = B[i, 0] * ax[0] + B[i, 1] * ax[1] + B[i, 2] * ax[2]
+        amin, amax = min(amin, pa), max(amax, pa)
+        bmin, bmax = min(bmin, pb), max(bmax, pb)
+    tol = _TOL * np.sqrt(n2)
+    return not (amin > bmax + tol or bmin > amax + tol)
+
+
+@njit(cache=True)
+def _cross(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True)
+def _tri_tri(A, B, EA, EB, nA, nB, ax):
+    """Exact triangle-triangle overlap by SAT (2 normals, 9 edge crosses, 6 in-plane normals);
+    EA, EB [3,3] and nA, nB, ax [3] are buffers."""
+    for i in range(3):
+        for a in range(3):
+            EA[i, a] = A[(i + 1) % 3, a] - A[i, a]
+            EB[i, a] = B[(i + 1) % 3, a] - B[i, a]
+    _cross(EA[0], EA[1], nA)
+    _cross(EB[0], EB[1], nB)
+    if not _axis_overlap_tri_tri(A, B, nA) or not _axis_overlap_tri_tri(A, B, nB):
+        return False
+    for i in range(3):
+        for j in range(3):
+            _cross(EA[i], EB[j], ax)
+            if not _axis_overlap_tri_tri(A, B, ax):
+                return False
+    for i in range(3):
+        _cross(nA, EA[i], ax)
+        if not _axis_overlap_tri_tri(A, B, ax):
+            return False
+        _cross(nB, EB[i], ax)
+        if not _axis_overlap_tri_tri(A, B, ax):
+            return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def _to_world(F, p, out):
+    for a in range(3):
+        out[a] = F[a, 0] * p[0] + F[a, 1] * p[1] + F[a, 2] * p[2] + F[a, 3]
+
+
+@njit(cache=True)
+def _sphere_tris_hit_box(F, tri, tc, tr, tid, stamp, cur, t0, tn, bc, bR, bh, V, w, E, ax):
+    """Any triangle t0..t0+tn (frame F; centroid tc, bounding radius tr) touches the box?
+    Triangles already tested for this (link, box) -- stamp[tid] == cur -- are skipped."""
+    for t in range(t0, t0 + tn):
+        g = tid[t]
+        if stamp[g] == cur:
+            continue
+        stamp[g] = cur
+        _to_world(F, tc[t], w)
+        if not _sphere_box(w[0], w[1], w[2], tr[t], bc, bR, bh):
+            continue
+        for i in range(3):
+            _to_world(F, tri[t, i], w)
+            for a in range(3):
+                V[i, a] = (w[0] - bc[0]) * bR[0, a] + (w[1] - bc[1]) * bR[1, a] + (w[2] - bc[2]) * bR[2, a]
+        if _tri_box(V, bh, E, ax):
+            return True
+    return False
+
+
+@njit(cache=True)
+def _gather(F, tri, tc, tr, tid, stamp, cur, t0, tn, c, r, G, GC, GR, n, w, wstamp, wcur, WC):
+    """Append to G (world vertices), GC, GR the not yet gathered triangles t0..t0+tn whose bounding
+    sphere reaches the ball (c, r); returns the new count. World centroids are cached in WC for
+    the current configuration (wstamp[g] == wcur)."""
+    for t in range(t0, t0 + tn):
+        g = tid[t]
+        if stamp[g] == cur:
+            continue
+        if wstamp[g] != wcur:
+            _to_world(F, tc[t], WC[g])
+            wstamp[g] = wcur
+        w[0], w[1], w[2] = WC[g, 0], WC[g, 1], WC[g, 2]
+        d2 = (w[0] - c[0]) ** 2 + (w[1] - c[1]) ** 2 + (w[2] - c[2]) ** 2
+        if d2 > (tr[t] + r) ** 2:
+            continue
+        stamp[g] = cur
+        GC[n, 0], GC[n, 1], GC[n, 2] = w[0], w[1], w[2]
+        GR[n] = tr[t]
+        for i in range(3):
+            _to_world(F, tri[t, i], G[n, i])
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
+    """Any triangle of GA[:na] touches one of GB[:nb] (bounding-sphere prefilter, then SAT)?"""
+    for u in range(na):
+        for v in range(nb):
+            dx = GC[u, 0] - HC[v, 0]
+            dy = GC[u, 1] - HC[v, 1]
+            dz = GC[u, 2] - HC[v, 2]
+            rr = GR[u] + HR[v]
+            if dx * dx + dy * dy + dz * dz > rr * rr:
+                continue
+            if _tri_tri(GA[u], GB[v], E, E2, nA, nB, ax):
+                return True
+    return False
+
+
+@njit(cache=True)
+def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, tr, tid, l_first, l_count, l_bc, l_br,
+                  l_frame, allowed, box_c, box_R, box_h, pairs, exact, out_obj, out_self):
+    """Fill out_obj [B,N] (links vs boxes where allowed [L,N]) and out_self [B] (link pairs [P,2]).
+    ``exact``: confirm sphere hits on the triangles (else the sphere result is returned)."""
     B = frames.shape[0]
     S = s_frame.shape[0]
     L = l_first.shape[0]
     N = box_c.shape[0]
     W = np.empty((S, 3))
     LB = np.empty((L, 3))
+    V = np.empty((3, 3))
+    E = np.empty((3, 3))
+    E2 = np.empty((3, 3))
+    w = np.empty(3)
+    ax = np.empty(3)
+    nA = np.empty(3)
+    nB = np.empty(3)
+    maxt = 1
+    for s in range(S):
+        maxt = max(maxt, s_tcount[s])
+    Bt = np.empty((maxt, 3, 3))
+    ntid = 1
+    for t in range(tid.shape[0]):
+        ntid = max(ntid, tid[t] + 1)
+    stamp = np.zeros(ntid, dtype=np.int64)
+    wstamp = np.zeros(ntid, dtype=np.int64)  # world centroid cache, valid when == config index + 1
+    WC = np.empty((ntid, 3))
+    cur = 0
+    maxs = 1
+    for l in range(L):
+        maxs = max(maxs, l_count[l])
+    hit_s = np.empty(maxs, dtype=np.int64)
+    hit_p = np.empty(maxs)
+    maxl = 1
+    for l in range(L):
+        n_l = 0
+        for s in range(l_first[l], l_first[l] + l_count[l]):
+            n_l += s_tcount[s]
+        maxl = max(maxl, n_l)
+    GA = np.empty((maxl, 3, 3))
+    GB = np.empty((maxl, 3, 3))
+    GC = np.empty((maxl, 3))
+    HC = np.empty((maxl, 3))
+    GR = np.empty(maxl)
+    HR = np.empty(maxl)
+    PS = np.empty(maxs * maxs, dtype=np.int64)
+    PT = np.empty(maxs * maxs, dtype=np.int64)
+    PP = np.empty(maxs * maxs)
     for b in range(B):
         for s in range(S):
-            F = frames[b, s_frame[s]]
-            x, y, z = s_local[s, 0], s_local[s, 1], s_local[s, 2]
-            W[s, 0] = F[0, 0] * x + F[0, 1] * y + F[0, 2] * z + F[0, 3]
-            W[s, 1] = F[1, 0] * x + F[1, 1] * y + F[1, 2] * z + F[1, 3]
-            W[s, 2] = F[2, 0] * x + F[2, 1] * y + F[2, 2] * z + F[2, 3]
+            _to_world(frames[b, s_frame[s]], s_local[s], W[s])
         for l in range(L):
-            F = frames[b, l_frame[l]]
-            x, y, z = l_bc[l, 0], l_bc[l, 1], l_bc[l, 2]
-            LB[l, 0] = F[0, 0] * x + F[0, 1] * y + F[0, 2] * z + F[0, 3]
-            LB[l, 1] = F[1, 0] * x + F[1, 1] * y + F[1, 2] * z + F[1, 3]
-            LB[l, 2] = F[2, 0] * x + F[2, 1] * y + F[2, 2] * z + F[2, 3]
+            _to_world(frames[b, l_frame[l]], l_bc[l], LB[l])
         for n in range(N):
             hit = False
             for l in range(L):
@@ -58,8 +275,30 @@ def check_spheres(frames, s_frame, s_local, s_rad, l_first, l_count, l_bc, l_br,
                     continue
                 if not _sphere_box(LB[l, 0], LB[l, 1], LB[l, 2], l_br[l], box_c[n], box_R[n], box_h[n]):
                     continue
+                # spheres of link l touching box n, deepest first (likeliest to hold a real contact)
+                nh = 0
                 for s in range(l_first[l], l_first[l] + l_count[l]):
-                    if _sphere_box(W[s, 0], W[s, 1], W[s, 2], s_rad[s], box_c[n], box_R[n], box_h[n]):
+                    d2 = _sphere_box_d2(W[s, 0], W[s, 1], W[s, 2], box_c[n], box_R[n], box_h[n])
+                    if d2 <= s_rad[s] * s_rad[s]:
+                        pen = s_rad[s] - np.sqrt(d2)
+                        i = nh
+                        while i > 0 and hit_p[i - 1] < pen:
+                            hit_p[i] = hit_p[i - 1]
+                            hit_s[i] = hit_s[i - 1]
+                            i -= 1
+                        hit_p[i] = pen
+                        hit_s[i] = s
+                        nh += 1
+                if nh == 0:
+                    continue
+                if not exact:
+                    hit = True
+                    break
+                cur += 1
+                for i in range(nh):
+                    s = hit_s[i]
+                    if _sphere_tris_hit_box(frames[b, s_frame[s]], tri, tc, tr, tid, stamp, cur, s_tfirst[s], s_tcount[s],
+                                            box_c[n], box_R[n], box_h[n], V, w, E, ax):
                         hit = True
                         break
                 if hit:
@@ -75,17 +314,108 @@ def check_spheres(frames, s_frame, s_local, s_rad, l_first, l_count, l_bc, l_br,
             rr = l_br[i] + l_br[j]
             if dx * dx + dy * dy + dz * dz > rr * rr:
                 continue
+            # overlapping sphere pairs (a sphere of i is first tested against j's bounding sphere)
+            npair = 0
             for s in range(l_first[i], l_first[i] + l_count[i]):
+                dx = W[s, 0] - LB[j, 0]
+                dy = W[s, 1] - LB[j, 1]
+                dz = W[s, 2] - LB[j, 2]
+                rr = s_rad[s] + l_br[j]
+                if dx * dx + dy * dy + dz * dz > rr * rr:
+                    continue
                 for t in range(l_first[j], l_first[j] + l_count[j]):
                     dx = W[s, 0] - W[t, 0]
                     dy = W[s, 1] - W[t, 1]
                     dz = W[s, 2] - W[t, 2]
                     rr = s_rad[s] + s_rad[t]
-                    if dx * dx + dy * dy + dz * dz <= rr * rr:
-                        coll = True
-                        break
-                if coll:
+                    d2 = dx * dx + dy * dy + dz * dz
+                    if d2 <= rr * rr:
+                        if npair < PS.shape[0]:
+                            PS[npair] = s
+                            PT[npair] = t
+                            PP[npair] = rr - np.sqrt(d2)
+                        npair += 1
+                        if not exact:
+                            break
+                if npair > 0 and not exact:
                     break
-            if coll:
+            if npair == 0:
+                continue
+            if not exact:
+                coll = True
+                break
+            if npair > PS.shape[0]:  # buffer overflow (never expected): conservative answer
+                coll = True
+                break
+            # 1) the most deeply overlapping sphere pair first: a real contact is most likely there
+            k = 0
+            for u in range(1, npair):
+                if PP[u] > PP[k]:
+                    k = u
+            bs, bt = PS[k], PT[k]
+            cur += 1
+            na = _gather(frames[b, s_frame[bs]], tri, tc, tr, tid, stamp, cur, s_tfirst[bs], s_tcount[bs],
+                         W[bt], s_rad[bt], GA, GC, GR, 0, w, wstamp, b + 1, WC)
+            nb = _gather(frames[b, s_frame[bt]], tri, tc, tr, tid, stamp, cur, s_tfirst[bt], s_tcount[bt],
+                         W[bs], s_rad[bs], GB, HC, HR, 0, w, wstamp, b + 1, WC)
+            if _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
+                coll = True
+                break
+            if npair == 1:
+                continue
+            # 2) gather, once each, the triangles of link i (resp. j) reaching into an overlapping
+            # sphere of the other link, then test those two sets against each other
+            cur += 1
+            na = 0
+            nb = 0
+            for u in range(npair):
+                s_, t_ = PS[u], PT[u]
+                na = _gather(frames[b, s_frame[s_]], tri, tc, tr, tid, stamp, cur, s_tfirst[s_], s_tcount[s_],
+                             W[t_], s_rad[t_], GA, GC, GR, na, w, wstamp, b + 1, WC)
+                nb = _gather(frames[b, s_frame[t_]], tri, tc, tr, tid, stamp, cur, s_tfirst[t_], s_tcount[t_],
+                             W[s_], s_rad[s_], GB, HC, HR, nb, w, wstamp, b + 1, WC)
+            if _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
+                coll = True
                 break
         out_self[b] = coll
+
+
+@njit(cache=True)
+def fk_frames(q, prismatic, axes, offsets, parent, out):
+    """Moving frames out [B, dof+1, 4, 4] (last = root identity) for q [B, dof]; joint k hangs
+    from frame parent[k] (-1 = root) at offsets[k] [4,4], turning about / sliding along axes[k]."""
+    B, D = q.shape
+    M = np.empty((4, 4))
+    P = np.empty((4, 4))
+    for b in range(B):
+        for i in range(4):
+            for j in range(4):
+                out[b, D, i, j] = 1.0 if i == j else 0.0
+        for k in range(D):
+            x, y, z = axes[k, 0], axes[k, 1], axes[k, 2]
+            v = q[b, k]
+            for i in range(4):
+                for j in range(4):
+                    M[i, j] = 1.0 if i == j else 0.0
+            if prismatic[k]:
+                M[0, 3], M[1, 3], M[2, 3] = x * v, y * v, z * v
+            else:
+                c, s = np.cos(v), np.sin(v)
+                C = 1.0 - c
+                M[0, 0], M[0, 1], M[0, 2] = c + x * x * C, x * y * C - z * s, x * z * C + y * s
+                M[1, 0], M[1, 1], M[1, 2] = y * x * C + z * s, c + y * y * C, y * z * C - x * s
+                M[2, 0], M[2, 1], M[2, 2] = z * x * C - y * s, z * y * C + x * s, c + z * z * C
+            pf = parent[k] if parent[k] >= 0 else D
+            # P = offsets[k] @ M ; out[b, k] = out[b, pf] @ P
+            for i in range(4):
+                for j in range(4):
+                    acc = 0.0
+                    for m in range(4):
+                        acc += offsets[k, i, m] * M[m, j]
+                    P[i, j] = acc
+            for i in range(4):
+                for j in range(4):
+                    acc = 0.0
+                    for m in range(4):
+                        acc += out[b, pf, i, m] * P[m, j]
+                    out[b, k, i, j] = acc
