@@ -191,7 +191,7 @@ class ObjectAnnotator:
         # 2. IK for every candidate, whatever its stage-1 outcome
         t = time.perf_counter()
         for c in cands:
-            c.solutions = np.asarray(solve_ik(self.robot, c.pose, max_solutions=p.max_ik, rng=rng), dtype=np.float64).reshape(-1, len(self.lower))
+            c.solutions = np.asarray(solve_ik(self.robot, c.pose, max_solutions=p.max_ik), dtype=np.float64).reshape(-1, len(self.lower))
             if c.outcome is None and len(c.solutions) == 0:
                 c.outcome = Outcome.NO_IK
         times["ik"] += time.perf_counter() - t

@@ -8,9 +8,11 @@ For each sampled object row:
   (object attached, its support allowed during the first ``lift_support_allowance``); it must start
   at home, stay within joint limits, and its grasp configuration must put the TCP on the stored
   grasp pose (<= 1 mm, <= 0.5 deg);
-- IK: every candidate's IK is re-solved by a more exhaustive search (the annotation's own seed
-  plus extra independent restarts); the number of candidates without a solution must equal the
-  stored ``no_ik_count`` of each type;
+- IK: every candidate the annotator's fixed free-parameter grid leaves unsolved is re-solved by a
+  more exhaustive, independent search (:func:`exhaustive_ik_solved`: the analytic backend at
+  EXHAUSTIVE_FREE_SAMPLES extra random free-parameter values, then damped-least-squares restarts
+  on the robot's own FK from random in-limit configurations); the number of candidates without a
+  solution must equal the stored ``no_ik_count`` of each type;
 - stage 1: every object the fast checker names at stage 1 must also intersect the gripper under
   the exact checker at one of the same TCP poses.
 """
@@ -30,7 +32,13 @@ from grnfactory.planning import densify
 from grnfactory.scene import Scene
 
 REPLAY_RESOLUTION = 0.005
-EXTRA_IK_RESTARTS = 3
+#: exhaustive IK: random free-parameter draws per target on top of the grid (geofik q7; pr2-ikfast
+#: (torso, upper_arm_roll)), then damped-least-squares restarts from random in-limit configurations
+EXHAUSTIVE_FREE_SAMPLES = {"geofik": 1024, "ikfast": 400}
+DLS_RESTARTS = 24
+DLS_ITERATIONS = 150
+DLS_DAMPING = 0.05
+DLS_MAX_STEP = 0.2  # rad or m per joint per iteration
 POS_TOL, ROT_TOL = 1e-3, np.radians(0.5)
 
 
@@ -48,6 +56,52 @@ class Disagreement:
 def _pose_close(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     e = pose_error(a, b)
     return (np.linalg.norm(e[..., :3], axis=-1) <= POS_TOL) & (np.linalg.norm(e[..., 3:], axis=-1) <= ROT_TOL)
+
+
+def dls_ik(robot, targets: np.ndarray, rng: np.random.Generator, restarts: int = DLS_RESTARTS,
+           iterations: int = DLS_ITERATIONS) -> np.ndarray:
+    """Numerical IK independent of the analytic libraries: damped least squares on the robot's own
+    FK / Jacobian from ``restarts`` random in-limit starts per target, clipped to the joint limits.
+
+    targets: [N,4,4] TCP poses. Returns [N] bool: some restart converged to an in-limit solution
+    that passes ``robots.ik.verify_solutions`` (<= 1 mm, <= 0.5 deg).
+    """
+    from grnfactory.annotate.motion import analytic_jacobian
+    from grnfactory.robots.ik import verify_solutions
+
+    targets = np.asarray(targets, dtype=np.float64)
+    n = len(targets)
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    lo, hi = np.asarray(robot.lower, dtype=np.float64), np.asarray(robot.upper, dtype=np.float64)
+    jac = analytic_jacobian(robot)
+    tgt = np.repeat(targets, restarts, axis=0)  # [N*R,4,4]
+    q = rng.uniform(lo, hi, size=(len(tgt), len(lo)))
+    eye = np.eye(6)[None]
+    for _ in range(iterations):
+        pose, j = jac(q)
+        err = pose_error(tgt, pose)
+        jjt = j @ np.swapaxes(j, 1, 2) + DLS_DAMPING**2 * eye
+        dq = np.einsum("mji,mj->mi", j, np.linalg.solve(jjt, err[..., None])[..., 0])
+        q = np.clip(q + np.clip(dq, -DLS_MAX_STEP, DLS_MAX_STEP), lo, hi)
+    ok = np.zeros(n, dtype=bool)
+    for i in range(n):
+        ok[i] = verify_solutions(robot, q[i * restarts:(i + 1) * restarts], targets[i]).any()
+    return ok
+
+
+def exhaustive_ik_solved(robot, targets: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """[N] bool: target [N,4,4] has an in-limit, FK-verified IK solution under the exhaustive search
+    (the analytic backend at the grid plus EXHAUSTIVE_FREE_SAMPLES random free parameters, then
+    :func:`dls_ik` for the targets still unsolved)."""
+    from grnfactory.robots.ik import solve_ik
+
+    n_free = EXHAUSTIVE_FREE_SAMPLES["geofik" if robot.ik_backend == "geofik" else "ikfast"]
+    targets = np.asarray(targets, dtype=np.float64)
+    ok = np.array([len(solve_ik(robot, t, max_solutions=1, rng=rng, n_random=n_free)) > 0 for t in targets], dtype=bool)
+    if (~ok).any():
+        ok[~ok] = dls_ik(robot, targets[~ok], rng)
+    return ok
 
 
 class LabelVerifier:
@@ -78,25 +132,20 @@ class LabelVerifier:
         return Disagreement(a.scene_id, a.object_id, check, msg)
 
     def _ik(self, a: ObjectAnnotation, grasps) -> list[Disagreement]:
+        # The annotator's grid first (cheap); only its unsolved candidates get the exhaustive search.
         from grnfactory.robots.ik import solve_ik
 
-        rng = task_rng(self.robot.name, a.split, a.scene_id, a.object_id)  # the annotation's own IK stream first
-        extra = [np.random.default_rng([k, 7919]) for k in range(EXTRA_IK_RESTARTS)]
+        rng = np.random.default_rng([7919, *task_rng(self.robot.name, a.split, a.scene_id, a.object_id).integers(0, 2**31, 2)])
         out = []
-        solved = {g: np.zeros(len(grasps[g].poses), dtype=bool) for g in GRASP_TYPES}
         for g in GRASP_TYPES:
-            for i, pose in enumerate(grasps[g].poses):
-                solved[g][i] = len(solve_ik(self.robot, pose, max_solutions=self.params.max_ik, rng=rng)) > 0
-        for g in GRASP_TYPES:
-            for i, pose in enumerate(grasps[g].poses):
-                for r in extra:
-                    if solved[g][i]:
-                        break
-                    solved[g][i] = len(solve_ik(self.robot, pose, max_solutions=self.params.max_ik, rng=r)) > 0
+            poses = np.asarray(grasps[g].poses)
+            solved = np.array([len(solve_ik(self.robot, p, max_solutions=1)) > 0 for p in poses], dtype=bool)
+            if (~solved).any():
+                solved[~solved] = exhaustive_ik_solved(self.robot, poses[~solved], rng)
             t = a.type_labels(g)
-            n_no = int((~solved[g]).sum())
-            if t.grasps_tried != len(solved[g]):
-                out.append(self._d(a, "ik", f"{g}: {t.grasps_tried} grasps stored, the sampler gives {len(solved[g])}"))
+            n_no = int((~solved).sum())
+            if t.grasps_tried != len(solved):
+                out.append(self._d(a, "ik", f"{g}: {t.grasps_tried} grasps stored, the sampler gives {len(solved)}"))
             elif n_no != t.no_ik_count:
                 out.append(self._d(a, "ik", f"{g}: no_ik_count {t.no_ik_count} stored, exhaustive IK leaves {n_no} unsolved"))
         return out

@@ -28,10 +28,32 @@ ROT_TOL = math.radians(0.5)  # rad
 PANDA_Q7_SAMPLES = 48
 PR2_TORSO_SAMPLES = 6
 PR2_ROLL_SAMPLES = 16
-PR2_BASE_LINK_Z = 0.051  # base_footprint -> base_link
+PR2_BASE_LINK_Z = 0.051
+RANDOM_FREE_SAMPLES = 64  # extra uniform free-parameter draws when solve_ik gets an rng  # base_footprint -> base_link
 
 
-def _panda_raw(robot: Robot, target: np.ndarray) -> np.ndarray:
+def free_parameters(robot: Robot, rng: np.random.Generator | None = None, n_random: int = 0) -> np.ndarray:
+    """Free-parameter samples [F, n_free] the analytic backend is called with.
+
+    The fixed grid (Panda: PANDA_Q7_SAMPLES values of q7; PR2: PR2_TORSO_SAMPLES x PR2_ROLL_SAMPLES
+    values of (torso, upper_arm_roll)) over the joints' ranges, followed by ``n_random`` uniform
+    draws from ``rng`` over the same ranges (none when rng is None).
+    """
+    if robot.ik_backend == "geofik":
+        cols = [6]
+        grid = np.linspace(robot.lower[6], robot.upper[6], PANDA_Q7_SAMPLES)[:, None]
+    else:
+        cols = [0, 3]  # torso, upper_arm_roll in [torso, pan, lift, roll, ...]
+        t, u = np.meshgrid(np.linspace(robot.lower[0], robot.upper[0], PR2_TORSO_SAMPLES),
+                           np.linspace(robot.lower[3], robot.upper[3], PR2_ROLL_SAMPLES), indexing="ij")
+        grid = np.stack([t.ravel(), u.ravel()], axis=1)
+    if rng is None or n_random <= 0:
+        return grid
+    lo, hi = np.asarray(robot.lower)[cols], np.asarray(robot.upper)[cols]
+    return np.concatenate([grid, rng.uniform(lo, hi, size=(n_random, len(cols)))])
+
+
+def _panda_raw(robot: Robot, target: np.ndarray, free: np.ndarray) -> np.ndarray:
     import geofikpy
 
     E = target.copy()
@@ -40,7 +62,7 @@ def _panda_raw(robot: Robot, target: np.ndarray) -> np.ndarray:
     R = E[:3, :3].reshape(-1).tolist()  # row-major
     out = []
     with quiet_stdout():
-        for q7 in np.linspace(robot.lower[6], robot.upper[6], PANDA_Q7_SAMPLES):
+        for (q7,) in free:
             sols, n = geofikpy.franka_ik_q7(r, R, float(q7))
             if n:
                 out.extend(sols[:n])
@@ -50,7 +72,7 @@ def _panda_raw(robot: Robot, target: np.ndarray) -> np.ndarray:
     return a[np.all(np.isfinite(a), axis=1)]
 
 
-def _pr2_raw(robot: Robot, target: np.ndarray) -> np.ndarray:
+def _pr2_raw(robot: Robot, target: np.ndarray, free: np.ndarray) -> np.ndarray:
     if robot.ik_arm == "right":
         from pr2_ikfast.ikRight import rightIK as solve
     else:
@@ -58,14 +80,12 @@ def _pr2_raw(robot: Robot, target: np.ndarray) -> np.ndarray:
     T_tool = target @ np.linalg.inv(robot.gripper.tcp_offset)
     pos = [float(T_tool[0, 3]), float(T_tool[1, 3]), float(T_tool[2, 3]) - PR2_BASE_LINK_Z]
     rot = T_tool[:3, :3].tolist()
-    roll_i = 3  # upper_arm_roll in [torso, pan, lift, roll, ...]
     out = []
     with quiet_stdout():
-        for t in np.linspace(robot.lower[0], robot.upper[0], PR2_TORSO_SAMPLES):
-            for u in np.linspace(robot.lower[roll_i], robot.upper[roll_i], PR2_ROLL_SAMPLES):
-                sols = solve(rot, pos, [float(t), float(u)])
-                if sols:
-                    out.extend(sols)
+        for t, u in free:
+            sols = solve(rot, pos, [float(t), float(u)])
+            if sols:
+                out.extend(sols)
     if not out:
         return np.zeros((0, 8))
     a = np.asarray(out, dtype=np.float64)
@@ -116,10 +136,12 @@ def select_distinct(q: np.ndarray, reference: np.ndarray, max_solutions: int, mi
     return q[keep]
 
 
-def raw_solutions(robot: Robot, target: np.ndarray) -> np.ndarray:
-    """All in-limit, FK-verified solutions [K,dof] the backend finds on its free-parameter grid."""
+def raw_solutions(robot: Robot, target: np.ndarray, free: np.ndarray | None = None) -> np.ndarray:
+    """All in-limit, FK-verified solutions [K,dof] the backend finds at the free-parameter samples
+    ``free`` [F, n_free] (default: the fixed grid of :func:`free_parameters`)."""
     target = np.asarray(target, dtype=np.float64)
-    raw = _panda_raw(robot, target) if robot.ik_backend == "geofik" else _pr2_raw(robot, target)
+    free = free_parameters(robot) if free is None else free
+    raw = _panda_raw(robot, target, free) if robot.ik_backend == "geofik" else _pr2_raw(robot, target, free)
     if len(raw) == 0:
         return raw
     raw = _wrap_into_limits(robot, raw)
@@ -127,13 +149,16 @@ def raw_solutions(robot: Robot, target: np.ndarray) -> np.ndarray:
     return raw[verify_solutions(robot, raw, target)]
 
 
-def solve_ik(robot: Robot, target: np.ndarray, max_solutions: int = 8, rng: np.random.Generator | None = None) -> np.ndarray:
+def solve_ik(robot: Robot, target: np.ndarray, max_solutions: int = 8, rng: np.random.Generator | None = None,
+             n_random: int = RANDOM_FREE_SAMPLES) -> np.ndarray:
     """Up to ``max_solutions`` distinct solutions [k, dof] of tcp_pose(q) == target [4,4].
 
-    Deterministic (the free parameters are sampled on a fixed grid; ``rng`` is accepted for API
-    symmetry and unused). k = 0 when no in-limit, FK-verified solution exists on the grid.
+    rng None (what the annotator uses): the free parameters are sampled on the fixed grid only, so
+    the result is a pure function of the target. rng given: the grid plus ``n_random`` uniform
+    free-parameter draws from rng (a superset of the grid's solutions). k = 0 when no in-limit,
+    FK-verified solution is found.
     """
-    sols = raw_solutions(robot, target)
+    sols = raw_solutions(robot, target, free_parameters(robot, rng, n_random))
     return select_distinct(sols, robot.home, max_solutions)
 
 
