@@ -84,7 +84,9 @@ class GraspTypeLabels:
 
     @property
     def undecided(self) -> bool:
-        """No feasible grasp, and at least one candidate only timed out in planning."""
+        """The type's verdict is open: no candidate is ``feasible`` and at least one candidate's
+        planning timed out (``planner_timeout``), so its failures are not a proof. Candidates left
+        ``not_planned`` after the timeout cap belong to such a type (see :meth:`validate`)."""
         return not self.feasible and self.count(Outcome.PLANNER_TIMEOUT) > 0
 
     @property
@@ -112,6 +114,9 @@ class GraspTypeLabels:
             raise DatasetError(f"{self.grasp_type}: no_ik_count out of range")
         if self.count(Outcome.NO_IK) > self.no_ik_count:
             raise DatasetError(f"{self.grasp_type}: more no_ik outcomes than candidates without IK")
+        if self.count(Outcome.NOT_PLANNED) and not (self.feasible or self.undecided):
+            # not_planned only follows a feasible candidate or the timeout cap of the type
+            raise DatasetError(f"{self.grasp_type}: not_planned candidates in a type that is neither feasible nor undecided")
         for oid, n in self.obstructors:
             if not 1 <= n <= self.grasps_tried:
                 raise DatasetError(f"{self.grasp_type}: obstructor {oid!r} count {n} out of range")
@@ -188,28 +193,36 @@ class ObjectAnnotation:
             raise DatasetError(f"{self.scene_id}/{self.object_id}: unknown failing_stage {self.failing_stage!r}")
         if self.action_feasible != (self.failing_stage == "none"):
             raise DatasetError(f"{self.scene_id}/{self.object_id}: failing_stage inconsistent with feasibility")
+        if self.action_undecided != (self.failing_stage == "undecided"):
+            raise DatasetError(f"{self.scene_id}/{self.object_id}: failing_stage {self.failing_stage!r} inconsistent with "
+                               f"action_undecided={self.action_undecided}")
         if self.action_feasible and self.trajectory is None:
             raise DatasetError(f"{self.scene_id}/{self.object_id}: feasible without a trajectory")
 
 
 def failing_stage_of(types: tuple[GraspTypeLabels, ...]) -> str:
-    """The action's failing_stage from its per-type outcome counts (labels.md)."""
+    """The action's failing_stage from its per-type outcome counts (labels.md). The rule:
+
+    - ``none`` when some type is feasible;
+    - else ``undecided`` when some type is undecided (no feasible candidate and at least one
+      ``planner_timeout``): the timed-out candidates might have succeeded, so no decided stage,
+      however far another candidate got (even ``lift``), is a proof of where the action fails;
+    - else the furthest stage that any candidate reached (OUTCOME_STAGE order: collision < ik <
+      collision (arm) < approach < motion_planning < lift); ``collision`` when nothing got further.
+    ``ObjectAnnotation.validate`` rejects rows whose failing_stage breaks this rule's
+    action_undecided <=> failing_stage == "undecided".
+    """
     if any(t.feasible for t in types):
         return "none"
-    decided_best = (0, "collision")
+    if any(t.undecided for t in types):
+        return "undecided"
+    best = (0, "collision")
     for t in types:
         for name, n in t.outcomes.items():
-            if n <= 0:
-                continue
-            outcome = Outcome(name)
-            if outcome is Outcome.PLANNER_TIMEOUT:
-                continue
-            stage = OUTCOME_STAGE.get(outcome)
-            if stage is not None and stage[0] > decided_best[0]:
-                decided_best = stage
-    if any(t.undecided for t in types) and decided_best[0] <= OUTCOME_STAGE[Outcome.PLANNER_TIMEOUT][0]:
-        return "undecided"
-    return decided_best[1]
+            stage = OUTCOME_STAGE.get(Outcome(name)) if n > 0 else None
+            if stage is not None and stage[0] > best[0]:
+                best = stage
+    return best[1]
 
 
 def annotation_to_dict(a: ObjectAnnotation) -> dict[str, Any]:

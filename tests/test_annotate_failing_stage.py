@@ -1,0 +1,67 @@
+"""failing_stage vs undecided: the rule of grnfactory.labels.failing_stage_of and validate()."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from grnfactory.errors import DatasetError
+from grnfactory.labels import GRASP_TYPES, AnnotationStatus, GraspTypeLabels, ObjectAnnotation, failing_stage_of
+
+
+def T(g: str, **outcomes: int) -> GraspTypeLabels:
+    n = sum(outcomes.values())
+    return GraspTypeLabels(g, n, dict(outcomes), no_ik_count=outcomes.get("no_ik", 0))
+
+
+def types(*per_type: dict[str, int]) -> tuple[GraspTypeLabels, ...]:
+    return tuple(T(g, **o) for g, o in zip(GRASP_TYPES, per_type))
+
+
+def row(ts: tuple[GraspTypeLabels, ...], stage: str | None = None) -> ObjectAnnotation:
+    feasible = any(t.feasible for t in ts)
+    return ObjectAnnotation("s", "object0", "train", "panda", AnnotationStatus.OK, ts,
+                            failing_stage=failing_stage_of(ts) if stage is None else stage,
+                            trajectory=np.zeros((2, 7)) if feasible else None)
+
+
+LIFT_AND_TIMEOUT = types({"lift": 2, "no_ik": 1}, {"planner_timeout": 1}, {"no_ik": 3}, {"eef_obstructed": 2}, {"no_ik": 1})
+LIFT_AND_CAPPED = types({"lift": 1}, {"planner_timeout": 2, "not_planned": 4}, {"no_ik": 3}, {"no_ik": 1}, {"no_ik": 1})
+DECIDED = types({"lift": 1, "motion_planning": 1}, {"approach": 2}, {"no_ik": 3}, {"arm_collision": 1}, {"no_ik": 1})
+FEASIBLE_AND_TIMEOUT = types({"feasible": 1, "not_planned": 3}, {"planner_timeout": 1}, {"lift": 1}, {"no_ik": 1}, {"no_ik": 1})
+
+
+def test_a_timeout_beats_a_decided_lift():
+    assert failing_stage_of(LIFT_AND_TIMEOUT) == "undecided"
+    assert failing_stage_of(LIFT_AND_CAPPED) == "undecided"
+    for ts in (LIFT_AND_TIMEOUT, LIFT_AND_CAPPED):
+        r = row(ts)
+        r.validate()
+        assert r.action_undecided and not r.action_feasible
+
+
+def test_decided_actions_take_the_furthest_stage_and_feasible_wins():
+    assert failing_stage_of(DECIDED) == "lift"
+    assert failing_stage_of(types({"no_ik": 2}, {"approach": 1}, {"arm_collision": 1}, {"no_ik": 1}, {"eef_obstructed": 1})) == "approach"
+    assert failing_stage_of(types({"no_ik": 2}, {"eef_obstructed": 1}, {"no_ik": 1}, {"no_ik": 1}, {"no_ik": 1})) == "ik"
+    assert failing_stage_of(FEASIBLE_AND_TIMEOUT) == "none"
+    row(DECIDED).validate()
+    r = row(FEASIBLE_AND_TIMEOUT)
+    r.validate()
+    assert not r.action_undecided
+
+
+@pytest.mark.parametrize("ts,stage", [(LIFT_AND_TIMEOUT, "lift"), (LIFT_AND_CAPPED, "motion_planning"), (DECIDED, "undecided")])
+def test_validate_rejects_inconsistent_undecided_rows(ts, stage):
+    with pytest.raises(DatasetError, match="inconsistent with action_undecided"):
+        row(ts, stage).validate()
+
+
+def test_not_planned_without_a_feasible_or_timed_out_candidate_is_rejected():
+    ts = types({"lift": 1, "not_planned": 2}, {"no_ik": 1}, {"no_ik": 1}, {"no_ik": 1}, {"no_ik": 1})
+    with pytest.raises(DatasetError, match="neither feasible nor undecided"):
+        row(ts).validate()
+    ok = replace(ts[0], outcomes={"planner_timeout": 1, "not_planned": 2})
+    row((ok,) + ts[1:]).validate()
