@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from grnfactory.errors import DatasetError
-from grnfactory.labels import GRASP_TYPES, AnnotationStatus, GraspTypeLabels, ObjectAnnotation, failing_stage_of
+from grnfactory.labels import GRASP_TYPES, AnnotationStatus, GraspTypeLabels, ObjectAnnotation, Outcome, failing_stage_of
 
 
 def T(g: str, **outcomes: int) -> GraspTypeLabels:
@@ -65,3 +65,24 @@ def test_not_planned_without_a_feasible_or_timed_out_candidate_is_rejected():
         row(ts).validate()
     ok = replace(ts[0], outcomes={"planner_timeout": 1, "not_planned": 2})
     row((ok,) + ts[1:]).validate()
+
+
+def test_a_planner_error_is_undecided_and_named_in_the_row(monkeypatch):
+    # Forces every planning query to end in PlanStatus.ERROR (as OMPL can) to test its mapping.
+    import _annot_scenes as S
+
+    import grnfactory.annotate.pipeline as pipeline
+    from grnfactory.annotate import ObjectAnnotator, default_params, task_rng
+    from grnfactory.planning import PlanResult, PlanStatus
+    from grnfactory.robots import get_robot
+
+    def erring_plan(start, goal, lower, upper, *args, **kwargs):
+        return PlanResult(PlanStatus.ERROR, None, 0.0, 1.0, 0, "bitrrt", 0, "backend failed")
+
+    monkeypatch.setattr(pipeline, "plan", erring_plan)
+    robot, scene = get_robot("panda"), S.free_object()
+    a = ObjectAnnotator(robot, scene, default_params("panda")).annotate("object0", task_rng("panda", "test", scene.scene_id, "object0"))
+    a.validate()
+    assert a.status is AnnotationStatus.OK and not a.action_feasible and a.failing_stage == "undecided"
+    assert sum(t.count(Outcome.PLANNER_TIMEOUT) for t in a.types) >= 1
+    assert a.error is not None and "planner ERROR" in a.error and "backend failed" in a.error

@@ -185,3 +185,19 @@ def test_bitrrt_runs_on_custom_callables():
     assert path is not None and planner.temperature == BiTRRTConfig().init_temperature  # never uphill
     assert_densely_valid(world, densify(path, 0.02), start, goal)
     assert checker.n_checks > 0 and max(world.batches) > 1
+
+
+def test_rounding_outside_the_limits_is_no_invalid_goal():
+    # IK and Cartesian following accept configurations JOINT_LIMIT_TOL outside the limits; the
+    # planner must treat them the same (clipped), not as an INVALID_GOAL "proof".
+    from grnfactory.planning import JOINT_LIMIT_TOL, PlanStatus, plan
+
+    lower, upper = -np.ones(3), np.ones(3)
+    start = np.zeros(3)
+    goal = np.array([1.0 + 0.5 * JOINT_LIMIT_TOL, 0.2, -1.0 - 0.5 * JOINT_LIMIT_TOL])
+    r = plan(start, goal, lower, upper, lambda q: np.ones(len(q), bool), 0.05, 1.0, np.random.default_rng(0))
+    assert r.status is PlanStatus.FEASIBLE
+    assert np.all(r.path >= lower) and np.all(r.path <= upper)
+    far = goal + np.array([2 * JOINT_LIMIT_TOL, 0, 0])
+    assert plan(start, far, lower, upper, lambda q: np.ones(len(q), bool), 0.05, 1.0,
+                np.random.default_rng(0)).status is PlanStatus.INVALID_GOAL

@@ -11,6 +11,8 @@ from typing import Callable
 
 import numpy as np
 
+from grnfactory.planning.result import JOINT_LIMIT_TOL
+
 TcpFn = Callable[[np.ndarray], np.ndarray]  # [B, dof] -> [B, 4, 4]
 
 _FD_STEP = 1e-6
@@ -108,6 +110,7 @@ def follow_line(tcp: TcpFn, q0: np.ndarray, delta: np.ndarray, lower: np.ndarray
     n_steps = max(1, int(math.ceil(float(np.max(np.linalg.norm(delta, axis=1))) / step)))
     jac_fn = jac if jac is not None else (lambda qq: jacobian(tcp, qq))
     out = np.empty((m, n_steps + 1, dof))
+    q0 = np.clip(q0, lower, upper)  # IK solutions are in limits to JOINT_LIMIT_TOL
     out[:, 0] = q0
     ok = np.ones(m, dtype=bool)
     q = q0.copy()
@@ -125,7 +128,8 @@ def follow_line(tcp: TcpFn, q0: np.ndarray, delta: np.ndarray, lower: np.ndarray
         pos_err = np.linalg.norm(err[:, :3], axis=1)
         rot_err = np.linalg.norm(err[:, 3:], axis=1)
         ok &= (pos_err <= pos_tol) & (rot_err <= rot_tol)
-        ok &= np.all((q >= lower - 1e-9) & (q <= upper + 1e-9), axis=1)
+        ok &= np.all((q >= lower - JOINT_LIMIT_TOL) & (q <= upper + JOINT_LIMIT_TOL), axis=1)
+        q = np.clip(q, lower, upper)  # within tolerance: onto the limits, so plan() sees them in bounds
         ok &= np.max(np.abs(q - out[:, s - 1]), axis=1) <= max_joint_step
         if s == n_steps:
             ok &= (pos_err <= 1e-3) & (rot_err <= math.radians(0.5))

@@ -13,6 +13,10 @@ Stages per grasp candidate, in order; the first failed stage is its outcome:
    -> ``approach`` when no collision-free solution is followable without collision;
 5. motion plan home -> pre-grasp configuration (BiTRRT or OMPL; dense re-check) -> a proof of
    impossibility (home in collision) is ``motion_planning``; a spent budget is ``planner_timeout``;
+   a backend ERROR is no proof either: it also counts as ``planner_timeout`` (undecided), and the
+   row's ``error`` field names how many queries erred and why (``error`` is None on clean rows);
+   joint limits are compared with the shared ``planning.JOINT_LIMIT_TOL`` and clipped everywhere,
+   so a rounding error never becomes an INVALID_GOAL "proof";
 6. lift: straight up ``lift_height`` with the object attached (its contact with its own support is
    allowed for the first ``lift_support_allowance``) -> ``lift``.
 
@@ -244,6 +248,7 @@ class ObjectAnnotator:
         p = self.params
         t_start = time.perf_counter()
         times = dict.fromkeys(STAGES, 0.0)
+        self._plan_errors: list[str] = []
         obj = self.scene.get(object_id)
         col = {oid: i for i, oid in enumerate(self.ids)}
         cands = self._stages_1_to_4(obj, rng, times)
@@ -295,6 +300,7 @@ class ObjectAnnotator:
             trajectory_grasp_type=None if chosen is None else chosen.grasp_type,
             trajectory_grasp_index=None if chosen is None else chosen.index,
             stage_times_s=times,
+            error=plan_error_note(self._plan_errors),
         )
 
     def _plan_candidate(self, c: _Candidate, obj, rng: np.random.Generator, home_ok: bool, times: dict[str, float]) -> Outcome:
@@ -319,6 +325,8 @@ class ObjectAnnotator:
                      p.plan_budget_s, rng, p.planner, dense_resolution=p.dense_resolution,
                      config=_bitrrt_config(p))
             times["planning"] += time.perf_counter() - t
+            if r.status is PlanStatus.ERROR:  # undecided like a timeout, but named in the row's `error`
+                self._plan_errors.append(f"{c.grasp_type} grasp {c.index}: {r.message or 'planner error'}")
             return r
 
         for s in c.free:
@@ -377,6 +385,14 @@ class ObjectAnnotator:
                 s = next(s for s in c.free if c.approach.get(s) is not None)
                 out.append((g, c.approach[s][0].copy()))
         return out
+
+
+def plan_error_note(errors: list[str]) -> str | None:
+    """The ``error`` text of an ok row some of whose planning queries ended in PlanStatus.ERROR
+    (those count as planner_timeout: undecided, never a proof); None when there was none."""
+    if not errors:
+        return None
+    return f"{len(errors)} planning quer{'y' if len(errors) == 1 else 'ies'} ended in a planner ERROR (counted as planner_timeout): " + "; ".join(errors[:3])
 
 
 def _bitrrt_config(p: AnnotateParams):

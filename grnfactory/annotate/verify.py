@@ -28,7 +28,7 @@ from grnfactory.annotate.motion import pose_error
 from grnfactory.annotate.params import AnnotateParams
 from grnfactory.annotate.worker import task_rng
 from grnfactory.labels import GRASP_TYPES, AnnotationStatus, ObjectAnnotation
-from grnfactory.planning import densify
+from grnfactory.planning import JOINT_LIMIT_TOL, densify
 from grnfactory.scene import Scene
 
 REPLAY_RESOLUTION = 0.005
@@ -183,7 +183,7 @@ class LabelVerifier:
         if not np.allclose(traj[0], self.robot.home, atol=1e-9):
             out.append(self._d(a, "trajectory", "does not start at the home configuration"))
         lo, hi = np.asarray(self.robot.lower), np.asarray(self.robot.upper)
-        if np.any(traj < lo - 1e-9) or np.any(traj > hi + 1e-9):
+        if np.any(traj < lo - JOINT_LIMIT_TOL) or np.any(traj > hi + JOINT_LIMIT_TOL):
             out.append(self._d(a, "trajectory", "leaves the joint limits"))
         tcp = self.robot.tcp_pose(traj)
         at_grasp = np.flatnonzero(_pose_close(grasp[None], tcp))

@@ -6,9 +6,9 @@ Pure numpy apart from the OMPL backend, which is imported only when ``backend="r
 from grnfactory.planning.bitrrt import BiTRRT, BiTRRTConfig, joint_limit_cost
 from grnfactory.planning.path import CountingChecker, densify, interpolate_edge, path_valid, shortcut
 from grnfactory.planning.planner import BACKENDS, DENSE_RESOLUTION, plan
-from grnfactory.planning.result import PlanResult, PlanStatus
+from grnfactory.planning.result import JOINT_LIMIT_TOL, PlanResult, PlanStatus
 
 __all__ = [
-    "BACKENDS", "DENSE_RESOLUTION", "BiTRRT", "BiTRRTConfig", "CountingChecker", "PlanResult", "PlanStatus",
+    "BACKENDS", "DENSE_RESOLUTION", "JOINT_LIMIT_TOL", "BiTRRT", "BiTRRTConfig", "CountingChecker", "PlanResult", "PlanStatus",
     "densify", "interpolate_edge", "joint_limit_cost", "path_valid", "plan", "shortcut",
 ]

@@ -17,7 +17,7 @@ import numpy as np
 from grnfactory.errors import PlanningError
 from grnfactory.planning.bitrrt import BiTRRT, BiTRRTConfig, CostFn
 from grnfactory.planning.path import CountingChecker, path_valid, shortcut
-from grnfactory.planning.result import PlanResult, PlanStatus
+from grnfactory.planning.result import JOINT_LIMIT_TOL, PlanResult, PlanStatus
 
 BACKENDS: tuple[str, ...] = ("bitrrt", "rrtconnect-ompl")
 DENSE_RESOLUTION = 0.01
@@ -68,13 +68,15 @@ def plan(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, upper: np.ndarr
                           iterations, message, dense_resolution)
 
     def in_bounds(q: np.ndarray) -> bool:
-        return bool(np.all(q >= lower - 1e-12) and np.all(q <= upper + 1e-12))
+        return bool(np.all(q >= lower - JOINT_LIMIT_TOL) and np.all(q <= upper + JOINT_LIMIT_TOL))
 
+    start_ok, goal_ok = in_bounds(start), in_bounds(goal)
+    start, goal = np.clip(start, lower, upper), np.clip(goal, lower, upper)  # within tolerance: onto the limits
     ends = checker(np.stack([start, goal]))
-    if not in_bounds(start) or not ends[0]:
-        return result(PlanStatus.INVALID_START, message="start out of bounds" if not in_bounds(start) else "start in collision")
-    if not in_bounds(goal) or not ends[1]:
-        return result(PlanStatus.INVALID_GOAL, message="goal out of bounds" if not in_bounds(goal) else "goal in collision")
+    if not start_ok or not ends[0]:
+        return result(PlanStatus.INVALID_START, message="start out of bounds" if not start_ok else "start in collision")
+    if not goal_ok or not ends[1]:
+        return result(PlanStatus.INVALID_GOAL, message="goal out of bounds" if not goal_ok else "goal in collision")
 
     deadline = t0 + budget_s
     iterations = 0

@@ -12,6 +12,12 @@ from enum import Enum
 import numpy as np
 
 
+#: Joint-limit tolerance shared by every stage (rad or m): a configuration at most this far outside
+#: [lower, upper] counts as within limits and is clipped onto them (IK, Cartesian following and
+#: the planner all use it, so a rounding error can never turn into an INVALID_START/GOAL "proof").
+JOINT_LIMIT_TOL = 1e-9
+
+
 class PlanStatus(str, Enum):
     FEASIBLE = "feasible"  # a path was found and passed the dense re-check
     TIMEOUT = "timeout"  # time budget or iteration cap ran out: undecided, never a proof

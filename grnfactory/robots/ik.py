@@ -145,7 +145,7 @@ def raw_solutions(robot: Robot, target: np.ndarray, free: np.ndarray | None = No
     if len(raw) == 0:
         return raw
     raw = _wrap_into_limits(robot, raw)
-    raw = raw[robot.in_limits(raw)]
+    raw = np.clip(raw[robot.in_limits(raw)], robot.lower, robot.upper)  # within JOINT_LIMIT_TOL: onto the limits
     return raw[verify_solutions(robot, raw, target)]
 
 

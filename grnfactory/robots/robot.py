@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from grnfactory.robots.kinematics import KinematicTree
+from grnfactory.planning.result import JOINT_LIMIT_TOL
 
 
 @dataclass(frozen=True)
@@ -130,7 +131,7 @@ class Robot:
         i = self.tree.link_index[self.gripper.tcp_link]
         return self.tree.link_poses(q, np.array([i]))[:, 0] @ self.gripper.tcp_offset
 
-    def in_limits(self, q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    def in_limits(self, q: np.ndarray, tol: float = JOINT_LIMIT_TOL) -> np.ndarray:
         """[B] bool: every joint within [lower, upper] (+- tol)."""
         q = np.atleast_2d(q)
         return np.all((q >= self.lower - tol) & (q <= self.upper + tol), axis=1)
