@@ -62,7 +62,7 @@ def under_shelf() -> Scene:
     return _scene(4, [BASE, c, shelf, _box(c, "object0", ObjectKind.MOVABLE, (0.05, 0.05, 0.12), (0.45, 0.0, 0.36))])
 
 
-__all__ = ["BOXED_SIDE", "OPPOSITE", "boxed_in", "free_object", "out_of_reach", "under_shelf", "walled_object"]
+__all__ = ["BOXED_SIDE", "OPPOSITE", "boxed_in", "free_object", "low_ceiling", "out_of_reach", "under_shelf", "walled_object"]
 
 
 def walled_object() -> Scene:
@@ -71,3 +71,13 @@ def walled_object() -> Scene:
     c = counter()
     wall = _box(BASE, "obstacle0", ObjectKind.OBSTACLE, (0.01, 0.8, 0.5), (0.34, 0.0, 0.75))
     return _scene(5, [BASE, c, wall, _box(c, "object0", ObjectKind.MOVABLE, (0.05, 0.05, 0.12), (0.45, 0.0, 0.36))])
+
+
+def low_ceiling(gap: float) -> Scene:
+    """The free object under a 2 cm board ``gap`` above its top (board 16 cm deep, 50 cm wide):
+    gap 0.06 leaves room for side grasps but not for the 10 cm lift; gap 0.015 blocks the arm
+    along some side approaches."""
+    c = counter()
+    top = 0.42
+    ceiling = _box(BASE, "obstacle0", ObjectKind.OBSTACLE, (0.16, 0.5, 0.02), (0.45, 0.0, top + gap + 0.01))
+    return _scene(6, [BASE, c, ceiling, _box(c, "object0", ObjectKind.MOVABLE, (0.05, 0.05, 0.12), (0.45, 0.0, 0.36))])

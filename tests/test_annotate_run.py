@@ -15,13 +15,11 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-pytest.importorskip("grnfactory.robots", reason="needs the robots package (helper geo, issue 3)")
-pytest.importorskip("grnfactory.generate", reason="needs scene generation (helper gen, issue 2)")
 
-from grnfactory.cli import main  # noqa: E402
-from grnfactory.dataset import layout  # noqa: E402
-from grnfactory.dataset.labels_io import LABELS_SCHEMA, iter_annotations, read_label_shard, write_label_shard  # noqa: E402
-from grnfactory.labels import AnnotationStatus, annotation_to_dict  # noqa: E402
+from grnfactory.cli import main
+from grnfactory.dataset import layout
+from grnfactory.dataset.labels_io import LABELS_SCHEMA, iter_annotations, read_label_shard, write_label_shard
+from grnfactory.labels import AnnotationStatus, annotation_to_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 N_SCENES = 4  # demo recipe: 2 movable objects per scene
