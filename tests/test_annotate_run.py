@@ -96,6 +96,25 @@ def test_rerun_of_a_finished_run_changes_nothing(reference):
     assert {p.name: p.read_bytes() for p in layout.labels_dir(reference, "panda").glob("*.parquet")} == before
 
 
+def test_a_smaller_limit_never_throws_away_finished_labels(scenes, reference, tmp_path):
+    # whole shards beyond the limit (one scene per shard) are kept, files and manifest entries
+    root = copy_scenes(reference, tmp_path / "lim1")
+    before = {p.name: p.read_bytes() for p in layout.labels_dir(root, "panda").glob("*.parquet")}
+    r = run("annotate", str(root), "--robot", "panda", "--workers", "0", "--scenes-per-shard", "1", "--limit", "2", "-q")
+    assert r.exit_code == 0, r.output
+    assert {p.name: p.read_bytes() for p in layout.labels_dir(root, "panda").glob("*.parquet")} == before
+    assert labels(root) == labels(reference)
+    assert f"annotated {2 * N_SCENES} objects" in r.output
+    # a finished shard is never cut down to the limit (all 4 scenes in one shard, then --limit 2)
+    root = copy_scenes(scenes, tmp_path / "lim4")
+    r = run("annotate", str(root), "--robot", "panda", "--workers", "0", "--scenes-per-shard", "4", "-q")
+    assert r.exit_code == 0, r.output
+    full = labels(root)
+    r = run("annotate", str(root), "--robot", "panda", "--workers", "0", "--scenes-per-shard", "4", "--limit", "2", "-q")
+    assert r.exit_code == 0, r.output
+    assert labels(root) == full and len(full) == 2 * N_SCENES
+
+
 def test_different_parameters_are_refused(reference):
     r = CliRunner().invoke(main, ["annotate", str(reference), "--robot", "panda", "--scenes-per-shard", "2"])
     assert r.exit_code == 1 and "different scenes_per_shard" in r.output

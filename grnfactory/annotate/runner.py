@@ -5,7 +5,8 @@ scenes [k*C, (k+1)*C) of that split in scene-shard order (C = ``scenes_per_shard
 the manifest), rows in scene then object order. A shard is written (atomically, by the parent
 only) when all of its scenes are done, then ``labels/<robot>/manifest.json`` is rewritten with its
 checksum. A rerun skips every shard that the manifest lists with a matching checksum and scene
-range and redoes the rest, so an interrupted run (SIGINT or SIGKILL) ends with exactly the rows of
+range (or a superset of it: a later run with a smaller ``--limit`` keeps every finished shard and
+its rows, never cuts one down) and redoes the rest, so an interrupted run (SIGINT or SIGKILL) ends with exactly the rows of
 an uninterrupted one. Worker crashes (BrokenProcessPool) rebuild the pool; the scenes that were in
 flight are re-run one at a time, and a scene that crashes a worker on its own becomes error rows.
 """
@@ -71,18 +72,25 @@ def _chunks(root: Path, limit: int | None, per_shard: int) -> Iterator[_Chunk]:
             yield _Chunk(split, shard, buf)
 
 
-def _entry_matches(entry: dict[str, Any] | None, chunk: _Chunk, directory: Path) -> bool:
-    if not entry:
+def _file_ok(entry: dict[str, Any] | None, directory: Path) -> bool:
+    """The manifest entry's shard file exists with the recorded size and checksum."""
+    if not entry or "file" not in entry:
         return False
     path = directory / entry["file"]
-    return (
-        path.is_file()
-        and entry.get("n_scenes") == len(chunk.scenes)
-        and entry.get("first_scene") == chunk.scenes[0].scene_id
-        and entry.get("last_scene") == chunk.scenes[-1].scene_id
-        and path.stat().st_size == entry.get("bytes")
-        and sha256_of(path) == entry.get("sha256")
-    )
+    return path.is_file() and path.stat().st_size == entry.get("bytes") and sha256_of(path) == entry.get("sha256")
+
+
+def _entry_matches(entry: dict[str, Any] | None, chunk: _Chunk, directory: Path) -> bool:
+    """The finished shard holds this chunk's scenes: exactly them, or (a run with a larger --limit
+    made it) the full shard whose first len(chunk) scenes they are. A shard is never cut down."""
+    if not entry or entry.get("first_scene") != chunk.scenes[0].scene_id:
+        return False
+    n = entry.get("n_scenes")
+    if not isinstance(n, int) or n < len(chunk.scenes):
+        return False
+    if n == len(chunk.scenes) and entry.get("last_scene") != chunk.scenes[-1].scene_id:
+        return False
+    return _file_ok(entry, directory)
 
 
 def _load_manifest(path: Path, expect: dict[str, Any]) -> dict[str, Any]:
@@ -167,8 +175,10 @@ def annotate_dataset(root: Path, robot_name: str, workers: int = 1, limit: int |
                 _run_pool(todo, robot_name, params, workers, finish, bar)
     finally:
         bar.close()
+    # Finished shards beyond this run's --limit are kept (never throw labels away); only entries
+    # whose file is gone or damaged are dropped.
     keys = {c.key for c in chunks}
-    manifest["shards"] = {k: v for k, v in sorted(manifest["shards"].items()) if k in keys}
+    manifest["shards"] = {k: v for k, v in sorted(manifest["shards"].items()) if k in keys or _file_ok(v, directory)}
     manifest["complete"] = True
     manifest["objects"] = sum(e["rows"] for e in manifest["shards"].values())
     manifest["errors"] = sum(e.get("errors", 0) for e in manifest["shards"].values())
