@@ -189,13 +189,60 @@ def _gather(F, tri, tc, tr, tid, stamp, cur, t0, tn, c, r, G, GC, GR, n, w, wsta
         d2 = (w[0] - c[0]) ** 2 + (w[1] - c[1]) ** 2 + (w[2] - c[2]) ** 2
         if d2 > (tr[t] + r) ** 2:
             continue
+        for i in range(3):
+            _to_world(F, tri[t, i], G[n, i])
+        # exact: a triangle that does not reach into the ball cannot touch the other link's surface
+        # there (a contact point lies in a sphere of each link); not stamped, another ball may take it
+        if _tri_point_d2(G[n], c) > r * r * (1.0 + 1e-9) + 1e-18:
+            continue
         stamp[g] = cur
         GC[n, 0], GC[n, 1], GC[n, 2] = w[0], w[1], w[2]
         GR[n] = tr[t]
-        for i in range(3):
-            _to_world(F, tri[t, i], G[n, i])
         n += 1
     return n
+
+
+@njit(cache=True, inline="always")
+def _tri_point_d2(T, p):
+    """Squared distance from point p [3] to triangle T [3,3] (closest point, Ericson 5.1.5)."""
+    abx, aby, abz = T[1, 0] - T[0, 0], T[1, 1] - T[0, 1], T[1, 2] - T[0, 2]
+    acx, acy, acz = T[2, 0] - T[0, 0], T[2, 1] - T[0, 1], T[2, 2] - T[0, 2]
+    apx, apy, apz = p[0] - T[0, 0], p[1] - T[0, 1], p[2] - T[0, 2]
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    if d1 <= 0.0 and d2 <= 0.0:
+        qx, qy, qz = T[0, 0], T[0, 1], T[0, 2]
+    else:
+        bpx, bpy, bpz = p[0] - T[1, 0], p[1] - T[1, 1], p[2] - T[1, 2]
+        d3 = abx * bpx + aby * bpy + abz * bpz
+        d4 = acx * bpx + acy * bpy + acz * bpz
+        cpx, cpy, cpz = p[0] - T[2, 0], p[1] - T[2, 1], p[2] - T[2, 2]
+        d5 = abx * cpx + aby * cpy + abz * cpz
+        d6 = acx * cpx + acy * cpy + acz * cpz
+        vc = d1 * d4 - d3 * d2
+        vb = d5 * d2 - d1 * d6
+        va = d3 * d6 - d5 * d4
+        if d3 >= 0.0 and d4 <= d3:
+            qx, qy, qz = T[1, 0], T[1, 1], T[1, 2]
+        elif d6 >= 0.0 and d5 <= d6:
+            qx, qy, qz = T[2, 0], T[2, 1], T[2, 2]
+        elif vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+            v = d1 / (d1 - d3)
+            qx, qy, qz = T[0, 0] + v * abx, T[0, 1] + v * aby, T[0, 2] + v * abz
+        elif vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+            v = d2 / (d2 - d6)
+            qx, qy, qz = T[0, 0] + v * acx, T[0, 1] + v * acy, T[0, 2] + v * acz
+        elif va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+            v = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+            qx, qy, qz = T[1, 0] + v * (T[2, 0] - T[1, 0]), T[1, 1] + v * (T[2, 1] - T[1, 1]), T[1, 2] + v * (T[2, 2] - T[1, 2])
+        else:
+            den = va + vb + vc
+            if den <= 0.0:  # degenerate triangle: fall back to its nearest vertex (conservative below)
+                return 0.0
+            v = vb / den
+            u = vc / den
+            qx, qy, qz = T[0, 0] + abx * v + acx * u, T[0, 1] + aby * v + acy * u, T[0, 2] + abz * v + acz * u
+    return (p[0] - qx) ** 2 + (p[1] - qy) ** 2 + (p[2] - qz) ** 2
 
 
 @njit(cache=True)
