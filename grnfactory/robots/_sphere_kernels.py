@@ -248,8 +248,14 @@ def _tri_point_d2(T, p):
 @njit(cache=True)
 def _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
     """Any triangle of GA[:na] touches one of GB[:nb] (bounding-sphere prefilter, then SAT)?"""
-    for u in range(na):
-        for v in range(nb):
+    return _sets_touch_r(GA, GC, GR, 0, na, GB, HC, HR, 0, nb, E, E2, nA, nB, ax)
+
+
+@njit(cache=True)
+def _sets_touch_r(GA, GC, GR, a0, a1, GB, HC, HR, b0, b1, E, E2, nA, nB, ax):
+    """Any triangle of GA[a0:a1] touches one of GB[b0:b1]?"""
+    for u in range(a0, a1):
+        for v in range(b0, b1):
             dx = GC[u, 0] - HC[v, 0]
             dy = GC[u, 1] - HC[v, 1]
             dz = GC[u, 2] - HC[v, 2]
@@ -410,18 +416,20 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
                 break
             if npair == 1:
                 continue
-            # 2) gather, once each, the triangles of link i (resp. j) reaching into an overlapping
-            # sphere of the other link, then test those two sets against each other
-            cur += 1
-            na = 0
-            nb = 0
+            # 2) gather, once each, the further triangles of link i (resp. j) reaching into an
+            # overlapping sphere of the other link (same stamp: step 1's stay gathered), then test
+            # only the pairs step 1 did not: new A x all B, and step-1 A x new B
+            na1, nb1 = na, nb
             for u in range(npair):
+                if u == k:
+                    continue
                 s_, t_ = PS[u], PT[u]
                 na = _gather(frames[b, s_frame[s_]], tri, tc, tr, tid, stamp, cur, s_tfirst[s_], s_tcount[s_],
                              W[t_], s_rad[t_], GA, GC, GR, na, w, wstamp, b + 1, WC)
                 nb = _gather(frames[b, s_frame[t_]], tri, tc, tr, tid, stamp, cur, s_tfirst[t_], s_tcount[t_],
                              W[s_], s_rad[s_], GB, HC, HR, nb, w, wstamp, b + 1, WC)
-            if _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
+            if _sets_touch_r(GA, GC, GR, na1, na, GB, HC, HR, 0, nb, E, E2, nA, nB, ax) or \
+                    _sets_touch_r(GA, GC, GR, 0, na1, GB, HC, HR, nb1, nb, E, E2, nA, nB, ax):
                 coll = True
                 break
         out_self[b] = coll
