@@ -124,3 +124,21 @@ def test_home_clear_of_generated_scenes() -> None:
             world._allowed = np.zeros_like(allowed)
             world._allowed[arm] = allowed[arm]  # the planning arm's links only
             assert not world.check(robot.home[None]).objects.any(), (name, scene.scene_id)
+
+
+@pytest.mark.parametrize("name", ["panda", "pr2_right"])
+def test_collides_is_checks_verdict(name: str) -> None:
+    # the early-exit verdict (planners, path re-checks) equals check().in_collision, with and
+    # without allow_touch and an attached box
+    robot = get_robot(name)
+    rng = np.random.default_rng(8)
+    scene = random_box_scene(robot, rng)
+    world = CollisionWorld(robot, scene)
+    q = np.concatenate([near_obstacle_configurations(robot, scene, 300, rng), robot.sample_configurations(100, rng)])
+    full = world.check(q)
+    assert 0.2 < full.in_collision.mean() < 0.95 and full.self_collision.any()
+    np.testing.assert_array_equal(world.collides(q), full.in_collision)
+    oid = world.object_ids[-1]
+    np.testing.assert_array_equal(world.collides(q, allow_touch=oid), world.check(q, allow_touch=oid).in_collision)
+    att = Attachment(np.eye(4), np.array([0.03, 0.03, 0.05]), ignore=(oid,))
+    np.testing.assert_array_equal(world.collides(q, attached=att), world.check(q, attached=att).in_collision)

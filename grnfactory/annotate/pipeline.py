@@ -98,7 +98,7 @@ class ObjectAnnotator:
 
     # --- helpers -----------------------------------------------------------------------------
     def _valid(self, q: np.ndarray) -> np.ndarray:
-        return ~np.asarray(self.world.check(np.atleast_2d(q)).in_collision, dtype=bool)
+        return ~np.asarray(self.world.collides(np.atleast_2d(q)), dtype=bool)
 
     def home_valid(self) -> bool:
         if self._home_valid is None:
@@ -111,7 +111,7 @@ class ObjectAnnotator:
             return np.zeros(0, dtype=bool)
         dense = [densify(p, self.params.dense_resolution) for p in paths]
         owner = np.concatenate([np.full(len(d), i) for i, d in enumerate(dense)])
-        bad = np.asarray(self.world.check(np.concatenate(dense), **check_kw).in_collision, dtype=bool)
+        bad = np.asarray(self.world.collides(np.concatenate(dense), **check_kw), dtype=bool)
         return ~np.bincount(owner, weights=bad, minlength=len(paths)).astype(bool)
 
     # --- stage 4 and 6 for a batch of (candidate, solution) pairs -------------------------------
@@ -154,7 +154,7 @@ class ObjectAnnotator:
             for mask, ignore in ((near, (obj.id, obj.frame_id)), (~near, (obj.id,))):
                 if mask.any() and not bad:
                     att = _attachment(obj, c.pose, ignore)
-                    bad = bool(np.any(self.world.check(dense[mask], attached=att, allow_touch=obj.id).in_collision))
+                    bad = bool(np.any(self.world.collides(dense[mask], attached=att, allow_touch=obj.id)))
             if not bad:
                 c.lift[s] = lines[i].copy()
 

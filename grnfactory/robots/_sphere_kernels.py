@@ -269,9 +269,11 @@ def _sets_touch_r(GA, GC, GR, a0, a1, GB, HC, HR, b0, b1, E, E2, nA, nB, ax):
 
 @njit(cache=True)
 def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, tr, tid, l_first, l_count, l_bc, l_br,
-                  l_frame, allowed, box_c, box_R, box_h, pairs, exact, out_obj, out_self):
+                  l_frame, allowed, box_c, box_R, box_h, pairs, exact, out_obj, out_self, first_hit=False):
     """Fill out_obj [B,N] (links vs boxes where allowed [L,N]) and out_self [B] (link pairs [P,2]).
-    ``exact``: confirm sphere hits on the triangles (else the sphere result is returned)."""
+    ``exact``: confirm sphere hits on the triangles (else the sphere result is returned).
+    ``first_hit``: only the verdict "any collision" is wanted: a configuration stops at its first
+    colliding object (later objects and the self-collision phase are left False)."""
     B = frames.shape[0]
     S = s_frame.shape[0]
     L = l_first.shape[0]
@@ -321,6 +323,7 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
             _to_world(frames[b, s_frame[s]], s_local[s], W[s])
         for l in range(L):
             _to_world(frames[b, l_frame[l]], l_bc[l], LB[l])
+        decided = False
         for n in range(N):
             hit = False
             for l in range(L):
@@ -357,6 +360,11 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
                 if hit:
                     break
             out_obj[b, n] = hit
+            if hit and first_hit:
+                decided = True
+                break
+        if decided:
+            continue
         coll = False
         for p in range(pairs.shape[0]):
             i = pairs[p, 0]
