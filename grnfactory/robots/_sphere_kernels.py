@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit
 
 _TOL = 1e-12
+_AABB_PAD = 1e-9  # m: bounding-box rejections leave pairs closer than this to the exact SAT
 
 
 @njit(cache=True, inline="always")
@@ -253,14 +254,48 @@ def _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
 
 @njit(cache=True)
 def _sets_touch_r(GA, GC, GR, a0, a1, GB, HC, HR, b0, b1, E, E2, nA, nB, ax):
-    """Any triangle of GA[a0:a1] touches one of GB[b0:b1]?"""
+    """Any triangle of GA[a0:a1] touches one of GB[b0:b1]? Rejections before the exact SAT: the
+    B set's bounding box (per A triangle), then bounding spheres and boxes per pair; the boxes are
+    padded by _AABB_PAD so that only clearly separated pairs skip the SAT."""
+    if a1 <= a0 or b1 <= b0:
+        return False
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for a in range(3):
+        lo[a] = 1e300
+        hi[a] = -1e300
+    for v in range(b0, b1):
+        for i in range(3):
+            for a in range(3):
+                x = GB[v, i, a]
+                if x < lo[a]:
+                    lo[a] = x
+                if x > hi[a]:
+                    hi[a] = x
     for u in range(a0, a1):
+        out = False
+        for a in range(3):
+            mn = min(GA[u, 0, a], GA[u, 1, a], GA[u, 2, a])
+            mx = max(GA[u, 0, a], GA[u, 1, a], GA[u, 2, a])
+            if mn > hi[a] + _AABB_PAD or mx < lo[a] - _AABB_PAD:
+                out = True
+                break
+        if out:
+            continue
         for v in range(b0, b1):
             dx = GC[u, 0] - HC[v, 0]
             dy = GC[u, 1] - HC[v, 1]
             dz = GC[u, 2] - HC[v, 2]
             rr = GR[u] + HR[v]
             if dx * dx + dy * dy + dz * dz > rr * rr:
+                continue
+            sep = False
+            for a in range(3):
+                if min(GA[u, 0, a], GA[u, 1, a], GA[u, 2, a]) > max(GB[v, 0, a], GB[v, 1, a], GB[v, 2, a]) + _AABB_PAD or \
+                        max(GA[u, 0, a], GA[u, 1, a], GA[u, 2, a]) < min(GB[v, 0, a], GB[v, 1, a], GB[v, 2, a]) - _AABB_PAD:
+                    sep = True
+                    break
+            if sep:
                 continue
             if _tri_tri(GA[u], GB[v], E, E2, nA, nB, ax):
                 return True
