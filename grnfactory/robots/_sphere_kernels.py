@@ -5,7 +5,11 @@ Two phases per (link, box) and per (link, link) pair:
    as broad phase;
 2. if ``exact``: the collision triangles attached to each overlapping sphere, tested exactly with a
    separating-axis test (triangle vs box: 13 axes; triangle vs triangle: 17 axes incl. the
-   coplanar ones). Touching counts as collision.
+   coplanar ones). Touching counts as collision. Self-collision narrow phase: only triangles that
+   really reach into an overlapping sphere of the other link (exact triangle-point distance) are
+   gathered -- a contact point lies in a sphere of each link, so nothing that could touch is
+   dropped -- and pairs are rejected by padded bounding boxes before the SAT.
+3. ``first_hit``: for the bare verdict, a configuration stops at its first colliding object.
 
 Shapes: frames [B,F,4,4]; per sphere: frame index [S], centre in that frame [S,3], radius [S],
 first triangle [S], triangle count [S]; triangles [T,3,3] (vertices in the sphere's frame);
