@@ -122,10 +122,12 @@ def bench_collision(name: str, tmp: Path, n_exact: int) -> None:
     coarse = CollisionWorld(robot, scene, narrow_phase=False)
     coarse.check(q[:1])
     qr = robot.sample_configurations(1024, rng)  # uniform configurations: a planner's usual workload
-    for label, w, qq in (("spheres+triangles, near-obstacle", world, q), ("spheres only, near-obstacle", coarse, q),
-                         ("spheres+triangles, uniform q", world, qr), ("spheres only, uniform q", coarse, qr)):
+    for label, fn, qq in (("spheres+triangles, near-obstacle", world.check, q), ("spheres only, near-obstacle", coarse.check, q),
+                          ("spheres+triangles, uniform q", world.check, qr), ("spheres only, uniform q", coarse.check, qr),
+                          ("spheres+triangles, verdict only (collides), near-obstacle", world.collides, q),
+                          ("spheres+triangles, verdict only (collides), uniform q", world.collides, qr)):
         for B in (1, 64, 1024):
-            t = _timeit(lambda: w.check(qq[:B]), max(1, 2000 // B)) / B
+            t = _timeit(lambda: fn(qq[:B]), max(1, 2000 // B)) / B
             print(f"collision {name}: ours [{label}] batch {B:5d} {t * 1e6:8.2f} us/config  speed-up x{t_pb / t:6.1f}")
     p.disconnect(cid)
     if n_exact:
