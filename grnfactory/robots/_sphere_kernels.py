@@ -180,28 +180,33 @@ def _sphere_tris_hit_box(F, tri, tc, tr, tid, stamp, cur, t0, tn, bc, bR, bh, V,
 
 @njit(cache=True)
 def _gather(F, tri, tc, tr, tid, stamp, cur, t0, tn, c, r, G, GC, GR, n, w, wstamp, wcur, WC):
-    """Append to G (world vertices), GC, GR the not yet gathered triangles t0..t0+tn whose bounding
-    sphere reaches the ball (c, r); returns the new count. World centroids are cached in WC for
-    the current configuration (wstamp[g] == wcur)."""
+    """Append to G (world vertices), GC (world centroids), GR the not yet gathered triangles
+    t0..t0+tn that reach into the ball (c, r) (world); returns the new count. The tests run in the
+    triangles' own moving frame F (distances are rigid-invariant): the ball centre is brought
+    there once, and only accepted triangles are transformed to the world.
+    (wstamp, wcur, WC are unused; kept for the call signature.)"""
+    # ball centre in the moving frame: R^T (c - t)
+    dx, dy, dz = c[0] - F[0, 3], c[1] - F[1, 3], c[2] - F[2, 3]
+    lx = F[0, 0] * dx + F[1, 0] * dy + F[2, 0] * dz
+    ly = F[0, 1] * dx + F[1, 1] * dy + F[2, 1] * dz
+    lz = F[0, 2] * dx + F[1, 2] * dy + F[2, 2] * dz
+    w[0], w[1], w[2] = lx, ly, lz
+    rr_exact = r * r * (1.0 + 1e-9) + 1e-18
     for t in range(t0, t0 + tn):
         g = tid[t]
         if stamp[g] == cur:
             continue
-        if wstamp[g] != wcur:
-            _to_world(F, tc[t], WC[g])
-            wstamp[g] = wcur
-        w[0], w[1], w[2] = WC[g, 0], WC[g, 1], WC[g, 2]
-        d2 = (w[0] - c[0]) ** 2 + (w[1] - c[1]) ** 2 + (w[2] - c[2]) ** 2
-        if d2 > (tr[t] + r) ** 2:
+        d2 = (tc[t, 0] - lx) ** 2 + (tc[t, 1] - ly) ** 2 + (tc[t, 2] - lz) ** 2
+        if d2 > (tr[t] + r + 1e-9) ** 2:
             continue
-        for i in range(3):
-            _to_world(F, tri[t, i], G[n, i])
         # exact: a triangle that does not reach into the ball cannot touch the other link's surface
         # there (a contact point lies in a sphere of each link); not stamped, another ball may take it
-        if _tri_point_d2(G[n], c) > r * r * (1.0 + 1e-9) + 1e-18:
+        if _tri_point_d2(tri[t], w) > rr_exact:
             continue
         stamp[g] = cur
-        GC[n, 0], GC[n, 1], GC[n, 2] = w[0], w[1], w[2]
+        for i in range(3):
+            _to_world(F, tri[t, i], G[n, i])
+        _to_world(F, tc[t], GC[n])
         GR[n] = tr[t]
         n += 1
     return n
@@ -256,19 +261,53 @@ def _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
     return _sets_touch_r(GA, GC, GR, 0, na, GB, HC, HR, 0, nb, E, E2, nA, nB, ax)
 
 
+@njit(cache=True, inline="always")
+def _tri_outside(T, lo, hi):
+    """Triangle T [3,3] lies clearly outside the box [lo, hi] (padded by _AABB_PAD)?"""
+    for a in range(3):
+        if min(T[0, a], T[1, a], T[2, a]) > hi[a] + _AABB_PAD or max(T[0, a], T[1, a], T[2, a]) < lo[a] - _AABB_PAD:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _set_box(G, i0, i1, lo, hi):
+    for a in range(3):
+        lo[a] = 1e300
+        hi[a] = -1e300
+    for v in range(i0, i1):
+        for i in range(3):
+            for a in range(3):
+                x = G[v, i, a]
+                if x < lo[a]:
+                    lo[a] = x
+                if x > hi[a]:
+                    hi[a] = x
+
+
 @njit(cache=True)
 def _sets_touch_r(GA, GC, GR, a0, a1, GB, HC, HR, b0, b1, E, E2, nA, nB, ax):
-    """Any triangle of GA[a0:a1] touches one of GB[b0:b1]? Rejections before the exact SAT: the
-    B set's bounding box (per A triangle), then bounding spheres and boxes per pair; the boxes are
-    padded by _AABB_PAD so that only clearly separated pairs skip the SAT."""
+    """Any triangle of GA[a0:a1] touches one of GB[b0:b1]? Rejections before the exact SAT: each
+    set's triangles against the other set's bounding box, then bounding spheres and boxes per
+    pair; boxes are padded by _AABB_PAD so that only clearly separated pairs skip the SAT."""
     if a1 <= a0 or b1 <= b0:
         return False
     lo = np.empty(3)
     hi = np.empty(3)
+    _set_box(GA, a0, a1, lo, hi)
+    keep_b = np.empty(b1 - b0, dtype=np.int64)
+    nbk = 0
+    for v in range(b0, b1):
+        if not _tri_outside(GB[v], lo, hi):
+            keep_b[nbk] = v
+            nbk += 1
+    if nbk == 0:
+        return False
     for a in range(3):
         lo[a] = 1e300
         hi[a] = -1e300
-    for v in range(b0, b1):
+    for k in range(nbk):
+        v = keep_b[k]
         for i in range(3):
             for a in range(3):
                 x = GB[v, i, a]
@@ -277,16 +316,10 @@ def _sets_touch_r(GA, GC, GR, a0, a1, GB, HC, HR, b0, b1, E, E2, nA, nB, ax):
                 if x > hi[a]:
                     hi[a] = x
     for u in range(a0, a1):
-        out = False
-        for a in range(3):
-            mn = min(GA[u, 0, a], GA[u, 1, a], GA[u, 2, a])
-            mx = max(GA[u, 0, a], GA[u, 1, a], GA[u, 2, a])
-            if mn > hi[a] + _AABB_PAD or mx < lo[a] - _AABB_PAD:
-                out = True
-                break
-        if out:
+        if _tri_outside(GA[u], lo, hi):
             continue
-        for v in range(b0, b1):
+        for k in range(nbk):
+            v = keep_b[k]
             dx = GC[u, 0] - HC[v, 0]
             dy = GC[u, 1] - HC[v, 1]
             dz = GC[u, 2] - HC[v, 2]
