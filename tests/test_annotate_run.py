@@ -15,13 +15,11 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-pytest.importorskip("grnfactory.robots", reason="needs the robots package (helper geo, issue 3)")
-pytest.importorskip("grnfactory.generate", reason="needs scene generation (helper gen, issue 2)")
 
-from grnfactory.cli import main  # noqa: E402
-from grnfactory.dataset import layout  # noqa: E402
-from grnfactory.dataset.labels_io import LABELS_SCHEMA, iter_annotations, read_label_shard, write_label_shard  # noqa: E402
-from grnfactory.labels import AnnotationStatus, annotation_to_dict  # noqa: E402
+from grnfactory.cli import main
+from grnfactory.dataset import layout
+from grnfactory.dataset.labels_io import LABELS_SCHEMA, iter_annotations, read_label_shard, write_label_shard
+from grnfactory.labels import AnnotationStatus, annotation_to_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 N_SCENES = 4  # demo recipe: 2 movable objects per scene
@@ -96,6 +94,25 @@ def test_rerun_of_a_finished_run_changes_nothing(reference):
     r = run("annotate", str(reference), "--robot", "panda", "--workers", "0", "--scenes-per-shard", "1", "-q")
     assert r.exit_code == 0
     assert {p.name: p.read_bytes() for p in layout.labels_dir(reference, "panda").glob("*.parquet")} == before
+
+
+def test_a_smaller_limit_never_throws_away_finished_labels(scenes, reference, tmp_path):
+    # whole shards beyond the limit (one scene per shard) are kept, files and manifest entries
+    root = copy_scenes(reference, tmp_path / "lim1")
+    before = {p.name: p.read_bytes() for p in layout.labels_dir(root, "panda").glob("*.parquet")}
+    r = run("annotate", str(root), "--robot", "panda", "--workers", "0", "--scenes-per-shard", "1", "--limit", "2", "-q")
+    assert r.exit_code == 0, r.output
+    assert {p.name: p.read_bytes() for p in layout.labels_dir(root, "panda").glob("*.parquet")} == before
+    assert labels(root) == labels(reference)
+    assert f"annotated {2 * N_SCENES} objects" in r.output
+    # a finished shard is never cut down to the limit (all 4 scenes in one shard, then --limit 2)
+    root = copy_scenes(scenes, tmp_path / "lim4")
+    r = run("annotate", str(root), "--robot", "panda", "--workers", "0", "--scenes-per-shard", "4", "-q")
+    assert r.exit_code == 0, r.output
+    full = labels(root)
+    r = run("annotate", str(root), "--robot", "panda", "--workers", "0", "--scenes-per-shard", "4", "--limit", "2", "-q")
+    assert r.exit_code == 0, r.output
+    assert labels(root) == full and len(full) == 2 * N_SCENES
 
 
 def test_different_parameters_are_refused(reference):

@@ -13,6 +13,10 @@ Stages per grasp candidate, in order; the first failed stage is its outcome:
    -> ``approach`` when no collision-free solution is followable without collision;
 5. motion plan home -> pre-grasp configuration (BiTRRT or OMPL; dense re-check) -> a proof of
    impossibility (home in collision) is ``motion_planning``; a spent budget is ``planner_timeout``;
+   a backend ERROR is no proof either: it also counts as ``planner_timeout`` (undecided), and the
+   row's ``error`` field names how many queries erred and why (``error`` is None on clean rows);
+   joint limits are compared with the shared ``planning.JOINT_LIMIT_TOL`` and clipped everywhere,
+   so a rounding error never becomes an INVALID_GOAL "proof";
 6. lift: straight up ``lift_height`` with the object attached (its contact with its own support is
    allowed for the first ``lift_support_allowance``) -> ``lift``.
 
@@ -94,7 +98,7 @@ class ObjectAnnotator:
 
     # --- helpers -----------------------------------------------------------------------------
     def _valid(self, q: np.ndarray) -> np.ndarray:
-        return ~np.asarray(self.world.check(np.atleast_2d(q)).in_collision, dtype=bool)
+        return ~np.asarray(self.world.collides(np.atleast_2d(q)), dtype=bool)
 
     def home_valid(self) -> bool:
         if self._home_valid is None:
@@ -107,7 +111,7 @@ class ObjectAnnotator:
             return np.zeros(0, dtype=bool)
         dense = [densify(p, self.params.dense_resolution) for p in paths]
         owner = np.concatenate([np.full(len(d), i) for i, d in enumerate(dense)])
-        bad = np.asarray(self.world.check(np.concatenate(dense), **check_kw).in_collision, dtype=bool)
+        bad = np.asarray(self.world.collides(np.concatenate(dense), **check_kw), dtype=bool)
         return ~np.bincount(owner, weights=bad, minlength=len(paths)).astype(bool)
 
     # --- stage 4 and 6 for a batch of (candidate, solution) pairs -------------------------------
@@ -150,7 +154,7 @@ class ObjectAnnotator:
             for mask, ignore in ((near, (obj.id, obj.frame_id)), (~near, (obj.id,))):
                 if mask.any() and not bad:
                     att = _attachment(obj, c.pose, ignore)
-                    bad = bool(np.any(self.world.check(dense[mask], attached=att, allow_touch=obj.id).in_collision))
+                    bad = bool(np.any(self.world.collides(dense[mask], attached=att, allow_touch=obj.id)))
             if not bad:
                 c.lift[s] = lines[i].copy()
 
@@ -191,7 +195,7 @@ class ObjectAnnotator:
         # 2. IK for every candidate, whatever its stage-1 outcome
         t = time.perf_counter()
         for c in cands:
-            c.solutions = np.asarray(solve_ik(self.robot, c.pose, max_solutions=p.max_ik, rng=rng), dtype=np.float64).reshape(-1, len(self.lower))
+            c.solutions = np.asarray(solve_ik(self.robot, c.pose, max_solutions=p.max_ik), dtype=np.float64).reshape(-1, len(self.lower))
             if c.outcome is None and len(c.solutions) == 0:
                 c.outcome = Outcome.NO_IK
         times["ik"] += time.perf_counter() - t
@@ -244,6 +248,7 @@ class ObjectAnnotator:
         p = self.params
         t_start = time.perf_counter()
         times = dict.fromkeys(STAGES, 0.0)
+        self._plan_errors: list[str] = []
         obj = self.scene.get(object_id)
         col = {oid: i for i, oid in enumerate(self.ids)}
         cands = self._stages_1_to_4(obj, rng, times)
@@ -295,6 +300,7 @@ class ObjectAnnotator:
             trajectory_grasp_type=None if chosen is None else chosen.grasp_type,
             trajectory_grasp_index=None if chosen is None else chosen.index,
             stage_times_s=times,
+            error=plan_error_note(self._plan_errors),
         )
 
     def _plan_candidate(self, c: _Candidate, obj, rng: np.random.Generator, home_ok: bool, times: dict[str, float]) -> Outcome:
@@ -319,6 +325,8 @@ class ObjectAnnotator:
                      p.plan_budget_s, rng, p.planner, dense_resolution=p.dense_resolution,
                      config=_bitrrt_config(p))
             times["planning"] += time.perf_counter() - t
+            if r.status is PlanStatus.ERROR:  # undecided like a timeout, but named in the row's `error`
+                self._plan_errors.append(f"{c.grasp_type} grasp {c.index}: {r.message or 'planner error'}")
             return r
 
         for s in c.free:
@@ -377,6 +385,14 @@ class ObjectAnnotator:
                 s = next(s for s in c.free if c.approach.get(s) is not None)
                 out.append((g, c.approach[s][0].copy()))
         return out
+
+
+def plan_error_note(errors: list[str]) -> str | None:
+    """The ``error`` text of an ok row some of whose planning queries ended in PlanStatus.ERROR
+    (those count as planner_timeout: undecided, never a proof); None when there was none."""
+    if not errors:
+        return None
+    return f"{len(errors)} planning quer{'y' if len(errors) == 1 else 'ies'} ended in a planner ERROR (counted as planner_timeout): " + "; ".join(errors[:3])
 
 
 def _bitrrt_config(p: AnnotateParams):

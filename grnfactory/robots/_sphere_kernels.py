@@ -5,7 +5,11 @@ Two phases per (link, box) and per (link, link) pair:
    as broad phase;
 2. if ``exact``: the collision triangles attached to each overlapping sphere, tested exactly with a
    separating-axis test (triangle vs box: 13 axes; triangle vs triangle: 17 axes incl. the
-   coplanar ones). Touching counts as collision.
+   coplanar ones). Touching counts as collision. Self-collision narrow phase: only triangles that
+   really reach into an overlapping sphere of the other link (exact triangle-point distance) are
+   gathered -- a contact point lies in a sphere of each link, so nothing that could touch is
+   dropped -- and pairs are rejected by padded bounding boxes before the SAT.
+3. ``first_hit``: for the bare verdict, a configuration stops at its first colliding object.
 
 Shapes: frames [B,F,4,4]; per sphere: frame index [S], centre in that frame [S,3], radius [S],
 first triangle [S], triangle count [S]; triangles [T,3,3] (vertices in the sphere's frame);
@@ -19,6 +23,7 @@ import numpy as np
 from numba import njit
 
 _TOL = 1e-12
+_AABB_PAD = 1e-9  # m: bounding-box rejections leave pairs closer than this to the exact SAT
 
 
 @njit(cache=True, inline="always")
@@ -175,39 +180,159 @@ def _sphere_tris_hit_box(F, tri, tc, tr, tid, stamp, cur, t0, tn, bc, bR, bh, V,
 
 @njit(cache=True)
 def _gather(F, tri, tc, tr, tid, stamp, cur, t0, tn, c, r, G, GC, GR, n, w, wstamp, wcur, WC):
-    """Append to G (world vertices), GC, GR the not yet gathered triangles t0..t0+tn whose bounding
-    sphere reaches the ball (c, r); returns the new count. World centroids are cached in WC for
-    the current configuration (wstamp[g] == wcur)."""
+    """Append to G (world vertices), GC (world centroids), GR the not yet gathered triangles
+    t0..t0+tn that reach into the ball (c, r) (world); returns the new count. The tests run in the
+    triangles' own moving frame F (distances are rigid-invariant): the ball centre is brought
+    there once, and only accepted triangles are transformed to the world.
+    (wstamp, wcur, WC are unused; kept for the call signature.)"""
+    # ball centre in the moving frame: R^T (c - t)
+    dx, dy, dz = c[0] - F[0, 3], c[1] - F[1, 3], c[2] - F[2, 3]
+    lx = F[0, 0] * dx + F[1, 0] * dy + F[2, 0] * dz
+    ly = F[0, 1] * dx + F[1, 1] * dy + F[2, 1] * dz
+    lz = F[0, 2] * dx + F[1, 2] * dy + F[2, 2] * dz
+    w[0], w[1], w[2] = lx, ly, lz
+    rr_exact = r * r * (1.0 + 1e-9) + 1e-18
     for t in range(t0, t0 + tn):
         g = tid[t]
         if stamp[g] == cur:
             continue
-        if wstamp[g] != wcur:
-            _to_world(F, tc[t], WC[g])
-            wstamp[g] = wcur
-        w[0], w[1], w[2] = WC[g, 0], WC[g, 1], WC[g, 2]
-        d2 = (w[0] - c[0]) ** 2 + (w[1] - c[1]) ** 2 + (w[2] - c[2]) ** 2
-        if d2 > (tr[t] + r) ** 2:
+        d2 = (tc[t, 0] - lx) ** 2 + (tc[t, 1] - ly) ** 2 + (tc[t, 2] - lz) ** 2
+        if d2 > (tr[t] + r + 1e-9) ** 2:
+            continue
+        # exact: a triangle that does not reach into the ball cannot touch the other link's surface
+        # there (a contact point lies in a sphere of each link); not stamped, another ball may take it
+        if _tri_point_d2(tri[t], w) > rr_exact:
             continue
         stamp[g] = cur
-        GC[n, 0], GC[n, 1], GC[n, 2] = w[0], w[1], w[2]
-        GR[n] = tr[t]
         for i in range(3):
             _to_world(F, tri[t, i], G[n, i])
+        _to_world(F, tc[t], GC[n])
+        GR[n] = tr[t]
         n += 1
     return n
+
+
+@njit(cache=True, inline="always")
+def _tri_point_d2(T, p):
+    """Squared distance from point p [3] to triangle T [3,3] (closest point, Ericson 5.1.5)."""
+    abx, aby, abz = T[1, 0] - T[0, 0], T[1, 1] - T[0, 1], T[1, 2] - T[0, 2]
+    acx, acy, acz = T[2, 0] - T[0, 0], T[2, 1] - T[0, 1], T[2, 2] - T[0, 2]
+    apx, apy, apz = p[0] - T[0, 0], p[1] - T[0, 1], p[2] - T[0, 2]
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    if d1 <= 0.0 and d2 <= 0.0:
+        qx, qy, qz = T[0, 0], T[0, 1], T[0, 2]
+    else:
+        bpx, bpy, bpz = p[0] - T[1, 0], p[1] - T[1, 1], p[2] - T[1, 2]
+        d3 = abx * bpx + aby * bpy + abz * bpz
+        d4 = acx * bpx + acy * bpy + acz * bpz
+        cpx, cpy, cpz = p[0] - T[2, 0], p[1] - T[2, 1], p[2] - T[2, 2]
+        d5 = abx * cpx + aby * cpy + abz * cpz
+        d6 = acx * cpx + acy * cpy + acz * cpz
+        vc = d1 * d4 - d3 * d2
+        vb = d5 * d2 - d1 * d6
+        va = d3 * d6 - d5 * d4
+        if d3 >= 0.0 and d4 <= d3:
+            qx, qy, qz = T[1, 0], T[1, 1], T[1, 2]
+        elif d6 >= 0.0 and d5 <= d6:
+            qx, qy, qz = T[2, 0], T[2, 1], T[2, 2]
+        elif vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+            v = d1 / (d1 - d3)
+            qx, qy, qz = T[0, 0] + v * abx, T[0, 1] + v * aby, T[0, 2] + v * abz
+        elif vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+            v = d2 / (d2 - d6)
+            qx, qy, qz = T[0, 0] + v * acx, T[0, 1] + v * acy, T[0, 2] + v * acz
+        elif va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+            v = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+            qx, qy, qz = T[1, 0] + v * (T[2, 0] - T[1, 0]), T[1, 1] + v * (T[2, 1] - T[1, 1]), T[1, 2] + v * (T[2, 2] - T[1, 2])
+        else:
+            den = va + vb + vc
+            if den <= 0.0:  # degenerate triangle: fall back to its nearest vertex (conservative below)
+                return 0.0
+            v = vb / den
+            u = vc / den
+            qx, qy, qz = T[0, 0] + abx * v + acx * u, T[0, 1] + aby * v + acy * u, T[0, 2] + abz * v + acz * u
+    return (p[0] - qx) ** 2 + (p[1] - qy) ** 2 + (p[2] - qz) ** 2
 
 
 @njit(cache=True)
 def _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
     """Any triangle of GA[:na] touches one of GB[:nb] (bounding-sphere prefilter, then SAT)?"""
-    for u in range(na):
-        for v in range(nb):
+    return _sets_touch_r(GA, GC, GR, 0, na, GB, HC, HR, 0, nb, E, E2, nA, nB, ax)
+
+
+@njit(cache=True, inline="always")
+def _tri_outside(T, lo, hi):
+    """Triangle T [3,3] lies clearly outside the box [lo, hi] (padded by _AABB_PAD)?"""
+    for a in range(3):
+        if min(T[0, a], T[1, a], T[2, a]) > hi[a] + _AABB_PAD or max(T[0, a], T[1, a], T[2, a]) < lo[a] - _AABB_PAD:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _set_box(G, i0, i1, lo, hi):
+    for a in range(3):
+        lo[a] = 1e300
+        hi[a] = -1e300
+    for v in range(i0, i1):
+        for i in range(3):
+            for a in range(3):
+                x = G[v, i, a]
+                if x < lo[a]:
+                    lo[a] = x
+                if x > hi[a]:
+                    hi[a] = x
+
+
+@njit(cache=True)
+def _sets_touch_r(GA, GC, GR, a0, a1, GB, HC, HR, b0, b1, E, E2, nA, nB, ax):
+    """Any triangle of GA[a0:a1] touches one of GB[b0:b1]? Rejections before the exact SAT: each
+    set's triangles against the other set's bounding box, then bounding spheres and boxes per
+    pair; boxes are padded by _AABB_PAD so that only clearly separated pairs skip the SAT."""
+    if a1 <= a0 or b1 <= b0:
+        return False
+    lo = np.empty(3)
+    hi = np.empty(3)
+    _set_box(GA, a0, a1, lo, hi)
+    keep_b = np.empty(b1 - b0, dtype=np.int64)
+    nbk = 0
+    for v in range(b0, b1):
+        if not _tri_outside(GB[v], lo, hi):
+            keep_b[nbk] = v
+            nbk += 1
+    if nbk == 0:
+        return False
+    for a in range(3):
+        lo[a] = 1e300
+        hi[a] = -1e300
+    for k in range(nbk):
+        v = keep_b[k]
+        for i in range(3):
+            for a in range(3):
+                x = GB[v, i, a]
+                if x < lo[a]:
+                    lo[a] = x
+                if x > hi[a]:
+                    hi[a] = x
+    for u in range(a0, a1):
+        if _tri_outside(GA[u], lo, hi):
+            continue
+        for k in range(nbk):
+            v = keep_b[k]
             dx = GC[u, 0] - HC[v, 0]
             dy = GC[u, 1] - HC[v, 1]
             dz = GC[u, 2] - HC[v, 2]
             rr = GR[u] + HR[v]
             if dx * dx + dy * dy + dz * dz > rr * rr:
+                continue
+            sep = False
+            for a in range(3):
+                if min(GA[u, 0, a], GA[u, 1, a], GA[u, 2, a]) > max(GB[v, 0, a], GB[v, 1, a], GB[v, 2, a]) + _AABB_PAD or \
+                        max(GA[u, 0, a], GA[u, 1, a], GA[u, 2, a]) < min(GB[v, 0, a], GB[v, 1, a], GB[v, 2, a]) - _AABB_PAD:
+                    sep = True
+                    break
+            if sep:
                 continue
             if _tri_tri(GA[u], GB[v], E, E2, nA, nB, ax):
                 return True
@@ -216,9 +341,11 @@ def _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
 
 @njit(cache=True)
 def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, tr, tid, l_first, l_count, l_bc, l_br,
-                  l_frame, allowed, box_c, box_R, box_h, pairs, exact, out_obj, out_self):
+                  l_frame, allowed, box_c, box_R, box_h, pairs, exact, out_obj, out_self, first_hit=False):
     """Fill out_obj [B,N] (links vs boxes where allowed [L,N]) and out_self [B] (link pairs [P,2]).
-    ``exact``: confirm sphere hits on the triangles (else the sphere result is returned)."""
+    ``exact``: confirm sphere hits on the triangles (else the sphere result is returned).
+    ``first_hit``: only the verdict "any collision" is wanted: a configuration stops at its first
+    colliding object (later objects and the self-collision phase are left False)."""
     B = frames.shape[0]
     S = s_frame.shape[0]
     L = l_first.shape[0]
@@ -268,6 +395,7 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
             _to_world(frames[b, s_frame[s]], s_local[s], W[s])
         for l in range(L):
             _to_world(frames[b, l_frame[l]], l_bc[l], LB[l])
+        decided = False
         for n in range(N):
             hit = False
             for l in range(L):
@@ -304,6 +432,11 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
                 if hit:
                     break
             out_obj[b, n] = hit
+            if hit and first_hit:
+                decided = True
+                break
+        if decided:
+            continue
         coll = False
         for p in range(pairs.shape[0]):
             i = pairs[p, 0]
@@ -363,18 +496,20 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
                 break
             if npair == 1:
                 continue
-            # 2) gather, once each, the triangles of link i (resp. j) reaching into an overlapping
-            # sphere of the other link, then test those two sets against each other
-            cur += 1
-            na = 0
-            nb = 0
+            # 2) gather, once each, the further triangles of link i (resp. j) reaching into an
+            # overlapping sphere of the other link (same stamp: step 1's stay gathered), then test
+            # only the pairs step 1 did not: new A x all B, and step-1 A x new B
+            na1, nb1 = na, nb
             for u in range(npair):
+                if u == k:
+                    continue
                 s_, t_ = PS[u], PT[u]
                 na = _gather(frames[b, s_frame[s_]], tri, tc, tr, tid, stamp, cur, s_tfirst[s_], s_tcount[s_],
                              W[t_], s_rad[t_], GA, GC, GR, na, w, wstamp, b + 1, WC)
                 nb = _gather(frames[b, s_frame[t_]], tri, tc, tr, tid, stamp, cur, s_tfirst[t_], s_tcount[t_],
                              W[s_], s_rad[s_], GB, HC, HR, nb, w, wstamp, b + 1, WC)
-            if _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
+            if _sets_touch_r(GA, GC, GR, na1, na, GB, HC, HR, 0, nb, E, E2, nA, nB, ax) or \
+                    _sets_touch_r(GA, GC, GR, 0, na1, GB, HC, HR, nb1, nb, E, E2, nA, nB, ax):
                 coll = True
                 break
         out_self[b] = coll
