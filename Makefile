@@ -19,7 +19,10 @@ demo: $(STAMP)
 	$(PY) -m grnfactory validate $(DEMO)
 	$(PY) -m grnfactory show $(DEMO) --scene scene_0 --split train --out $(DEMO)/scene_0.png
 	$(PY) -m grnfactory annotate $(DEMO) --robot panda --workers 2 --summary
-	@echo "demo outputs: scenes $(DEMO)/scenes/, manifest $(DEMO)/manifest.json, picture $(DEMO)/scene_0.png, labels $(DEMO)/labels/panda/"
+	$(PY) -m grnfactory verify $(DEMO) --robot panda --sample 8 --quiet
+	$(PY) -m grnfactory stats $(DEMO) --robot panda --plots $(DEMO)/stats
+	@echo "demo outputs: scenes $(DEMO)/scenes/, manifest $(DEMO)/manifest.json, picture $(DEMO)/scene_0.png,"
+	@echo "              labels $(DEMO)/labels/panda/, label plots $(DEMO)/stats/"
 
 test: $(STAMP)
 	$(PY) -m pytest -q

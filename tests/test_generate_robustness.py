@@ -152,10 +152,13 @@ def _existing_commands() -> list[str]:
     return sorted(n for n, (mod, _) in COMMANDS.items() if importlib.util.find_spec(f"grnfactory.cli.{mod}"))
 
 
-@pytest.mark.parametrize("name", _existing_commands())
-def test_help_of_every_command_whose_module_exists_on_this_branch(name):
-    """Covers the COMMANDS whose module exists (others are still being written on other branches);
-    the lead makes it strict (all of COMMANDS) at the end."""
+def test_every_registered_command_has_a_module():
+    assert _existing_commands() == sorted(COMMANDS)
+
+
+@pytest.mark.parametrize("name", sorted(COMMANDS))
+def test_help_of_every_command(name):
+    """Every command `grnfactory --help` lists answers its own --help (no missing module, no traceback)."""
     res = CliRunner().invoke(main, [name, "--help"])
     assert res.exit_code == 0, res.output
     assert res.output.startswith("Usage: ")

@@ -39,8 +39,10 @@ def test_train_writes_stage_checkpoints_and_logs(trained):
     assert blob["stages_done"] == ["ik", "go", "agf", "joint"]
     assert blob["train_config"]["specs"]["agf"] == {"epochs": 1, "batch_size": 4, "lr": 0.0003}
     assert blob["dataset"]["summary"]["scenes"] == 10
-    log = json.loads((out / "train_log.json").read_text())
-    assert [h["stage"] for h in log["history"]] == ["f"]  # the last run (fgat) wrote the log
+    log = json.loads((out / "fgat-train_log.json").read_text())
+    assert [h["stage"] for h in log["history"]] == ["f"]
+    grn_log = json.loads((out / "grn-train_log.json").read_text())  # not overwritten by the baselines
+    assert [h["stage"] for h in grn_log["history"]][-1] == "joint"
 
 
 def test_stage_selection_resumes_from_previous_stage(trained, tmp_path):

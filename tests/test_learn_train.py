@@ -66,7 +66,7 @@ def test_training_is_deterministic_and_checkpoints_round_trip(data, tmp_path):
     assert meta["model_config"] == ModelConfig(ik_hidden=32, go_hidden=32, agf_hidden=16, heads=2)
     a, b = predict_store(model, val), predict_store(t1.model, val)
     assert np.array_equal(a["f_prob"], b["f_prob"]) and np.array_equal(a["go_pred"], b["go_pred"])
-    assert (tmp_path / "a" / "train_curves.png").stat().st_size > 1000
+    assert (tmp_path / "a" / "grn-train_curves.png").stat().st_size > 1000
 
 
 def test_fingerprint_changes_with_the_labels(data):

@@ -13,7 +13,7 @@ from grnfactory.cli.common import handle_errors
 @click.argument("dataset", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--robot", required=True, help="Robot whose labels to learn (labels/<robot>/).")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path),
-              help="Checkpoint directory: <model>-<stage>.pt per stage, <model>.pt final, train_log.json, train_curves.png.")
+              help="Checkpoint directory: <model>-<stage>.pt per stage, <model>.pt final, <model>-train_log.json, <model>-train_curves.png.")
 @click.option("--model", type=click.Choice(["grn", "mlp", "fgcn", "fgat"]), default="grn", show_default=True)
 @click.option("--stages", default=None, help="Comma-separated subset, in order: ik,go,agf,joint (GRN; default all) or f (baselines).")
 @click.option("--epochs", type=click.IntRange(min=1), default=None, help="Epochs of every selected stage (default: per-stage, see README).")

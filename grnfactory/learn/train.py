@@ -118,7 +118,7 @@ def augment_batch(b: GraphBatch, gen: torch.Generator) -> GraphBatch:
 
 class Trainer:
     """Runs the stages of a TrainConfig, writing ``<out>/<model>-<stage>.pt`` after each stage and
-    ``<out>/<model>.pt`` (the final model), ``train_log.json`` and ``train_curves.png``."""
+    ``<out>/<model>.pt`` (the final model), ``<model>-train_log.json`` and ``<model>-train_curves.png`` (per model, so several models can share one directory)."""
 
     def __init__(self, cfg: TrainConfig, train: GraphStore, val: GraphStore | None, out: Path,
                  progress: bool = True, init: Path | None = None, log: Callable[[str], None] = print) -> None:
@@ -240,9 +240,9 @@ class Trainer:
             getattr(self, f"_stage_{stage}")()
         final = self.out / f"{self.cfg.model.model}.pt"
         self.save(final, self.cfg.stages[-1])
-        (self.out / "train_log.json").write_text(json.dumps({"config": self.cfg.to_dict(), "dataset": self.dataset,
+        (self.out / f"{self.cfg.model.model}-train_log.json").write_text(json.dumps({"config": self.cfg.to_dict(), "dataset": self.dataset,
                                                              "history": self.history}, indent=2, default=str) + "\n")
-        plot_history(self.history, self.out / "train_curves.png")
+        plot_history(self.history, self.out / f"{self.cfg.model.model}-train_curves.png")
         return final
 
     def _val(self, mode: str, key: str) -> Callable[[], tuple[float, dict]]:
