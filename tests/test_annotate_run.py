@@ -21,6 +21,14 @@ from grnfactory.dataset import layout
 from grnfactory.dataset.labels_io import LABELS_SCHEMA, iter_annotations, read_label_shard, write_label_shard
 from grnfactory.labels import AnnotationStatus, annotation_to_dict
 
+
+def _default_sigint() -> None:
+    """Child pre-exec: SIGINT back to its default, so the child's Python installs its KeyboardInterrupt
+    handler even when this test runs in a job whose SIGINT is ignored (a background job of a
+    non-interactive shell inherits SIG_IGN, and Python then leaves Ctrl-C ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 ROOT = Path(__file__).resolve().parents[1]
 N_SCENES = 4  # demo recipe: 2 movable objects per scene
 
@@ -125,7 +133,7 @@ def test_resume_after_a_kill_gives_exactly_the_uninterrupted_rows(scenes, refere
     root = copy_scenes(scenes, tmp_path / "killed")
     cmd = [sys.executable, "-m", "grnfactory", "annotate", str(root), "--robot", "panda", "--workers", "1",
            "--scenes-per-shard", "1", "-q"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True, preexec_fn=_default_sigint, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     manifest = layout.labels_manifest_path(root, "panda")
     deadline = time.time() + 120
     while time.time() < deadline and proc.poll() is None:

@@ -17,6 +17,14 @@ from grnfactory.generate import generate_scene
 from grnfactory.generate.validate import manifest_schema_problems
 from grnfactory.recipes import load_recipe
 
+
+def _default_sigint() -> None:
+    """Child pre-exec: SIGINT back to its default, so the child's Python installs its KeyboardInterrupt
+    handler even when this test runs in a job whose SIGINT is ignored (a background job of a
+    non-interactive shell inherits SIG_IGN, and Python then leaves Ctrl-C ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -73,7 +81,7 @@ def test_resume_after_kill_or_interrupt(tmp_path, sig, workers):
     args = ["--recipe", "panda-3d-4", "--split", "test", "--scenes", "1500", "--shard-size", "25", "--quiet",
             "--workers", workers]
     cmd = [sys.executable, "-m", "grnfactory", "generate", "--out", str(out), *args]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(cmd, cwd=ROOT, preexec_fn=_default_sigint, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     shard_dir = out / "scenes" / "test"
     deadline = time.time() + 60
     while time.time() < deadline and len(list(shard_dir.glob("*.parquet"))) < 3:
