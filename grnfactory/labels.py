@@ -121,12 +121,24 @@ class GraspTypeLabels:
             raise DatasetError(f"{self.grasp_type}: no_ik_count out of range")
         if self.count(Outcome.NO_IK) > self.no_ik_count:
             raise DatasetError(f"{self.grasp_type}: more no_ik outcomes than candidates without IK")
+        with_ik = sum(self.count(o) for o in _PAST_IK)
+        if self.no_ik_count > self.grasps_tried - with_ik:
+            # a candidate that reached stage 3 or later (feasible included) had an IK solution
+            raise DatasetError(f"{self.grasp_type}: {with_ik} candidates passed IK but no_ik_count is {self.no_ik_count} "
+                               f"of {self.grasps_tried}")
         if self.count(Outcome.NOT_PLANNED) and not (self.feasible or self.undecided):
             # not_planned only follows a feasible candidate or the timeout cap of the type
             raise DatasetError(f"{self.grasp_type}: not_planned candidates in a type that is neither feasible nor undecided")
         for oid, n in self.obstructors:
             if not 1 <= n <= self.grasps_tried:
                 raise DatasetError(f"{self.grasp_type}: obstructor {oid!r} count {n} out of range")
+
+
+#: Outcomes only a candidate with an IK solution can have (it reached stage 3 or later).
+_PAST_IK: tuple[Outcome, ...] = (
+    Outcome.ARM_COLLISION, Outcome.SELF_COLLISION, Outcome.APPROACH, Outcome.MOTION_PLANNING,
+    Outcome.PLANNER_TIMEOUT, Outcome.LIFT, Outcome.FEASIBLE, Outcome.NOT_PLANNED,
+)
 
 
 class AnnotationStatus(str, Enum):

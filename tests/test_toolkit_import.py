@@ -126,6 +126,10 @@ def _import_error(g, tmp_path):
     (lambda d: d["feasibility"].__setitem__("0", 1 - d["feasibility"]["0"]), "row 0: column 'feasibility' is"),
     (lambda d: d["object_id"].__setitem__("1", d["object_id"]["0"]) or d["scene_id"].__setitem__("1", d["scene_id"]["0"]),
      "row 1: a second row for "),
+    (lambda d: d["scene_id"].pop("5"), "column 'object_id' and column 'scene_id' disagree on row 5"),
+    (lambda d: d["Top_F"].__setitem__("0", 1) or d["feasibility"].__setitem__("0", 1)
+     or d["Top_IC"].__setitem__("0", [["no_ik", d["Nb_Top_grasps"]["0"]]]),
+     "row 0: Top: 1 candidates passed IK but no_ik_count is"),
 ])
 def test_malformed_table(grn_copy, tmp_path, mutate, message):
     p = _mutate_table(grn_copy, mutate)
@@ -156,6 +160,12 @@ def test_malformed_scene_files(grn_copy, tmp_path):
                                                  f"of 6 numbers, got [0, 0, \"x\", 0, 0, 0]\n")
     p.write_text("{not json")
     assert _import_error(grn_copy, tmp_path).startswith(f"Error: {p}: not valid JSON (")
+
+
+def test_movable_object_without_a_row(grn_copy, tmp_path):
+    t = _mutate_table(grn_copy, lambda d: [d[c].pop("0") for c in d])
+    out = _import_error(grn_copy, tmp_path)
+    assert out.startswith(f"Error: {t}: no row for scene_") and "every movable object needs one" in out
 
 
 def test_row_without_scene_file(grn_copy, tmp_path):

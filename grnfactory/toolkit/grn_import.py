@@ -79,6 +79,10 @@ def read_table_rows(path: Path) -> list[dict[str, Any]]:
             if not isinstance(data[c], dict):
                 raise DatasetError(f"{path}: column {c!r} is not an object of rows")
         keys = list(data["scene_id"])
+        for c in GRN_COLUMNS:
+            if set(data[c]) != set(keys):
+                extra = sorted(set(data[c]) ^ set(keys))[0]
+                raise DatasetError(f"{path}: column {c!r} and column 'scene_id' disagree on row {extra}")
         rows = [{c: data[c].get(k) for c in GRN_COLUMNS} for k in keys]
         labels = keys
     elif isinstance(data, list):
@@ -272,6 +276,11 @@ def _import_into(src: Path, out: Path, robot: str, recipe: str, shard_size: int,
                     if abs(float(r[col]) - v) > 1e-6:
                         raise DatasetError(f"{table}: row {key}: column {col!r} is {r[col]} but {p.name} has {v}")
                 anns.append(row_to_annotation(table, key, r, split, robot))
+            labelled = {r["object_id"] for _, r in by_scene.get(p.stem, [])}
+            unlabelled = [o.id for o in scene.movable if o.id not in labelled]
+            if unlabelled:
+                raise DatasetError(f"{table}: no row for {p.stem}/{unlabelled[0]} (every movable object needs one; "
+                                   f"the published code raises a KeyError on it)")
             scenes.append(transform_scene(scene, T_inv))
             if len(scenes) == shard_size:
                 _flush(out, split, shard, robot, scenes, anns)
