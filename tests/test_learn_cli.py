@@ -125,7 +125,7 @@ def test_cli_errors(trained, tmp_path):
     junk = tmp_path / "junk.pt"
     junk.write_text("not a checkpoint")
     r = CliRunner().invoke(main, ["eval", str(junk), str(root)])
-    assert r.exit_code == 1 and r.output.startswith(f"Error: {junk}: not a readable checkpoint (")
+    assert r.exit_code == 1 and r.output.startswith(f"Error: {junk}: not a readable checkpoint file (")
     other = tmp_path / "dict.pt"
     torch.save({"a": 1}, other)
     r = CliRunner().invoke(main, ["predict", str(other), str(junk), "--out", str(tmp_path / "p.json")])
@@ -134,6 +134,12 @@ def test_cli_errors(trained, tmp_path):
     bad_scene.write_text('{"objects": 3}')
     r = CliRunner().invoke(main, ["predict", str(out / "grn.pt"), str(bad_scene), "--out", str(tmp_path / "p.json")])
     assert r.exit_code == 1 and r.output.strip() == f"Error: {bad_scene}: 'objects' must be a list or a dict"
+    no_base = tmp_path / "scene_3.json"
+    no_base.write_text(json.dumps({"objects": {"object0": {"frame_id": "world", "pose": [0.5, 0, 0.05, 0, 0, 0],
+                                                           "dimensions": [0.05, 0.05, 0.1], "fixed": False}}}))
+    r = CliRunner().invoke(main, ["predict", str(out / "grn.pt"), str(no_base), "--out", str(tmp_path / "p.json")])
+    assert r.exit_code == 1
+    assert r.output.strip() == f"Error: {no_base}: the first object must be 'base' (the published format requires it)"
     r = CliRunner().invoke(main, ["eval", str(out / "grn.pt"), str(root), "--split", "nosuch", "--quiet"])
     assert r.exit_code == 1 and r.output.strip() == f"Error: {root}: no label shards for robot 'panda' and split 'nosuch'"
     if not torch.cuda.is_available():

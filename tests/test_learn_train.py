@@ -79,7 +79,7 @@ def test_fingerprint_changes_with_the_labels(data):
 def test_malformed_checkpoints_are_rejected(tmp_path):
     text = tmp_path / "notes.pt"
     text.write_text("hello")
-    with pytest.raises(ModelError, match=r"notes.pt: not a readable checkpoint \("):
+    with pytest.raises(ModelError, match=r"notes.pt: not a readable checkpoint file \("):
         load_checkpoint(text)
     other = tmp_path / "other.pt"
     torch.save({"weights": torch.zeros(2)}, other)

@@ -61,8 +61,9 @@ def read_checkpoint(path: Path) -> dict[str, Any]:
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types (UnpicklingError, RuntimeError, EOFError, …)
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ModelError(f"{path}: not a readable checkpoint ({first[:120]})") from None
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        why = f"{type(exc).__name__}: {first[:120]}" if first and not first.isdigit() else type(exc).__name__
+        raise ModelError(f"{path}: not a readable checkpoint file ({why})") from None
     if not isinstance(blob, dict) or blob.get("format") != CHECKPOINT_FORMAT:
         raise ModelError(f"{path}: not a grnfactory checkpoint")
     missing = [k for k in REQUIRED if k not in blob]

@@ -94,6 +94,8 @@ def load_scene_file(path: Path) -> Scene:
         raise SceneError(f"{path}: malformed scene ({type(exc).__name__}: {exc})") from None
     except SceneError as exc:
         raise SceneError(f"{path}: {exc}") from None
+    if not scene.objects or scene.objects[0].id != BASE_ID:
+        raise SceneError(f"{path}: the first object must be {BASE_ID!r} (the published format requires it)")
     if not scene.movable:
         raise SceneError(f"{path}: the scene has no movable object to predict")
     return scene

@@ -56,7 +56,7 @@ class StageSpec:
 
 
 #: Defaults sized for ~5 000 scenes on 2 CPU cores in about 25 minutes (README). The paper used
-#: 100 epochs per stage, batch 8192 rows (ik/go, lr 1e-3) and 2048 graphs (agf/joint, lr 1e-4) on a
+#: 100 epochs per stage, batch 8192 rows (ik/go, lr 1e-3) and 512 graphs (agf/joint, lr 1e-4) on a
 #: GPU; fewer epochs want more, smaller steps, hence the smaller batches and the larger lr.
 DEFAULT_SPECS: dict[str, StageSpec] = {
     "ik": StageSpec(epochs=50, batch_size=512, lr=1e-3),
