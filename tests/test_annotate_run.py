@@ -202,20 +202,32 @@ def test_verify_accepts_the_labels_and_reports_a_tampered_one(reference, tmp_pat
     r = run("verify", str(reference), "--robot", "panda", "-q")
     assert r.exit_code == 0, r.output
     assert f"verified {2 * N_SCENES} objects: no disagreement" in r.output
-    # tamper: claim that every Top candidate of one reachable object lacks IK
+    # tamper: claim that more candidates lack IK than really do, choosing a type where that stays
+    # self-consistent (only candidates stopped at stage 1 may lack IK, so the reader accepts it)
+    from dataclasses import replace
+
+    from grnfactory.labels import Outcome
+
     root = copy_scenes(reference, tmp_path / "tampered")
     shard = sorted(layout.labels_dir(root, "panda").glob("labels-*.parquet"))[0]
     rows = read_label_shard(shard)
-    from dataclasses import replace
-
-    a = rows[0]
-    top = a.types[0]
-    assert top.no_ik_count < top.grasps_tried, "pick a scene whose first object is reachable from the top"
-    rows[0] = replace(a, types=(replace(top, no_ik_count=top.grasps_tried),) + a.types[1:])
+    found = None
+    for i, a in enumerate(rows):
+        for j, t in enumerate(a.types):
+            ceiling = t.count(Outcome.EEF_OBSTRUCTED) + t.count(Outcome.NO_IK)  # candidates that may lack IK
+            if a.status.value == "ok" and t.no_ik_count < ceiling:
+                found = (i, j, ceiling)
+                break
+        if found:
+            break
+    assert found, "the reference labels should hold a type with stage-1 failures that had IK"
+    i, j, ceiling = found
+    a, t = rows[i], rows[i].types[j]
+    rows[i] = replace(a, types=a.types[:j] + (replace(t, no_ik_count=ceiling),) + a.types[j + 1:])
     write_label_shard(shard, rows)
     r = CliRunner().invoke(main, ["verify", str(root), "--robot", "panda", "-q"])
     assert r.exit_code == 1
-    assert f"{a.scene_id}/{a.object_id} [ik] Top: no_ik_count {top.grasps_tried} stored" in r.output
+    assert f"{a.scene_id}/{a.object_id} [ik] {t.grasp_type}: no_ik_count {ceiling} stored" in r.output
     assert "disagreement(s) in" in r.output
 
 
