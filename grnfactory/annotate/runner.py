@@ -14,7 +14,6 @@ flight are re-run one at a time, and a scene that crashes a worker on its own be
 from __future__ import annotations
 
 import concurrent.futures as cf
-import contextlib
 import multiprocessing as mp
 import os
 import time
@@ -32,6 +31,7 @@ from grnfactory.dataset.scenes_io import read_scene_shard, scene_shard_paths
 from grnfactory.dataset.shards import remove_stale_temporaries, sha256_of, write_atomic_json
 from grnfactory.errors import DatasetError
 from grnfactory.labels import AnnotationStatus, ObjectAnnotation
+from grnfactory.parallel import single_threaded_children
 from grnfactory.scene import Scene
 
 DEFAULT_SCENES_PER_SHARD = 32
@@ -171,7 +171,7 @@ def annotate_dataset(root: Path, robot_name: str, workers: int = 1, limit: int |
         if workers == 0:
             _run_inline(todo, robot_name, params, finish, bar)
         else:
-            with _single_threaded_children():
+            with single_threaded_children():
                 _run_pool(todo, robot_name, params, workers, finish, bar)
     finally:
         bar.close()
@@ -202,24 +202,6 @@ def _run_inline(todo: list[_Chunk], robot_name: str, params: AnnotateParams, fin
             chunk.results[i] = {a.object_id: a for a in rows}
             bar.update(len(rows))
         finish(chunk)
-
-
-@contextlib.contextmanager
-def _single_threaded_children() -> Iterator[None]:
-    """One worker per core: BLAS/OpenMP in workers must be single-threaded (set before they start;
-    the forkserver and spawned children read it at start-up), else 2 workers oversubscribe 2 cores."""
-    keys = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
-    old = {k: os.environ.get(k) for k in keys}
-    os.environ.update({k: "1" for k in keys})
-    try:
-        yield
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
 
 def _context() -> mp.context.BaseContext:
     methods = mp.get_all_start_methods()

@@ -10,7 +10,6 @@ finished shard is read back and checked (ids and recipe) and kept, the rest are 
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import multiprocessing
@@ -32,6 +31,7 @@ from grnfactory.dataset.scenes_io import (
 from grnfactory.dataset.shards import remove_stale_temporaries, sha256_of, write_atomic_json, write_shard
 from grnfactory.errors import DatasetError, GrnFactoryError
 from grnfactory.generate.sampler import generate_scene, scene_seed
+from grnfactory.parallel import single_threaded_children
 from grnfactory.recipes import Recipe
 
 MANIFEST_SCHEMA_NAME = "grnfactory.manifest"
@@ -123,24 +123,6 @@ def _make_shard(recipe: Recipe, task: ShardTask):  # -> (ShardTask, pa.Table | N
 def _work(task: ShardTask):
     assert _WORKER_RECIPE is not None
     return _make_shard(_WORKER_RECIPE, task)
-
-
-@contextlib.contextmanager
-def _single_threaded_children():
-    """Workers are one process per core: keep BLAS/OpenMP in them to one thread (set before they start;
-    threaded BLAS in every worker oversubscribes the cores and made 2 workers slower than 1)."""
-    keys = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-    old = {k: os.environ.get(k) for k in keys}
-    os.environ.update({k: "1" for k in keys})
-    try:
-        yield
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
 
 # --- the driver -----------------------------------------------------------------------------------
 #: the modules whose code decides what a scene shard holds (hashed into the run specification)
@@ -311,7 +293,7 @@ def generate_dataset(
         else:
             methods = multiprocessing.get_all_start_methods()
             ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
-            with _single_threaded_children(), ctx.Pool(min(workers, len(todo)), initializer=_init_worker,
+            with single_threaded_children(), ctx.Pool(min(workers, len(todo)), initializer=_init_worker,
                                                         initargs=(recipe.to_dict(), recipe.source)) as pool:
                 for result in pool.imap_unordered(_work, todo):
                     write(result)
