@@ -158,21 +158,27 @@ def _to_world(F, p, out):
 
 
 @njit(cache=True)
-def _sphere_tris_hit_box(F, tri, tc, tr, tid, stamp, cur, t0, tn, bc, bR, bh, V, w, E, ax):
+def _sphere_tris_hit_box(F, tri, tc, tr, tid, stamp, cur, t0, tn, bc, bR, bh, V, w, E, ax, Rl):
     """Any triangle t0..t0+tn (frame F; centroid tc, bounding radius tr) touches the box?
-    Triangles already tested for this (link, box) -- stamp[tid] == cur -- are skipped."""
+    Triangles already tested for this (link, box) -- stamp[tid] == cur -- are skipped.
+    The box is brought into the triangles' moving frame once (centre w, axes Rl [3,3] as columns),
+    so each triangle is tested without a transform to the world."""
+    dx, dy, dz = bc[0] - F[0, 3], bc[1] - F[1, 3], bc[2] - F[2, 3]
+    for a in range(3):
+        w[a] = F[0, a] * dx + F[1, a] * dy + F[2, a] * dz
+        for c in range(3):
+            Rl[a, c] = F[0, a] * bR[0, c] + F[1, a] * bR[1, c] + F[2, a] * bR[2, c]
     for t in range(t0, t0 + tn):
         g = tid[t]
         if stamp[g] == cur:
             continue
         stamp[g] = cur
-        _to_world(F, tc[t], w)
-        if not _sphere_box(w[0], w[1], w[2], tr[t], bc, bR, bh):
+        if not _sphere_box(tc[t, 0], tc[t, 1], tc[t, 2], tr[t], w, Rl, bh):
             continue
         for i in range(3):
-            _to_world(F, tri[t, i], w)
+            ex, ey, ez = tri[t, i, 0] - w[0], tri[t, i, 1] - w[1], tri[t, i, 2] - w[2]
             for a in range(3):
-                V[i, a] = (w[0] - bc[0]) * bR[0, a] + (w[1] - bc[1]) * bR[1, a] + (w[2] - bc[2]) * bR[2, a]
+                V[i, a] = ex * Rl[0, a] + ey * Rl[1, a] + ez * Rl[2, a]
         if _tri_box(V, bh, E, ax):
             return True
     return False
@@ -339,11 +345,44 @@ def _sets_touch_r(GA, GC, GR, a0, a1, GB, HC, HR, b0, b1, E, E2, nA, nB, ax):
     return False
 
 
+@njit(cache=True, inline="always")
+def _to_local(F, p, out):
+    """out = F^-1 p (F rigid [4,4], p a world point [3])."""
+    dx = p[0] - F[0, 3]
+    dy = p[1] - F[1, 3]
+    dz = p[2] - F[2, 3]
+    out[0] = F[0, 0] * dx + F[1, 0] * dy + F[2, 0] * dz
+    out[1] = F[0, 1] * dx + F[1, 1] * dy + F[2, 1] * dz
+    out[2] = F[0, 2] * dx + F[1, 2] * dy + F[2, 2] * dz
+
+
+@njit(cache=True)
+def _ball_aabb(c, r, lo, hi):
+    """Ball (c, r) reaches the box [lo, hi] (padded by _AABB_PAD)?"""
+    d2 = 0.0
+    for a in range(3):
+        if c[a] < lo[a] - _AABB_PAD:
+            d2 += (lo[a] - _AABB_PAD - c[a]) ** 2
+        elif c[a] > hi[a] + _AABB_PAD:
+            d2 += (c[a] - hi[a] - _AABB_PAD) ** 2
+    return d2 <= r * r * (1.0 + 1e-9) + 1e-18
+
+
+@njit(cache=True)
+def _link_world(F, s_local, s0, ns, W):
+    """W[s0:s0+ns] = world centres of one link's spheres (all in the moving frame F)."""
+    for s in range(s0, s0 + ns):
+        _to_world(F, s_local[s], W[s])
+
+
 @njit(cache=True)
 def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, tr, tid, l_first, l_count, l_bc, l_br,
-                  l_frame, allowed, box_c, box_R, box_h, pairs, exact, out_obj, out_self, first_hit=False):
+                  l_frame, allowed, box_c, box_R, box_h, pairs, s_lo, s_hi, exact, out_obj, out_self, first_hit=False):
     """Fill out_obj [B,N] (links vs boxes where allowed [L,N]) and out_self [B] (link pairs [P,2]).
     ``exact``: confirm sphere hits on the triangles (else the sphere result is returned).
+    ``s_lo``, ``s_hi`` [S,3] (used with ``exact``; pass [0,3] arrays to skip): bounding box of each sphere's triangles in its moving
+    frame; a self-collision sphere pair (s, t) goes to the triangle phase only if ball t reaches
+    box s and ball s reaches box t (a contact point lies in a ball and a box of each link).
     ``first_hit``: only the verdict "any collision" is wanted: a configuration stops at its first
     colliding object (later objects and the self-collision phase are left False)."""
     B = frames.shape[0]
@@ -359,6 +398,7 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
     ax = np.empty(3)
     nA = np.empty(3)
     nB = np.empty(3)
+    Rl = np.empty((3, 3))
     maxt = 1
     for s in range(S):
         maxt = max(maxt, s_tcount[s])
@@ -390,9 +430,16 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
     PS = np.empty(maxs * maxs, dtype=np.int64)
     PT = np.empty(maxs * maxs, dtype=np.int64)
     PP = np.empty(maxs * maxs)
+    use_box = exact and s_lo.shape[0] == S
+    PI = np.empty((maxs, 3))  # link i's sphere centres in link j's moving frame
+    PJ = np.empty((maxs, 3))  # link j's sphere centres in link i's moving frame
+    LW = np.zeros(L, dtype=np.int64)
+    PIst = np.zeros(maxs, dtype=np.int64)  # PI[k] valid when PIst[k] == pst (filled on demand)
+    PJst = np.zeros(maxs, dtype=np.int64)
+    pst = 0
     for b in range(B):
-        for s in range(S):
-            _to_world(frames[b, s_frame[s]], s_local[s], W[s])
+        # sphere centres W are brought to the world per link when first needed (LW[l] == b + 1):
+        # most links are far from every box and every other link
         for l in range(L):
             _to_world(frames[b, l_frame[l]], l_bc[l], LB[l])
         decided = False
@@ -403,6 +450,9 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
                     continue
                 if not _sphere_box(LB[l, 0], LB[l, 1], LB[l, 2], l_br[l], box_c[n], box_R[n], box_h[n]):
                     continue
+                if LW[l] != b + 1:
+                    _link_world(frames[b, l_frame[l]], s_local, l_first[l], l_count[l], W)
+                    LW[l] = b + 1
                 # spheres of link l touching box n, deepest first (likeliest to hold a real contact)
                 nh = 0
                 for s in range(l_first[l], l_first[l] + l_count[l]):
@@ -426,7 +476,7 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
                 for i in range(nh):
                     s = hit_s[i]
                     if _sphere_tris_hit_box(frames[b, s_frame[s]], tri, tc, tr, tid, stamp, cur, s_tfirst[s], s_tcount[s],
-                                            box_c[n], box_R[n], box_h[n], V, w, E, ax):
+                                            box_c[n], box_R[n], box_h[n], V, w, E, ax, Rl):
                         hit = True
                         break
                 if hit:
@@ -447,7 +497,14 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
             rr = l_br[i] + l_br[j]
             if dx * dx + dy * dy + dz * dz > rr * rr:
                 continue
+            if LW[i] != b + 1:
+                _link_world(frames[b, l_frame[i]], s_local, l_first[i], l_count[i], W)
+                LW[i] = b + 1
+            if LW[j] != b + 1:
+                _link_world(frames[b, l_frame[j]], s_local, l_first[j], l_count[j], W)
+                LW[j] = b + 1
             # overlapping sphere pairs (a sphere of i is first tested against j's bounding sphere)
+            pst += 1  # a new link pair: PI, PJ entries are filled when first needed
             npair = 0
             for s in range(l_first[i], l_first[i] + l_count[i]):
                 dx = W[s, 0] - LB[j, 0]
@@ -463,6 +520,19 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
                     rr = s_rad[s] + s_rad[t]
                     d2 = dx * dx + dy * dy + dz * dz
                     if d2 <= rr * rr:
+                        if use_box:
+                            kt = t - l_first[j]
+                            if PJst[kt] != pst:
+                                _to_local(frames[b, l_frame[i]], W[t], PJ[kt])
+                                PJst[kt] = pst
+                            if not _ball_aabb(PJ[kt], s_rad[t], s_lo[s], s_hi[s]):
+                                continue
+                            ks = s - l_first[i]
+                            if PIst[ks] != pst:
+                                _to_local(frames[b, l_frame[j]], W[s], PI[ks])
+                                PIst[ks] = pst
+                            if not _ball_aabb(PI[ks], s_rad[s], s_lo[t], s_hi[t]):
+                                continue
                         if npair < PS.shape[0]:
                             PS[npair] = s
                             PT[npair] = t

@@ -87,6 +87,8 @@ class SphereModel:
     link_spheres: tuple[np.ndarray, ...]  # per link [k,4] in the link frame
     link_tris: tuple[tuple[np.ndarray, ...], ...]  # per link, per sphere: triangles [t,3,3] in the link frame
     pairs: np.ndarray  # [P,2] self-collision link pairs (moving relative to each other)
+    s_lo: np.ndarray  # [S,3] bounding box of each sphere's triangles, in its moving frame
+    s_hi: np.ndarray  # [S,3]
 
 
 @functools.lru_cache(maxsize=None)
@@ -174,6 +176,8 @@ def sphere_model(robot: Robot) -> SphereModel:
         link_spheres=tuple(per_link),
         link_tris=tuple(per_link_tris),
         pairs=np.array(pairs, dtype=np.int64).reshape(-1, 2),
+        s_lo=np.array([t.min(axis=(0, 1)) if len(t) else np.full(3, np.inf) for t in tris]).reshape(-1, 3),
+        s_hi=np.array([t.max(axis=(0, 1)) if len(t) else np.full(3, -np.inf) for t in tris]).reshape(-1, 3),
     )
     return model
 
@@ -271,6 +275,7 @@ class CollisionWorld:
             np.array(hl_br), np.zeros(len(hl_first), dtype=np.int64),
         )
         self._no_pairs = np.zeros((0, 2), dtype=np.int64)
+        self._no_box = np.zeros((0, 3))
 
     def _allowed_for(self, allow_touch: str | None) -> np.ndarray:
         if allow_touch is None:
@@ -293,7 +298,7 @@ class CollisionWorld:
         out_self = np.zeros(B, dtype=np.bool_)
         self._k.check_spheres(F, m.s_frame, m.s_local, m.s_rad, m.s_tfirst, m.s_tcount, m.tri, m.tc, m.tr, m.tid, m.l_first, m.l_count,
                               m.l_bc, m.l_br, m.l_frame, self._allowed_for(allow_touch), self.box_c, self.box_R,
-                              self.box_h, m.pairs, self.narrow_phase, out_obj, out_self)
+                              self.box_h, m.pairs, m.s_lo, m.s_hi, self.narrow_phase, out_obj, out_self)
         if attached is not None:
             a_obj, a_self = self._check_attached(q, F, attached)
             out_obj |= a_obj
@@ -311,7 +316,7 @@ class CollisionWorld:
         out_self = np.zeros(B, dtype=np.bool_)
         self._k.check_spheres(F, m.s_frame, m.s_local, m.s_rad, m.s_tfirst, m.s_tcount, m.tri, m.tc, m.tr, m.tid, m.l_first, m.l_count,
                               m.l_bc, m.l_br, m.l_frame, self._allowed_for(allow_touch), self.box_c, self.box_R,
-                              self.box_h, m.pairs, self.narrow_phase, out_obj, out_self, True)
+                              self.box_h, m.pairs, m.s_lo, m.s_hi, self.narrow_phase, out_obj, out_self, True)
         hit = out_obj.any(axis=1) | out_self
         if attached is not None:
             a_obj, a_self = self._check_attached(q, F, attached)
@@ -353,5 +358,5 @@ class CollisionWorld:
         tcen = trr.mean(axis=1)
         trad = np.linalg.norm(trr - tcen[:, None], axis=2).max(axis=1) + 1e-9
         self._k.check_spheres(T[:, None], sf, sl, sr, tf, tcn, trr, tcen, trad, np.arange(len(trr)), lf, lc, lbc, lbr, lfr, allowed, self.box_c, self.box_R,
-                              self.box_h, self._no_pairs, self.narrow_phase, out_obj, out_self)
+                              self.box_h, self._no_pairs, self._no_box, self._no_box, self.narrow_phase, out_obj, out_self)
         return out_obj

@@ -38,6 +38,6 @@ def near_obstacle_configurations(robot: Robot, scene: Scene, n: int, rng: np.ran
         oo = np.zeros((len(q), len(w.object_ids)), dtype=np.bool_)
         os_ = np.zeros(len(q), dtype=np.bool_)
         k.check_spheres(F, m.s_frame, m.s_local, m.s_rad + margin, m.s_tfirst, m.s_tcount, m.tri, m.tc, m.tr, m.tid, m.l_first, m.l_count,
-                        m.l_bc, m.l_br + margin, m.l_frame, w._allowed, w.box_c, w.box_R, w.box_h, m.pairs[:0], False, oo, os_)
+                        m.l_bc, m.l_br + margin, m.l_frame, w._allowed, w.box_c, w.box_R, w.box_h, m.pairs[:0], m.s_lo, m.s_hi, False, oo, os_)
         out.append(q[oo.any(axis=1)])
     return np.concatenate(out)[:n]
