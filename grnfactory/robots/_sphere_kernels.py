@@ -399,6 +399,9 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
     nA = np.empty(3)
     nB = np.empty(3)
     Rl = np.empty((3, 3))
+    box_r = np.empty(N)  # circumscribed radius of each box (+ a margin: it only rejects)
+    for n in range(N):
+        box_r[n] = np.sqrt(box_h[n, 0] ** 2 + box_h[n, 1] ** 2 + box_h[n, 2] ** 2) * (1.0 + 1e-9) + 1e-9
     maxt = 1
     for s in range(S):
         maxt = max(maxt, s_tcount[s])
@@ -447,6 +450,13 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
             hit = False
             for l in range(L):
                 if not allowed[l, n]:
+                    continue
+                # ball-ball rejection (the box's circumscribed ball) before the exact ball-box test
+                dx = LB[l, 0] - box_c[n, 0]
+                dy = LB[l, 1] - box_c[n, 1]
+                dz = LB[l, 2] - box_c[n, 2]
+                rr = l_br[l] + box_r[n]
+                if dx * dx + dy * dy + dz * dz > rr * rr:
                     continue
                 if not _sphere_box(LB[l, 0], LB[l, 1], LB[l, 2], l_br[l], box_c[n], box_R[n], box_h[n]):
                     continue
