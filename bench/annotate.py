@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from grnfactory.annotate import ObjectAnnotator, annotate_dataset, default_params, task_rng  # noqa: E402
 from grnfactory.annotate.pipeline import STAGES, _bitrrt_config  # noqa: E402
-from grnfactory.annotate.worker import c_stdout_silenced  # noqa: E402
+from grnfactory.robots.quiet import quiet_stdout  # noqa: E402
 from grnfactory.dataset.scenes_io import iter_scenes  # noqa: E402
 from grnfactory.generate.dataset import generate_dataset  # noqa: E402
 from grnfactory.planning import PlanStatus, plan  # noqa: E402
@@ -45,7 +45,7 @@ def per_core(root: Path, robot_name: str) -> dict:
     robot = get_robot(robot_name)
     params = default_params(robot_name)
     scenes = list(iter_scenes(root))
-    with c_stdout_silenced():  # warm-up: numba kernels, IK libraries
+    with quiet_stdout():  # warm-up: numba kernels, IK libraries
         ObjectAnnotator(robot, scenes[0], params).annotate(scenes[0].movable[0].id, np.random.default_rng(0))
     times, stages = [], defaultdict(float)
     feasible = 0
@@ -55,7 +55,7 @@ def per_core(root: Path, robot_name: str) -> dict:
         ann = ObjectAnnotator(robot, s, params)
         build = time.perf_counter() - t0
         for k, o in enumerate(s.movable):
-            with c_stdout_silenced():
+            with quiet_stdout():
                 a = ann.annotate(o.id, task_rng(robot_name, s.split, s.scene_id, o.id))
             times.append(a.planning_time_s + (build if k == 0 else 0.0))
             feasible += a.action_feasible
@@ -94,7 +94,7 @@ def backend_comparison(root: Path, n_queries: int, budget_s: float) -> dict:
         if not ann.home_valid():
             continue
         for o in s.movable:
-            with c_stdout_silenced():
+            with quiet_stdout():
                 for g, q in ann.pick_queries(o.id, task_rng("panda", s.split, s.scene_id, o.id)):
                     queries.append((ann, g, q))
         if len(queries) >= n_queries:

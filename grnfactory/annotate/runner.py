@@ -24,7 +24,7 @@ from typing import Any, Iterator
 
 from grnfactory import __version__
 from grnfactory.annotate.params import AnnotateParams, default_params
-from grnfactory.annotate.worker import FAULT_ENV, annotate_scene_task, c_stdout_silenced, init_worker
+from grnfactory.annotate.worker import FAULT_ENV, annotate_scene_task, init_worker
 from grnfactory.dataset import layout
 from grnfactory.dataset.labels_io import LABELS_SCHEMA_NAME, LABELS_SCHEMA_VERSION, write_label_shard
 from grnfactory.dataset.scenes_io import read_scene_shard, scene_shard_paths
@@ -32,6 +32,7 @@ from grnfactory.dataset.shards import remove_stale_temporaries, sha256_of, write
 from grnfactory.errors import DatasetError
 from grnfactory.labels import AnnotationStatus, ObjectAnnotation
 from grnfactory.parallel import single_threaded_children
+from grnfactory.robots.quiet import quiet_stdout
 from grnfactory.scene import Scene
 
 DEFAULT_SCENES_PER_SHARD = 32
@@ -193,11 +194,11 @@ def _rows_in_order(chunk: _Chunk) -> list[ObjectAnnotation]:
 
 
 def _run_inline(todo: list[_Chunk], robot_name: str, params: AnnotateParams, finish, bar) -> None:
-    with c_stdout_silenced():
+    with quiet_stdout():
         init_worker(robot_name, params, silence=False, faults=os.environ.get(FAULT_ENV, ""))
     for chunk in todo:
         for i, scene in enumerate(chunk.scenes):
-            with c_stdout_silenced():
+            with quiet_stdout():
                 rows = annotate_scene_task(scene.to_dict())
             chunk.results[i] = {a.object_id: a for a in rows}
             bar.update(len(rows))

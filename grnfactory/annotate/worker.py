@@ -7,12 +7,10 @@ seeded from (robot, split, scene_id, object_id) only, so labels do not depend on
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import os
 import signal
 import traceback
-from typing import Iterator
 
 import numpy as np
 
@@ -31,20 +29,6 @@ def task_rng(robot: str, split: str, scene_id: str, object_id: str) -> np.random
     """The generator of one annotation task, a function of its id alone (scene ids repeat across splits)."""
     digest = hashlib.sha256(f"{robot}|{split}|{scene_id}|{object_id}".encode()).digest()
     return np.random.default_rng([int.from_bytes(digest[i : i + 8], "little") for i in range(0, 32, 8)])
-
-
-@contextlib.contextmanager
-def c_stdout_silenced() -> Iterator[None]:
-    """Send file descriptor 1 to /dev/null (C-level prints of pybullet / IK libraries) meanwhile."""
-    saved = os.dup(1)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
 
 
 def init_worker(robot_name: str, params: AnnotateParams, silence: bool = True, faults: str = "") -> None:
