@@ -291,14 +291,7 @@ class CollisionWorld:
     def check(self, q: np.ndarray, attached: Attachment | None = None, allow_touch: str | None = None) -> CollisionReport:
         """Check configurations q [B,dof] (see CollisionReport)."""
         q = np.atleast_2d(np.asarray(q, dtype=np.float64))
-        F = self.robot.tree.frames(q)
-        m = self.model
-        B, N = len(q), len(self.object_ids)
-        out_obj = np.zeros((B, N), dtype=np.bool_)
-        out_self = np.zeros(B, dtype=np.bool_)
-        self._k.check_spheres(F, m.s_frame, m.s_local, m.s_rad, m.s_tfirst, m.s_tcount, m.tri, m.tc, m.tr, m.tid, m.l_first, m.l_count,
-                              m.l_bc, m.l_br, m.l_frame, self._allowed_for(allow_touch), self.box_c, self.box_R,
-                              self.box_h, m.pairs, m.s_lo, m.s_hi, self.narrow_phase, out_obj, out_self)
+        F, out_obj, out_self = self._run_kernel(q, allow_touch, first_hit=False)
         if attached is not None:
             a_obj, a_self = self._check_attached(q, F, attached)
             out_obj |= a_obj
@@ -309,19 +302,26 @@ class CollisionWorld:
         """[B] bool: ``check(q, attached, allow_touch).in_collision``, faster: a configuration stops
         at its first colliding object (same verdicts; what planners and path re-checks need)."""
         q = np.atleast_2d(np.asarray(q, dtype=np.float64))
-        F = self.robot.tree.frames(q)
-        m = self.model
-        B, N = len(q), len(self.object_ids)
-        out_obj = np.zeros((B, N), dtype=np.bool_)
-        out_self = np.zeros(B, dtype=np.bool_)
-        self._k.check_spheres(F, m.s_frame, m.s_local, m.s_rad, m.s_tfirst, m.s_tcount, m.tri, m.tc, m.tr, m.tid, m.l_first, m.l_count,
-                              m.l_bc, m.l_br, m.l_frame, self._allowed_for(allow_touch), self.box_c, self.box_R,
-                              self.box_h, m.pairs, m.s_lo, m.s_hi, self.narrow_phase, out_obj, out_self, True)
+        F, out_obj, out_self = self._run_kernel(q, allow_touch, first_hit=True)
         hit = out_obj.any(axis=1) | out_self
         if attached is not None:
             a_obj, a_self = self._check_attached(q, F, attached)
             hit |= a_obj.any(axis=1) | a_self
         return hit
+
+    def _run_kernel(self, q: np.ndarray, allow_touch: str | None, first_hit: bool
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Link frames [B,F,4,4] and the kernel's verdicts for q [B,dof]: per-object collisions
+        [B,N] and self-collision [B]. ``first_hit`` stops a configuration at its first collision
+        (the per-object row is then incomplete; only the boolean verdict is exact)."""
+        F = self.robot.tree.frames(q)
+        m = self.model
+        out_obj = np.zeros((len(q), len(self.object_ids)), dtype=np.bool_)
+        out_self = np.zeros(len(q), dtype=np.bool_)
+        self._k.check_spheres(F, m.s_frame, m.s_local, m.s_rad, m.s_tfirst, m.s_tcount, m.tri, m.tc, m.tr, m.tid, m.l_first, m.l_count,
+                              m.l_bc, m.l_br, m.l_frame, self._allowed_for(allow_touch), self.box_c, self.box_R,
+                              self.box_h, m.pairs, m.s_lo, m.s_hi, self.narrow_phase, out_obj, out_self, first_hit)
+        return F, out_obj, out_self
 
     def _check_attached(self, q: np.ndarray, F: np.ndarray, att: Attachment) -> tuple[np.ndarray, np.ndarray]:
         T = self.robot.tcp_pose(q) @ att.tcp_T_box  # [B,4,4]
