@@ -26,13 +26,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from grnfactory.annotate import ObjectAnnotator, annotate_dataset, default_params, task_rng  # noqa: E402
-from grnfactory.annotate.pipeline import STAGES, _bitrrt_config  # noqa: E402
-from grnfactory.robots.quiet import quiet_stdout  # noqa: E402
+from grnfactory.annotate.pipeline import _bitrrt_config  # noqa: E402
 from grnfactory.dataset.scenes_io import iter_scenes  # noqa: E402
 from grnfactory.generate.dataset import generate_dataset  # noqa: E402
 from grnfactory.planning import PlanStatus, plan  # noqa: E402
 from grnfactory.recipes import load_recipe  # noqa: E402
 from grnfactory.robots import get_robot  # noqa: E402
+from grnfactory.robots.quiet import quiet_stdout  # noqa: E402
 
 
 def make_scenes(recipe: str, n: int, root: Path) -> Path:
@@ -63,8 +63,13 @@ def per_core(root: Path, robot_name: str) -> dict:
                 stages[st] += v
             stages["world"] += build if k == 0 else 0.0
     wall = time.perf_counter() - t_all
-    return {"n": len(times), "median_ms": 1e3 * float(np.median(times)), "mean_ms": 1e3 * wall / len(times),
-            "stages": dict(stages), "feasible": feasible}
+    return {
+        "n": len(times),
+        "median_ms": 1e3 * float(np.median(times)),
+        "mean_ms": 1e3 * wall / len(times),
+        "stages": dict(stages),
+        "feasible": feasible,
+    }
 
 
 def speedup(root: Path, robot_name: str, tmp: Path, repeats: int = 2) -> list[tuple[int, float, float]]:
@@ -101,14 +106,24 @@ def backend_comparison(root: Path, n_queries: int, budget_s: float) -> dict:
             break
     res = {"bitrrt": [], "rrtconnect-ompl": []}
     direct = []
-    for i, (ann, g, q) in enumerate(queries):
+    for i, (ann, _g, q) in enumerate(queries):
         from grnfactory.planning.path import CountingChecker
 
         direct.append(CountingChecker(ann._valid).edge_valid(ann.home, q, params.dense_resolution))
         for backend in res:
-            r = plan(ann.home, q, ann.lower, ann.upper, ann._valid, params.plan_resolution, budget_s,
-                     np.random.default_rng(i), backend, dense_resolution=params.dense_resolution,
-                     config=_bitrrt_config(params))  # BiTRRT exactly as annotation runs it
+            r = plan(
+                ann.home,
+                q,
+                ann.lower,
+                ann.upper,
+                ann._valid,
+                params.plan_resolution,
+                budget_s,
+                np.random.default_rng(i),
+                backend,
+                dense_resolution=params.dense_resolution,
+                config=_bitrrt_config(params),
+            )  # BiTRRT exactly as annotation runs it
             res[backend].append((r.status, r.time_s))
     a = np.array([s is PlanStatus.FEASIBLE for s, _ in res["bitrrt"]])
     b = np.array([s is PlanStatus.FEASIBLE for s, _ in res["rrtconnect-ompl"]])
@@ -116,12 +131,20 @@ def backend_comparison(root: Path, n_queries: int, budget_s: float) -> dict:
     tb = np.array([t for _, t in res["rrtconnect-ompl"]])
     direct_a = np.array(direct)
     hard = ~direct_a
-    return {"n": len(queries), "agree": float(np.mean(a == b)), "feasible_bitrrt": int(a.sum()), "feasible_ompl": int(b.sum()),
-            "median_ms_bitrrt": 1e3 * float(np.median(ta)), "median_ms_ompl": 1e3 * float(np.median(tb)),
-            "total_s_bitrrt": float(ta.sum()), "total_s_ompl": float(tb.sum()), "n_hard": int(hard.sum()),
-            "hard_median_ms_bitrrt": 1e3 * float(np.median(ta[hard])) if hard.any() else float("nan"),
-            "hard_median_ms_ompl": 1e3 * float(np.median(tb[hard])) if hard.any() else float("nan"),
-            "hard_agree": float(np.mean(a[hard] == b[hard])) if hard.any() else float("nan")}
+    return {
+        "n": len(queries),
+        "agree": float(np.mean(a == b)),
+        "feasible_bitrrt": int(a.sum()),
+        "feasible_ompl": int(b.sum()),
+        "median_ms_bitrrt": 1e3 * float(np.median(ta)),
+        "median_ms_ompl": 1e3 * float(np.median(tb)),
+        "total_s_bitrrt": float(ta.sum()),
+        "total_s_ompl": float(tb.sum()),
+        "n_hard": int(hard.sum()),
+        "hard_median_ms_bitrrt": 1e3 * float(np.median(ta[hard])) if hard.any() else float("nan"),
+        "hard_median_ms_ompl": 1e3 * float(np.median(tb[hard])) if hard.any() else float("nan"),
+        "hard_agree": float(np.mean(a[hard] == b[hard])) if hard.any() else float("nan"),
+    }
 
 
 def main() -> None:
@@ -130,38 +153,58 @@ def main() -> None:
     ap.add_argument("--pr2-scenes", type=int, default=15)
     ap.add_argument("--speedup-scenes", type=int, default=24)
     ap.add_argument("--queries", type=int, default=200)
-    ap.add_argument("--budget", type=float, default=5.0, help="wall-clock budget per comparison query (s), both backends")
+    ap.add_argument(
+        "--budget", type=float, default=5.0, help="wall-clock budget per comparison query (s), both backends"
+    )
     ap.add_argument("--only-backends", action="store_true", help="run only the backend comparison")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        for recipe, robot, n in (() if a.only_backends else (("panda-3d-4", "panda", a.panda_scenes), ("pr2-3d-4", "pr2_right", a.pr2_scenes))):
+        for recipe, robot, n in (
+            ()
+            if a.only_backends
+            else (("panda-3d-4", "panda", a.panda_scenes), ("pr2-3d-4", "pr2_right", a.pr2_scenes))
+        ):
             r = per_core(make_scenes(recipe, n, tmp / "pc"), robot)
             total = sum(r["stages"].values())
-            shares = ", ".join(f"{k} {100 * v / total:.0f}%" for k, v in sorted(r["stages"].items(), key=lambda kv: -kv[1]) if v > 0)
-            print(f"{recipe} ({robot}), {r['n']} objects, 1 core: median {r['median_ms']:.0f} ms/object, "
-                  f"mean {r['mean_ms']:.0f} ms/object, {r['feasible']} feasible")
+            shares = ", ".join(
+                f"{k} {100 * v / total:.0f}%" for k, v in sorted(r["stages"].items(), key=lambda kv: -kv[1]) if v > 0
+            )
+            print(
+                f"{recipe} ({robot}), {r['n']} objects, 1 core: median {r['median_ms']:.0f} ms/object, "
+                f"mean {r['mean_ms']:.0f} ms/object, {r['feasible']} feasible"
+            )
             if recipe == "panda-3d-4":
-                print(f"  vs target 150 ms: {150 / r['median_ms']:.2f}x; vs the paper's ~600 ms: {600 / r['median_ms']:.1f}x faster")
+                print(
+                    f"  vs target 150 ms: {150 / r['median_ms']:.2f}x; vs the paper's ~600 ms: {600 / r['median_ms']:.1f}x faster"
+                )
             print(f"  time per stage: {shares}")
         if not a.only_backends:
             import os
 
             runs = speedup(make_scenes("panda-3d-4", a.speedup_scenes, tmp / "sp"), "panda", tmp)
             for w, wall, load in runs:
-                print(f"annotate_dataset panda-3d-4, {a.speedup_scenes} scenes, {w} worker(s): wall {wall:.1f} s, "
-                      f"load before {load:.1f} on {os.cpu_count()} CPUs")
+                print(
+                    f"annotate_dataset panda-3d-4, {a.speedup_scenes} scenes, {w} worker(s): wall {wall:.1f} s, "
+                    f"load before {load:.1f} on {os.cpu_count()} CPUs"
+                )
             best = {w: min(wall for ww, wall, _ in runs if ww == w) for w in (1, 2)}
             print(f"  2-worker speed-up (best wall of each): {best[1] / best[2]:.2f}x")
         c = backend_comparison(make_scenes("panda-3d-4", max(60, a.queries // 3), tmp / "bq"), a.queries, a.budget)
         faster = "BiTRRT" if c["total_s_bitrrt"] < c["total_s_ompl"] else "OMPL RRTConnect"
         ratio = max(c["total_s_bitrrt"], c["total_s_ompl"]) / max(min(c["total_s_bitrrt"], c["total_s_ompl"]), 1e-9)
-        print(f"backends on {c['n']} pick queries (budget {a.budget} s): agree on solvability {100 * c['agree']:.1f}% "
-              f"(target >= 97%); feasible BiTRRT {c['feasible_bitrrt']}, OMPL {c['feasible_ompl']}")
-        print(f"  median ms/query BiTRRT {c['median_ms_bitrrt']:.1f}, OMPL RRTConnect {c['median_ms_ompl']:.1f}; "
-              f"total {c['total_s_bitrrt']:.2f} s vs {c['total_s_ompl']:.2f} s: {faster} {ratio:.1f}x faster")
-        print(f"  {c['n_hard']} queries not solvable by the straight edge: median ms BiTRRT {c['hard_median_ms_bitrrt']:.1f}, "
-              f"OMPL {c['hard_median_ms_ompl']:.1f}, agreement {100 * c['hard_agree']:.1f}%")
+        print(
+            f"backends on {c['n']} pick queries (budget {a.budget} s): agree on solvability {100 * c['agree']:.1f}% "
+            f"(target >= 97%); feasible BiTRRT {c['feasible_bitrrt']}, OMPL {c['feasible_ompl']}"
+        )
+        print(
+            f"  median ms/query BiTRRT {c['median_ms_bitrrt']:.1f}, OMPL RRTConnect {c['median_ms_ompl']:.1f}; "
+            f"total {c['total_s_bitrrt']:.2f} s vs {c['total_s_ompl']:.2f} s: {faster} {ratio:.1f}x faster"
+        )
+        print(
+            f"  {c['n_hard']} queries not solvable by the straight edge: median ms BiTRRT {c['hard_median_ms_bitrrt']:.1f}, "
+            f"OMPL {c['hard_median_ms_ompl']:.1f}, agreement {100 * c['hard_agree']:.1f}%"
+        )
 
 
 if __name__ == "__main__":

@@ -48,11 +48,18 @@ def _pybullet_robot(name: str, tmp: Path):
     else:
         desc = pr2_description_dir()
         urdf = tmp / "pr2_abs.urdf"
-        urdf.write_text((desc / "urdf" / "pr2.urdf").read_text().replace("package://example-robot-data/robots/", str(desc.parent) + "/"))
+        urdf.write_text(
+            (desc / "urdf" / "pr2.urdf")
+            .read_text()
+            .replace("package://example-robot-data/robots/", str(desc.parent) + "/")
+        )
     with quiet_stdout():
         body = p.loadURDF(str(urdf), useFixedBase=True, physicsClientId=cid)
     robot = get_robot(name)
-    jn = [p.getJointInfo(body, i, physicsClientId=cid)[1].decode() for i in range(p.getNumJoints(body, physicsClientId=cid))]
+    jn = [
+        p.getJointInfo(body, i, physicsClientId=cid)[1].decode()
+        for i in range(p.getNumJoints(body, physicsClientId=cid))
+    ]
     idx = [jn.index(j) for j in robot.joint_names]
     for i, j in enumerate(jn):
         if j in robot.tree.frozen_values:
@@ -76,7 +83,9 @@ def bench_fk(name: str, tmp: Path) -> None:
     print(f"FK {name}: pybullet {t_pb * 1e6:8.1f} us/config ({nl} links)")
     for B in (1, 64, 1024):
         t = _timeit(lambda: robot.link_poses(q[:B]), max(1, 2000 // B)) / B
-        print(f"FK {name}: ours batch {B:5d} {t * 1e6:8.2f} us/config ({len(robot.link_names)} links)  speed-up x{t_pb / t:6.1f}")
+        print(
+            f"FK {name}: ours batch {B:5d} {t * 1e6:8.2f} us/config ({len(robot.link_names)} links)  speed-up x{t_pb / t:6.1f}"
+        )
     p.disconnect(cid)
 
 
@@ -87,8 +96,10 @@ def bench_ik(name: str, n: int) -> None:
     t = time.perf_counter()
     ks = np.array([len(solve_ik(robot, T)) for T in targets])
     dt = (time.perf_counter() - t) / n
-    print(f"IK {name}: {n} reachable targets: >=1 solution {np.mean(ks >= 1):.3f}, >=8 {np.mean(ks >= 8):.3f}, "
-          f"mean {ks.mean():.2f} solutions, {dt * 1e3:.2f} ms/target")
+    print(
+        f"IK {name}: {n} reachable targets: >=1 solution {np.mean(ks >= 1):.3f}, >=8 {np.mean(ks >= 8):.3f}, "
+        f"mean {ks.mean():.2f} solutions, {dt * 1e3:.2f} ms/target"
+    )
 
 
 def bench_collision(name: str, tmp: Path, n_exact: int) -> None:
@@ -99,17 +110,27 @@ def bench_collision(name: str, tmp: Path, n_exact: int) -> None:
     t0 = time.perf_counter()
     q = near_obstacle_configurations(robot, scene, max(1024, n_exact), rng)
     world.check(q[:1])
-    print(f"collision {name}: sphere model {len(world.model.s_rad)} spheres / {len(world.model.links)} links; "
-          f"first call (numba compile or cache load) {time.perf_counter() - t0:.2f} s")
+    print(
+        f"collision {name}: sphere model {len(world.model.s_rad)} spheres / {len(world.model.links)} links; "
+        f"first call (numba compile or cache load) {time.perf_counter() - t0:.2f} s"
+    )
     # pybullet baseline: robot + the 20 boxes as one multibody each, performCollisionDetection + contacts
     p, cid, body, idx = _pybullet_robot(name, tmp)
     c, R, h = world.box_c, world.box_R, world.box_h
     for k in range(1, len(c)):  # skip the ground base, as our checker does for the static base link
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=h[k].tolist(), physicsClientId=cid)
         yaw = float(np.arctan2(R[k, 1, 0], R[k, 0, 0]))
-        p.createMultiBody(0, col, basePosition=c[k].tolist(), baseOrientation=p.getQuaternionFromEuler([0, 0, yaw]), physicsClientId=cid)
+        p.createMultiBody(
+            0,
+            col,
+            basePosition=c[k].tolist(),
+            baseOrientation=p.getQuaternionFromEuler([0, 0, yaw]),
+            physicsClientId=cid,
+        )
 
-    def pb_one(i=[0]):
+    def pb_one(i=None):
+        if i is None:
+            i = [0]
         qq = q[i[0] % len(q)]
         i[0] += 1
         for kk, j in enumerate(idx):
@@ -122,10 +143,14 @@ def bench_collision(name: str, tmp: Path, n_exact: int) -> None:
     coarse = CollisionWorld(robot, scene, narrow_phase=False)
     coarse.check(q[:1])
     qr = robot.sample_configurations(1024, rng)  # uniform configurations: a planner's usual workload
-    for label, fn, qq in (("spheres+triangles, near-obstacle", world.check, q), ("spheres only, near-obstacle", coarse.check, q),
-                          ("spheres+triangles, uniform q", world.check, qr), ("spheres only, uniform q", coarse.check, qr),
-                          ("spheres+triangles, verdict only (collides), near-obstacle", world.collides, q),
-                          ("spheres+triangles, verdict only (collides), uniform q", world.collides, qr)):
+    for label, fn, qq in (
+        ("spheres+triangles, near-obstacle", world.check, q),
+        ("spheres only, near-obstacle", coarse.check, q),
+        ("spheres+triangles, uniform q", world.check, qr),
+        ("spheres only, uniform q", coarse.check, qr),
+        ("spheres+triangles, verdict only (collides), near-obstacle", world.collides, q),
+        ("spheres+triangles, verdict only (collides), uniform q", world.collides, qr),
+    ):
         for B in (1, 64, 1024):
             t = _timeit(lambda: fn(qq[:B]), max(1, 2000 // B)) / B
             print(f"collision {name}: ours [{label}] batch {B:5d} {t * 1e6:8.2f} us/config  speed-up x{t_pb / t:6.1f}")
@@ -142,13 +167,17 @@ def bench_collision(name: str, tmp: Path, n_exact: int) -> None:
         ff_any = int(np.sum(e.in_collision & ~f.in_collision))
         agree = float(np.mean(e.in_collision == f.in_collision))
         agree_obj = float(np.mean(e.objects == f.objects))
-        print(f"exactness {name}: {len(qe)} near-obstacle configs, exact in collision {e.in_collision.mean():.3f} "
-              f"(self {e.self_collision.mean():.3f}); false-free configs {ff_any} (objects {ff_obj}, self {ff_self}); "
-              f"agreement {100 * agree:.2f} % (per object cell {100 * agree_obj:.2f} %); FCL {te * 1e6:.0f} us/config")
+        print(
+            f"exactness {name}: {len(qe)} near-obstacle configs, exact in collision {e.in_collision.mean():.3f} "
+            f"(self {e.self_collision.mean():.3f}); false-free configs {ff_any} (objects {ff_obj}, self {ff_self}); "
+            f"agreement {100 * agree:.2f} % (per object cell {100 * agree_obj:.2f} %); FCL {te * 1e6:.0f} us/config"
+        )
         c = coarse.check(qe)
-        print(f"exactness {name} [spheres only]: false-free configs {int(np.sum(e.in_collision & ~c.in_collision))}, "
-              f"agreement {100 * np.mean(e.in_collision == c.in_collision):.2f} % "
-              f"(per object cell {100 * np.mean(e.objects == c.objects):.2f} %, self {100 * np.mean(e.self_collision == c.self_collision):.2f} %)")
+        print(
+            f"exactness {name} [spheres only]: false-free configs {int(np.sum(e.in_collision & ~c.in_collision))}, "
+            f"agreement {100 * np.mean(e.in_collision == c.in_collision):.2f} % "
+            f"(per object cell {100 * np.mean(e.objects == c.objects):.2f} %, self {100 * np.mean(e.self_collision == c.self_collision):.2f} %)"
+        )
 
 
 def main() -> None:

@@ -63,7 +63,7 @@ def batched(model: torch.nn.Module, items: list, batch: int) -> float:
     """Scenes per second, graph construction included."""
     t0 = time.perf_counter()
     for i in range(0, len(items), batch):
-        chunk = items[i:i + batch]
+        chunk = items[i : i + batch]
         store = GraphStore.from_graphs([build_graph(s) for s in chunk], "panda")
         model(store.batch(np.arange(len(chunk))))
     return len(items) / (time.perf_counter() - t0)
@@ -87,15 +87,21 @@ def main() -> None:
     g = per_scene(grn, items)
     m = per_scene(mlp, items)
     n_edges = statistics.mean(build_graph(s).n_edges for s in items[:50])
-    print(f"CPU, {args.threads} thread(s), load average {os.getloadavg()[0]:.1f}, torch {torch.__version__}; {args.scenes} scenes of 4 movable + 15 fixed objects "
-          f"(+ base), {n_edges:.1f} GRN edges per scene on average")
-    print(f"GRN per scene: {g['total']:.2f} ms  (graph {g['graph']:.2f}, IK {g['ik']:.2f}, GO {g['go']:.2f}, AGF {g['agf']:.2f})"
-          "   [paper, GPU: 5.5 ms = 3 + 0.5 + 0.5 + 1.5]")
+    print(
+        f"CPU, {args.threads} thread(s), load average {os.getloadavg()[0]:.1f}, torch {torch.__version__}; {args.scenes} scenes of 4 movable + 15 fixed objects "
+        f"(+ base), {n_edges:.1f} GRN edges per scene on average"
+    )
+    print(
+        f"GRN per scene: {g['total']:.2f} ms  (graph {g['graph']:.2f}, IK {g['ik']:.2f}, GO {g['go']:.2f}, AGF {g['agf']:.2f})"
+        "   [paper, GPU: 5.5 ms = 3 + 0.5 + 0.5 + 1.5]"
+    )
     print(f"MLP per scene: {m['total']:.2f} ms (graph construction included)   [paper: 0.6 ms]")
     print(f"GRN / MLP per-scene time ratio: {g['total'] / m['total']:.1f}x")
     sps = batched(grn, big, args.batch)
-    print(f"GRN batched ({args.batch} scenes/batch, graph construction included): {sps:.0f} scenes/s = "
-          f"{1000 / sps:.3f} ms/scene, {g['total'] * sps / 1000:.1f}x the one-at-a-time throughput")
+    print(
+        f"GRN batched ({args.batch} scenes/batch, graph construction included): {sps:.0f} scenes/s = "
+        f"{1000 / sps:.3f} ms/scene, {g['total'] * sps / 1000:.1f}x the one-at-a-time throughput"
+    )
 
 
 if __name__ == "__main__":

@@ -59,7 +59,9 @@ def main() -> None:
         f = sum(a.type_labels(g).feasible for a in rows)
         c = causes[g]
         tot = sum(c.values())
-        print(f"        {g:<6} {f:>9} {n - f:>11}   " + ", ".join(f"{k} {100 * v / tot:.0f}%" for k, v in c.most_common()))
+        print(
+            f"        {g:<6} {f:>9} {n - f:>11}   " + ", ".join(f"{k} {100 * v / tot:.0f}%" for k, v in c.most_common())
+        )
     allc = sum(causes.values(), Counter())
     tot = sum(allc.values())
     print("        all types causes: " + ", ".join(f"{k} {100 * v / tot:.1f}%" for k, v in allc.most_common()))
@@ -69,7 +71,9 @@ def main() -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.6))
-    ax[0].bar(["feasible", "infeasible", "undecided"], [feas, n - feas - und, und], color=["tab:green", "tab:red", "tab:gray"])
+    ax[0].bar(
+        ["feasible", "infeasible", "undecided"], [feas, n - feas - und, und], color=["tab:green", "tab:red", "tab:gray"]
+    )
     ax[0].set_title("(a) actions")
     fs = [sum(a.type_labels(g).feasible for a in rows) for g in GRASP_TYPES]
     ax[1].bar(GRASP_TYPES, fs, color="tab:green", label="feasible")

@@ -20,11 +20,12 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
+from toolkit_fixtures import make_dataset  # noqa: E402
+
 from grnfactory.dataset.labels_io import iter_annotations  # noqa: E402
 from grnfactory.toolkit.grn_export import export_grn  # noqa: E402
 from grnfactory.toolkit.grn_import import import_grn  # noqa: E402
 from grnfactory.toolkit.stats import dataset_stats  # noqa: E402
-from toolkit_fixtures import make_dataset  # noqa: E402
 
 
 def timed(fn) -> float:  # noqa: ANN001
@@ -40,8 +41,14 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         root = Path(d) / "p4"
         n_test = args.scenes
-        make_dataset(root, seed=0, n_scenes={"test": n_test}, shard_size=50,
-                     recipe="panda-3d-4-bench", recipe_changes={"movable": {**_movable4()}})
+        make_dataset(
+            root,
+            seed=0,
+            n_scenes={"test": n_test},
+            shard_size=50,
+            recipe="panda-3d-4-bench",
+            recipe_changes={"movable": {**_movable4()}},
+        )
         n_rows = sum(1 for _ in iter_annotations(root, "panda"))
         base = min(timed(lambda: sum(1 for _ in iter_annotations(root, "panda"))) for _ in range(3))
         st = min(timed(lambda: dataset_stats(root)) for _ in range(3))

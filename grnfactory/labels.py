@@ -55,7 +55,16 @@ OUTCOME_STAGE: dict[Outcome, tuple[int, str]] = {
 IMPORTED_PLANNER = "imported"
 
 #: Values of ``failing_stage``. ``none`` = the action is feasible; ``undecided`` = only timeouts.
-FAILING_STAGES: tuple[str, ...] = ("none", "ik", "collision", "approach", "motion_planning", "lift", "undecided", "error")
+FAILING_STAGES: tuple[str, ...] = (
+    "none",
+    "ik",
+    "collision",
+    "approach",
+    "motion_planning",
+    "lift",
+    "undecided",
+    "error",
+)
 
 
 @dataclass(frozen=True)
@@ -124,11 +133,15 @@ class GraspTypeLabels:
         with_ik = sum(self.count(o) for o in _PAST_IK)
         if self.no_ik_count > self.grasps_tried - with_ik:
             # a candidate that reached stage 3 or later (feasible included) had an IK solution
-            raise DatasetError(f"{self.grasp_type}: {with_ik} candidates passed IK but no_ik_count is {self.no_ik_count} "
-                               f"of {self.grasps_tried}")
+            raise DatasetError(
+                f"{self.grasp_type}: {with_ik} candidates passed IK but no_ik_count is {self.no_ik_count} "
+                f"of {self.grasps_tried}"
+            )
         if self.count(Outcome.NOT_PLANNED) and not (self.feasible or self.undecided):
             # not_planned only follows a feasible candidate or the timeout cap of the type
-            raise DatasetError(f"{self.grasp_type}: not_planned candidates in a type that is neither feasible nor undecided")
+            raise DatasetError(
+                f"{self.grasp_type}: not_planned candidates in a type that is neither feasible nor undecided"
+            )
         for oid, n in self.obstructors:
             if not 1 <= n <= self.grasps_tried:
                 raise DatasetError(f"{self.grasp_type}: obstructor {oid!r} count {n} out of range")
@@ -136,8 +149,14 @@ class GraspTypeLabels:
 
 #: Outcomes only a candidate with an IK solution can have (it reached stage 3 or later).
 _PAST_IK: tuple[Outcome, ...] = (
-    Outcome.ARM_COLLISION, Outcome.SELF_COLLISION, Outcome.APPROACH, Outcome.MOTION_PLANNING,
-    Outcome.PLANNER_TIMEOUT, Outcome.LIFT, Outcome.FEASIBLE, Outcome.NOT_PLANNED,
+    Outcome.ARM_COLLISION,
+    Outcome.SELF_COLLISION,
+    Outcome.APPROACH,
+    Outcome.MOTION_PLANNING,
+    Outcome.PLANNER_TIMEOUT,
+    Outcome.LIFT,
+    Outcome.FEASIBLE,
+    Outcome.NOT_PLANNED,
 )
 
 
@@ -213,8 +232,10 @@ class ObjectAnnotation:
         if self.action_feasible != (self.failing_stage == "none"):
             raise DatasetError(f"{self.scene_id}/{self.object_id}: failing_stage inconsistent with feasibility")
         if self.action_undecided != (self.failing_stage == "undecided"):
-            raise DatasetError(f"{self.scene_id}/{self.object_id}: failing_stage {self.failing_stage!r} inconsistent with "
-                               f"action_undecided={self.action_undecided}")
+            raise DatasetError(
+                f"{self.scene_id}/{self.object_id}: failing_stage {self.failing_stage!r} inconsistent with "
+                f"action_undecided={self.action_undecided}"
+            )
         if self.action_feasible and self.trajectory is None and self.planner != IMPORTED_PLANNER:
             raise DatasetError(f"{self.scene_id}/{self.object_id}: feasible without a trajectory")
 
@@ -304,4 +325,6 @@ def annotation_from_dict(d: dict[str, Any]) -> ObjectAnnotation:
             ),
         )
     except (KeyError, TypeError, ValueError) as exc:
-        raise DatasetError(f"malformed annotation record {d.get('scene_id', '?')}/{d.get('object_id', '?')}: {exc}") from None
+        raise DatasetError(
+            f"malformed annotation record {d.get('scene_id', '?')}/{d.get('object_id', '?')}: {exc}"
+        ) from None

@@ -253,7 +253,7 @@ class Recipe:
         return _to_plain(self, top=True)
 
     @staticmethod
-    def from_dict(d: dict[str, Any], source: str = "<dict>") -> "Recipe":
+    def from_dict(d: dict[str, Any], source: str = "<dict>") -> Recipe:
         return _build(Recipe, d, source, "", extra={"source": source})
 
     def split_sizes(self) -> dict[str, int]:
@@ -268,8 +268,14 @@ def _err(source: str, key: str, msg: str) -> RecipeError:
 
 
 def _type_name(v: Any) -> str:
-    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "a list",
-            dict: "a table"}.get(type(v), type(v).__name__)
+    return {
+        bool: "a boolean",
+        int: "an integer",
+        float: "a number",
+        str: "a string",
+        list: "a list",
+        dict: "a table",
+    }.get(type(v), type(v).__name__)
 
 
 def _number(v: Any, source: str, key: str) -> float:
@@ -350,7 +356,7 @@ def _convert(tp: Any, v: Any, meta: Any, source: str, key: str) -> Any:
         return {s: out[s] for s in SPLIT_NAMES if s in out}
     if dataclasses.is_dataclass(tp):
         return _build(tp, v, source, key)
-    if origin in (typing.Union, getattr(__import__("types"), "UnionType")):
+    if origin in (typing.Union, __import__("types").UnionType):
         inner = [a for a in typing.get_args(tp) if a is not type(None)][0]
         return None if v is None else _convert(inner, v, meta, source, key)
     raise TypeError(f"unsupported recipe field type {tp!r}")  # programming error, not user input
@@ -454,30 +460,46 @@ def _check_geometry(r: Recipe) -> None:
     mov = r.movable
     reach = math.sqrt(2) * (h - min(mov.length.lo, mov.width.lo) / 2)
     if mov.count > 0 and ws.movable_radius.lo > reach + 1e-9:
-        raise _err(src, "workspace.movable_radius",
-                   f"no movable box fits: radius {ws.movable_radius.lo:g} m is beyond the workspace corner "
-                   f"({reach:.3f} m for the smallest box)")
+        raise _err(
+            src,
+            "workspace.movable_radius",
+            f"no movable box fits: radius {ws.movable_radius.lo:g} m is beyond the workspace corner "
+            f"({reach:.3f} m for the smallest box)",
+        )
     if mov.count > 0 and mov.height.lo > ws.z_max:
         raise _err(src, "movable.height", f"the smallest box ({mov.height.lo:g} m) is taller than workspace.z_max")
     if r.obstacles.max > 0 and r.obstacles.height.lo > ws.z_max:
-        raise _err(src, "obstacles.height", f"the smallest obstacle ({r.obstacles.height.lo:g} m) is taller than workspace.z_max")
+        raise _err(
+            src,
+            "obstacles.height",
+            f"the smallest obstacle ({r.obstacles.height.lo:g} m) is taller than workspace.z_max",
+        )
     if r.structures.max > 0:
         for t in r.structures.types:
             fit = math.sqrt(2) * (h - _structure_min_inradius(r, t))
             if ws.structure_radius.lo > fit + 1e-9:
-                raise _err(src, "workspace.structure_radius",
-                           f"no {t} fits: radius {ws.structure_radius.lo:g} m is beyond the workspace corner "
-                           f"({fit:.3f} m for the smallest {t})")
+                raise _err(
+                    src,
+                    "workspace.structure_radius",
+                    f"no {t} fits: radius {ws.structure_radius.lo:g} m is beyond the workspace corner "
+                    f"({fit:.3f} m for the smallest {t})",
+                )
             if _structure_min_height(r, t) > ws.z_max + 1e-9:
-                raise _err(src, f"structures.{t}",
-                           f"the smallest {t} ({_structure_min_height(r, t):.3f} m) is taller than workspace.z_max")
+                raise _err(
+                    src,
+                    f"structures.{t}",
+                    f"the smallest {t} ({_structure_min_height(r, t):.3f} m) is taller than workspace.z_max",
+                )
     if r.placement.underneath > 0:
         need = mov.height.lo + r.placement.underneath_headroom
         best = max((_structure_max_clear(r, t) for t in r.structures.types), default=0.0)
         if best < need:
-            raise _err(src, "placement.underneath",
-                       f"no structure can cover a box: the largest clear height is {best:g} m, the smallest box "
-                       f"needs {need:g} m (movable.height min + placement.underneath_headroom)")
+            raise _err(
+                src,
+                "placement.underneath",
+                f"no structure can cover a box: the largest clear height is {best:g} m, the smallest box "
+                f"needs {need:g} m (movable.height min + placement.underneath_headroom)",
+            )
 
 
 def _to_plain(obj: Any, top: bool = False) -> Any:

@@ -21,9 +21,10 @@ from __future__ import annotations
 import json
 import math
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -62,7 +63,7 @@ class Pose:
     z: float
     yaw: float
 
-    def compose(self, rel: "Pose") -> "Pose":
+    def compose(self, rel: Pose) -> Pose:
         """The absolute pose of ``rel`` expressed in the frame whose absolute pose is ``self``."""
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         return Pose(
@@ -72,7 +73,7 @@ class Pose:
             yaw=self.yaw + rel.yaw,
         )
 
-    def relative(self, abs_pose: "Pose") -> "Pose":
+    def relative(self, abs_pose: Pose) -> Pose:
         """Inverse of :meth:`compose`: ``abs_pose`` expressed in the frame ``self``."""
         dx, dy = abs_pose.x - self.x, abs_pose.y - self.y
         c, s = math.cos(self.yaw), math.sin(self.yaw)
@@ -133,7 +134,7 @@ class SceneObject:
         }
 
     @staticmethod
-    def from_dict(d: dict[str, Any]) -> "SceneObject":
+    def from_dict(d: dict[str, Any]) -> SceneObject:
         try:
             return SceneObject(
                 id=str(d["id"]),
@@ -252,7 +253,7 @@ class Scene:
         }
 
     @staticmethod
-    def from_dict(d: dict[str, Any]) -> "Scene":
+    def from_dict(d: dict[str, Any]) -> Scene:
         try:
             return Scene(
                 scene_id=str(d["scene_id"]),

@@ -4,15 +4,35 @@ from __future__ import annotations
 
 from grnfactory.scene import ObjectKind, Placement, Pose, Scene, SceneObject
 
-BASE = SceneObject("base", ObjectKind.BASE, (2.4, 2.4, 0.1), Pose(0, 0, -0.05, 0), Pose(0, 0, -0.05, 0), "world", True, True)
+BASE = SceneObject(
+    "base", ObjectKind.BASE, (2.4, 2.4, 0.1), Pose(0, 0, -0.05, 0), Pose(0, 0, -0.05, 0), "world", True, True
+)
 
 
-def _box(parent: SceneObject, oid: str, kind: ObjectKind, dims, xyz, yaw: float = 0.0, support: bool = False,
-         structure: str | None = None) -> SceneObject:
+def _box(
+    parent: SceneObject,
+    oid: str,
+    kind: ObjectKind,
+    dims,
+    xyz,
+    yaw: float = 0.0,
+    support: bool = False,
+    structure: str | None = None,
+) -> SceneObject:
     abs_pose = Pose(*xyz, yaw)
     movable = kind is ObjectKind.MOVABLE
-    return SceneObject(oid, kind, tuple(dims), parent.abs_pose.relative(abs_pose), abs_pose, parent.id, not movable,
-                       support, structure, Placement.RANDOM if movable else None)
+    return SceneObject(
+        oid,
+        kind,
+        tuple(dims),
+        parent.abs_pose.relative(abs_pose),
+        abs_pose,
+        parent.id,
+        not movable,
+        support,
+        structure,
+        Placement.RANDOM if movable else None,
+    )
 
 
 def _scene(name: int, objects: list[SceneObject]) -> Scene:
@@ -23,7 +43,15 @@ def _scene(name: int, objects: list[SceneObject]) -> Scene:
 
 def counter(x: float = 0.5) -> SceneObject:
     """A 0.3 x 0.5 x 0.3 m block, top at z = 0.3."""
-    return _box(BASE, "counter0_block", ObjectKind.STRUCTURE, (0.3, 0.5, 0.3), (x, 0.0, 0.15), support=True, structure="counter0")
+    return _box(
+        BASE,
+        "counter0_block",
+        ObjectKind.STRUCTURE,
+        (0.3, 0.5, 0.3),
+        (x, 0.0, 0.15),
+        support=True,
+        structure="counter0",
+    )
 
 
 def free_object() -> Scene:
@@ -62,7 +90,16 @@ def under_shelf() -> Scene:
     return _scene(4, [BASE, c, shelf, _box(c, "object0", ObjectKind.MOVABLE, (0.05, 0.05, 0.12), (0.45, 0.0, 0.36))])
 
 
-__all__ = ["BOXED_SIDE", "OPPOSITE", "boxed_in", "free_object", "low_ceiling", "out_of_reach", "under_shelf", "walled_object"]
+__all__ = [
+    "BOXED_SIDE",
+    "OPPOSITE",
+    "boxed_in",
+    "free_object",
+    "low_ceiling",
+    "out_of_reach",
+    "under_shelf",
+    "walled_object",
+]
 
 
 def walled_object() -> Scene:

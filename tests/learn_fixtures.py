@@ -30,7 +30,9 @@ from grnfactory.scene import ObjectKind, Placement, Pose, Scene, SceneObject
 NORMALS = {"Top": (0, 0, 1), "Front": (1, 0, 0), "Rear": (-1, 0, 0), "Right": (0, -1, 0), "Left": (0, 1, 0)}
 
 
-def make_scene(rng: np.random.Generator, index: int, n_fixed: int = 4, n_movable: int = 4, split: str = "train") -> Scene:
+def make_scene(
+    rng: np.random.Generator, index: int, n_fixed: int = 4, n_movable: int = 4, split: str = "train"
+) -> Scene:
     """base, ``n_fixed`` counters/obstacles on the base, ``n_movable`` boxes on counters or the base."""
     base = Pose(0.0, 0.0, -0.05, 0.0)
     objs = [SceneObject("base", ObjectKind.BASE, (2.0, 2.0, 0.1), base, base, "world", True, True)]
@@ -42,7 +44,17 @@ def make_scene(rng: np.random.Generator, index: int, n_fixed: int = 4, n_movable
         is_counter = k % 2 == 0
         oid = f"counter{k}_top" if is_counter else f"obstacle{k}"
         kind = ObjectKind.STRUCTURE if is_counter else ObjectKind.OBSTACLE
-        o = SceneObject(oid, kind, dims, base.relative(abs_p), abs_p, "base", True, is_counter, f"counter{k}" if is_counter else None)
+        o = SceneObject(
+            oid,
+            kind,
+            dims,
+            base.relative(abs_p),
+            abs_p,
+            "base",
+            True,
+            is_counter,
+            f"counter{k}" if is_counter else None,
+        )
         objs.append(o)
         if is_counter:
             supports.append(o)
@@ -53,13 +65,30 @@ def make_scene(rng: np.random.Generator, index: int, n_fixed: int = 4, n_movable
             r, a = rng.uniform(0.3, 0.9), rng.uniform(-math.pi, math.pi)
             x, y = r * math.cos(a), r * math.sin(a)
         else:
-            loc = Pose(float(rng.uniform(-0.3, 0.3)) * sup.dimensions[0], float(rng.uniform(-0.3, 0.3)) * sup.dimensions[1], 0, 0)
+            loc = Pose(
+                float(rng.uniform(-0.3, 0.3)) * sup.dimensions[0],
+                float(rng.uniform(-0.3, 0.3)) * sup.dimensions[1],
+                0,
+                0,
+            )
             p = sup.abs_pose.compose(loc)
             x, y = p.x, p.y
         z = sup.abs_pose.z + sup.dimensions[2] / 2 + dims[2] / 2
         abs_p = Pose(x, y, z, float(rng.uniform(-math.pi, math.pi)))
-        objs.append(SceneObject(f"object{k}", ObjectKind.MOVABLE, dims, sup.abs_pose.relative(abs_p), abs_p, sup.id,
-                                False, False, None, Placement.RANDOM))
+        objs.append(
+            SceneObject(
+                f"object{k}",
+                ObjectKind.MOVABLE,
+                dims,
+                sup.abs_pose.relative(abs_p),
+                abs_p,
+                sup.id,
+                False,
+                False,
+                None,
+                Placement.RANDOM,
+            )
+        )
     return Scene(f"scene_{index}", "fixture", "panda", split, index, int(rng.integers(1 << 31)), tuple(objs))
 
 
@@ -118,8 +147,19 @@ def label_object(scene: Scene, oid: str) -> ObjectAnnotation:
         types.append(GraspTypeLabels(g, len(pts), outcomes, 0 if ik else len(pts), obstructors))
     types_t = tuple(types)
     feasible = any(t.feasible for t in types_t)
-    a = ObjectAnnotation(scene.scene_id, oid, scene.split, "panda", AnnotationStatus.OK, types_t, failing_stage_of(types_t),
-                         0.01, "fixture", 1.0, np.zeros((2, 7)) if feasible else None)
+    a = ObjectAnnotation(
+        scene.scene_id,
+        oid,
+        scene.split,
+        "panda",
+        AnnotationStatus.OK,
+        types_t,
+        failing_stage_of(types_t),
+        0.01,
+        "fixture",
+        1.0,
+        np.zeros((2, 7)) if feasible else None,
+    )
     a.validate()
     return a
 
@@ -127,7 +167,9 @@ def label_object(scene: Scene, oid: str) -> ObjectAnnotation:
 def label_scene(scene: Scene) -> list[ObjectAnnotation]:
     rows = [label_object(scene, o.id) for o in scene.movable]
     if scene.index % 11 == 5:
-        rows[0] = ObjectAnnotation(scene.scene_id, rows[0].object_id, scene.split, "panda", AnnotationStatus.ERROR, error="fixture error")
+        rows[0] = ObjectAnnotation(
+            scene.scene_id, rows[0].object_id, scene.split, "panda", AnnotationStatus.ERROR, error="fixture error"
+        )
     return rows
 
 

@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from grnfactory.errors import DatasetError
-from grnfactory.labels import GRASP_TYPES, AnnotationStatus, GraspTypeLabels, ObjectAnnotation, Outcome, failing_stage_of
+from grnfactory.labels import (
+    GRASP_TYPES,
+    AnnotationStatus,
+    GraspTypeLabels,
+    ObjectAnnotation,
+    Outcome,
+    failing_stage_of,
+)
 
 
 def T(g: str, **outcomes: int) -> GraspTypeLabels:
@@ -22,15 +29,26 @@ def types(*per_type: dict[str, int]) -> tuple[GraspTypeLabels, ...]:
 
 def row(ts: tuple[GraspTypeLabels, ...], stage: str | None = None) -> ObjectAnnotation:
     feasible = any(t.feasible for t in ts)
-    return ObjectAnnotation("s", "object0", "train", "panda", AnnotationStatus.OK, ts,
-                            failing_stage=failing_stage_of(ts) if stage is None else stage,
-                            trajectory=np.zeros((2, 7)) if feasible else None)
+    return ObjectAnnotation(
+        "s",
+        "object0",
+        "train",
+        "panda",
+        AnnotationStatus.OK,
+        ts,
+        failing_stage=failing_stage_of(ts) if stage is None else stage,
+        trajectory=np.zeros((2, 7)) if feasible else None,
+    )
 
 
-LIFT_AND_TIMEOUT = types({"lift": 2, "no_ik": 1}, {"planner_timeout": 1}, {"no_ik": 3}, {"eef_obstructed": 2}, {"no_ik": 1})
+LIFT_AND_TIMEOUT = types(
+    {"lift": 2, "no_ik": 1}, {"planner_timeout": 1}, {"no_ik": 3}, {"eef_obstructed": 2}, {"no_ik": 1}
+)
 LIFT_AND_CAPPED = types({"lift": 1}, {"planner_timeout": 2, "not_planned": 4}, {"no_ik": 3}, {"no_ik": 1}, {"no_ik": 1})
 DECIDED = types({"lift": 1, "motion_planning": 1}, {"approach": 2}, {"no_ik": 3}, {"arm_collision": 1}, {"no_ik": 1})
-FEASIBLE_AND_TIMEOUT = types({"feasible": 1, "not_planned": 3}, {"planner_timeout": 1}, {"lift": 1}, {"no_ik": 1}, {"no_ik": 1})
+FEASIBLE_AND_TIMEOUT = types(
+    {"feasible": 1, "not_planned": 3}, {"planner_timeout": 1}, {"lift": 1}, {"no_ik": 1}, {"no_ik": 1}
+)
 
 
 def test_a_timeout_beats_a_decided_lift():
@@ -44,8 +62,15 @@ def test_a_timeout_beats_a_decided_lift():
 
 def test_decided_actions_take_the_furthest_stage_and_feasible_wins():
     assert failing_stage_of(DECIDED) == "lift"
-    assert failing_stage_of(types({"no_ik": 2}, {"approach": 1}, {"arm_collision": 1}, {"no_ik": 1}, {"eef_obstructed": 1})) == "approach"
-    assert failing_stage_of(types({"no_ik": 2}, {"eef_obstructed": 1}, {"no_ik": 1}, {"no_ik": 1}, {"no_ik": 1})) == "ik"
+    assert (
+        failing_stage_of(
+            types({"no_ik": 2}, {"approach": 1}, {"arm_collision": 1}, {"no_ik": 1}, {"eef_obstructed": 1})
+        )
+        == "approach"
+    )
+    assert (
+        failing_stage_of(types({"no_ik": 2}, {"eef_obstructed": 1}, {"no_ik": 1}, {"no_ik": 1}, {"no_ik": 1})) == "ik"
+    )
     assert failing_stage_of(FEASIBLE_AND_TIMEOUT) == "none"
     row(DECIDED).validate()
     r = row(FEASIBLE_AND_TIMEOUT)
@@ -53,7 +78,9 @@ def test_decided_actions_take_the_furthest_stage_and_feasible_wins():
     assert not r.action_undecided
 
 
-@pytest.mark.parametrize("ts,stage", [(LIFT_AND_TIMEOUT, "lift"), (LIFT_AND_CAPPED, "motion_planning"), (DECIDED, "undecided")])
+@pytest.mark.parametrize(
+    "ts,stage", [(LIFT_AND_TIMEOUT, "lift"), (LIFT_AND_CAPPED, "motion_planning"), (DECIDED, "undecided")]
+)
 def test_validate_rejects_inconsistent_undecided_rows(ts, stage):
     with pytest.raises(DatasetError, match="inconsistent with action_undecided"):
         row(ts, stage).validate()
@@ -81,7 +108,9 @@ def test_a_planner_error_is_undecided_and_named_in_the_row(monkeypatch):
 
     monkeypatch.setattr(pipeline, "plan", erring_plan)
     robot, scene = get_robot("panda"), S.free_object()
-    a = ObjectAnnotator(robot, scene, default_params("panda")).annotate("object0", task_rng("panda", "test", scene.scene_id, "object0"))
+    a = ObjectAnnotator(robot, scene, default_params("panda")).annotate(
+        "object0", task_rng("panda", "test", scene.scene_id, "object0")
+    )
     a.validate()
     assert a.status is AnnotationStatus.OK and not a.action_feasible and a.failing_stage == "undecided"
     assert sum(t.count(Outcome.PLANNER_TIMEOUT) for t in a.types) >= 1

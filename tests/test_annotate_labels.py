@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
+import _annot_scenes as S
 import numpy as np
 import pytest
-
-
-import _annot_scenes as S
 
 from grnfactory.annotate import ObjectAnnotator, default_params, task_rng
 from grnfactory.annotate.motion import pose_error
@@ -23,7 +21,9 @@ def panda():
 
 def annotate(robot, scene, params=None):
     params = params or default_params(robot.name)
-    a = ObjectAnnotator(robot, scene, params).annotate("object0", task_rng(robot.name, scene.split, scene.scene_id, "object0"))
+    a = ObjectAnnotator(robot, scene, params).annotate(
+        "object0", task_rng(robot.name, scene.split, scene.scene_id, "object0")
+    )
     a.validate()
     return a
 
@@ -46,7 +46,9 @@ def test_free_object_is_feasible_with_a_valid_trajectory(panda):
     assert np.all(traj >= panda.lower - 1e-9) and np.all(traj <= panda.upper + 1e-9)
     grasp = sample_grasps(scene.get("object0"), panda)[a.trajectory_grasp_type].poses[a.trajectory_grasp_index]
     err = pose_error(grasp[None], panda.tcp_pose(traj))
-    at = np.flatnonzero((np.linalg.norm(err[:, :3], axis=1) <= 1e-3) & (np.linalg.norm(err[:, 3:], axis=1) <= np.radians(0.5)))
+    at = np.flatnonzero(
+        (np.linalg.norm(err[:, :3], axis=1) <= 1e-3) & (np.linalg.norm(err[:, 3:], axis=1) <= np.radians(0.5))
+    )
     assert len(at) >= 1
     # the EXACT mesh checker at 5 mm-rad steps: beyond the standoff nothing may touch anything;
     # along the whole trajectory (approach and lift included) nothing but the target is ever touched
@@ -166,8 +168,15 @@ def test_planner_timeouts_are_undecided_never_infeasible(panda, tmp_path):
 # --- stages 3, 4 and 6 on a low ceiling -------------------------------------------------------
 
 ORDER = ["eef_obstructed", "no_ik", "arm_collision", "approach", "motion_planning", "lift"]  # labels.md stages
-STAGE_NAME = {"eef_obstructed": "collision", "no_ik": "ik", "arm_collision": "collision", "self_collision": "collision",
-              "approach": "approach", "motion_planning": "motion_planning", "lift": "lift"}
+STAGE_NAME = {
+    "eef_obstructed": "collision",
+    "no_ik": "ik",
+    "arm_collision": "collision",
+    "self_collision": "collision",
+    "approach": "approach",
+    "motion_planning": "motion_planning",
+    "lift": "lift",
+}
 
 
 def candidates(robot, scene):
@@ -196,8 +205,12 @@ def test_lift_under_a_low_ceiling_and_the_furthest_stage_rule(panda):
     # independent: the object raised by lift_height overlaps the board, so no lift can be free
     obj, board = scene.get("object0"), scene.get("obstacle0")
     up = np.array([obj.abs_pose.x, obj.abs_pose.y, obj.abs_pose.z + default_params("panda").lift_height])
-    assert _boxes_overlap(up, np.array(obj.dimensions) / 2, [board.abs_pose.x, board.abs_pose.y, board.abs_pose.z],
-                          np.array(board.dimensions) / 2)
+    assert _boxes_overlap(
+        up,
+        np.array(obj.dimensions) / 2,
+        [board.abs_pose.x, board.abs_pose.y, board.abs_pose.z],
+        np.array(board.dimensions) / 2,
+    )
 
 
 def test_approach_outcome_when_the_arm_but_not_the_hand_hits_the_ceiling(panda):
@@ -222,8 +235,17 @@ def test_approach_outcome_when_the_arm_but_not_the_hand_hits_the_ceiling(panda):
         # to the pre-grasp pose or collides on the way (exact checker, 5 mm-rad steps)
         free = ~exact.check(c.solutions, allow_touch="object0").in_collision
         assert free.any()
-        lines, ok = follow_line(panda.tcp_pose, c.solutions[free], c.pregrasp[:3, 3] - c.pose[:3, 3], panda.lower,
-                                panda.upper, p.cartesian_step, p.line_pos_tol, p.line_rot_tol, corrections=p.line_corrections)
+        lines, ok = follow_line(
+            panda.tcp_pose,
+            c.solutions[free],
+            c.pregrasp[:3, 3] - c.pose[:3, 3],
+            panda.lower,
+            panda.upper,
+            p.cartesian_step,
+            p.line_pos_tol,
+            p.line_rot_tol,
+            corrections=p.line_corrections,
+        )
         for line, followable in zip(lines, ok):
             if followable:
                 assert exact.check(densify(line, 0.005), allow_touch="object0").in_collision.any()

@@ -80,8 +80,9 @@ def test_follow_line_output_is_clipped_into_the_limits_the_planner_uses():
     upper[0] = Q_READY[0]  # joint 0 starts on its upper limit
     q0 = Q_READY.copy()
     q0[0] += 0.5 * JOINT_LIMIT_TOL
-    path, ok = follow_line(tcp, q0[None], np.array([0.0, 0.0, 0.02]), LOWER, upper, step=0.01, pos_tol=0.003,
-                           rot_tol=0.02)
+    path, ok = follow_line(
+        tcp, q0[None], np.array([0.0, 0.0, 0.02]), LOWER, upper, step=0.01, pos_tol=0.003, rot_tol=0.02
+    )
     assert np.all(path >= LOWER) and np.all(path <= upper)
     goal = path[0, 0]
     r = plan(Q_READY - 0.1, goal, LOWER, upper, lambda q: np.ones(len(q), bool), 0.05, 1.0, np.random.default_rng(0))

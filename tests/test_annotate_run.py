@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-
 from grnfactory.cli import main
 from grnfactory.dataset import layout
 from grnfactory.dataset.labels_io import LABELS_SCHEMA, iter_annotations, read_label_shard, write_label_shard
@@ -81,7 +80,9 @@ def test_annotate_rejects_a_directory_without_scenes(tmp_path):
 
 def test_reference_rows_are_complete_and_valid(reference):
     rows = list(iter_annotations(reference, "panda"))
-    assert [(a.scene_id, a.object_id) for a in rows] == [(f"scene_{i}", f"object{k}") for i in range(N_SCENES) for k in range(2)]
+    assert [(a.scene_id, a.object_id) for a in rows] == [
+        (f"scene_{i}", f"object{k}") for i in range(N_SCENES) for k in range(2)
+    ]
     assert all(a.status is AnnotationStatus.OK for a in rows)
     m = json.loads(layout.labels_manifest_path(reference, "panda").read_text())
     assert m["complete"] and m["objects"] == 2 * N_SCENES and m["errors"] == 0
@@ -108,7 +109,9 @@ def test_a_smaller_limit_never_throws_away_finished_labels(scenes, reference, tm
     # whole shards beyond the limit (one scene per shard) are kept, files and manifest entries
     root = copy_scenes(reference, tmp_path / "lim1")
     before = {p.name: p.read_bytes() for p in layout.labels_dir(root, "panda").glob("*.parquet")}
-    r = run("annotate", str(root), "--robot", "panda", "--workers", "0", "--scenes-per-shard", "1", "--limit", "2", "-q")
+    r = run(
+        "annotate", str(root), "--robot", "panda", "--workers", "0", "--scenes-per-shard", "1", "--limit", "2", "-q"
+    )
     assert r.exit_code == 0, r.output
     assert {p.name: p.read_bytes() for p in layout.labels_dir(root, "panda").glob("*.parquet")} == before
     assert labels(root) == labels(reference)
@@ -118,7 +121,9 @@ def test_a_smaller_limit_never_throws_away_finished_labels(scenes, reference, tm
     r = run("annotate", str(root), "--robot", "panda", "--workers", "0", "--scenes-per-shard", "4", "-q")
     assert r.exit_code == 0, r.output
     full = labels(root)
-    r = run("annotate", str(root), "--robot", "panda", "--workers", "0", "--scenes-per-shard", "4", "--limit", "2", "-q")
+    r = run(
+        "annotate", str(root), "--robot", "panda", "--workers", "0", "--scenes-per-shard", "4", "--limit", "2", "-q"
+    )
     assert r.exit_code == 0, r.output
     assert labels(root) == full and len(full) == 2 * N_SCENES
 
@@ -131,9 +136,29 @@ def test_different_parameters_are_refused(reference):
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
 def test_resume_after_a_kill_gives_exactly_the_uninterrupted_rows(scenes, reference, tmp_path, sig):
     root = copy_scenes(scenes, tmp_path / "killed")
-    cmd = [sys.executable, "-m", "grnfactory", "annotate", str(root), "--robot", "panda", "--workers", "1",
-           "--scenes-per-shard", "1", "-q"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True, preexec_fn=_default_sigint, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cmd = [
+        sys.executable,
+        "-m",
+        "grnfactory",
+        "annotate",
+        str(root),
+        "--robot",
+        "panda",
+        "--workers",
+        "1",
+        "--scenes-per-shard",
+        "1",
+        "-q",
+    ]
+    proc = subprocess.Popen(
+        cmd,
+        cwd=ROOT,
+        start_new_session=True,
+        preexec_fn=_default_sigint,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     manifest = layout.labels_manifest_path(root, "panda")
     deadline = time.time() + 120
     while time.time() < deadline and proc.poll() is None:
@@ -145,7 +170,10 @@ def test_resume_after_a_kill_gives_exactly_the_uninterrupted_rows(scenes, refere
     _, err = proc.communicate(timeout=60)
     if sig == signal.SIGINT:
         assert proc.returncode == 1
-        assert err.strip().splitlines()[-1] == "Error: interrupted; finished shards are kept, rerun the same command to resume"
+        assert (
+            err.strip().splitlines()[-1]
+            == "Error: interrupted; finished shards are kept, rerun the same command to resume"
+        )
     m = json.loads(manifest.read_text())
     assert 1 <= len(m["shards"]) < N_SCENES and not m["complete"]
     r = run("annotate", str(root), "--robot", "panda", "--workers", "1", "--scenes-per-shard", "1", "-q")
@@ -158,10 +186,31 @@ def test_cli_stdout_carries_only_its_own_lines(scenes, tmp_path):
     # C-level prints of IK / collision / OMPL libraries in workers and in-process must not leak.
     root = copy_scenes(scenes, tmp_path / "quiet")
     for workers, planner in (("1", "bitrrt"), ("0", "rrtconnect-ompl")):
-        out = subprocess.run([sys.executable, "-m", "grnfactory", "annotate", str(root), "--robot", "panda", "--workers",
-                              workers, "--planner", planner, "--limit", "1", "-q"], cwd=ROOT, capture_output=True, text=True)
+        out = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "grnfactory",
+                "annotate",
+                str(root),
+                "--robot",
+                "panda",
+                "--workers",
+                workers,
+                "--planner",
+                planner,
+                "--limit",
+                "1",
+                "-q",
+            ],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+        )
         assert out.returncode == 0, out.stderr
-        assert out.stdout.splitlines() == [f"annotated 2 objects for panda into {root / 'labels' / 'panda'} (1 shards, 0 error rows)"]
+        assert out.stdout.splitlines() == [
+            f"annotated 2 objects for panda into {root / 'labels' / 'panda'} (1 shards, 0 error rows)"
+        ]
         assert out.stderr == ""
         shutil.rmtree(root / "labels")
 
@@ -176,7 +225,9 @@ def test_raising_and_crashing_objects_become_error_rows(scenes, reference, tmp_p
     ref = {(d["scene_id"], d["object_id"]): d for d in labels(reference)}
     assert got.keys() == ref.keys()
     raised, crashed = got.pop(("scene_1", "object0")), got.pop(("scene_2", "object1"))
-    assert raised["status"] == "error" and raised["error"].startswith("RuntimeError: injected fault for scene_1/object0")
+    assert raised["status"] == "error" and raised["error"].startswith(
+        "RuntimeError: injected fault for scene_1/object0"
+    )
     assert crashed["status"] == "error" and crashed["error"] == "worker process crashed"
     assert all(got[k] == ref[k] for k in got)  # everything else, including scene_2/object0, unaffected
 
@@ -223,7 +274,7 @@ def test_verify_accepts_the_labels_and_reports_a_tampered_one(reference, tmp_pat
     assert found, "the reference labels should hold a type with stage-1 failures that had IK"
     i, j, ceiling = found
     a, t = rows[i], rows[i].types[j]
-    rows[i] = replace(a, types=a.types[:j] + (replace(t, no_ik_count=ceiling),) + a.types[j + 1:])
+    rows[i] = replace(a, types=a.types[:j] + (replace(t, no_ik_count=ceiling),) + a.types[j + 1 :])
     write_label_shard(shard, rows)
     r = CliRunner().invoke(main, ["verify", str(root), "--robot", "panda", "-q"])
     assert r.exit_code == 1

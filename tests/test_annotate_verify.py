@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import _annot_scenes as S
 import numpy as np
 import pytest
-
-import _annot_scenes as S
 
 from grnfactory.annotate import ObjectAnnotator, default_params, task_rng
 from grnfactory.annotate.verify import LabelVerifier, dls_ik, exhaustive_ik_solved
@@ -21,7 +20,8 @@ def panda():
 
 def annotate(robot, scene):
     a = ObjectAnnotator(robot, scene, default_params(robot.name)).annotate(
-        "object0", task_rng(robot.name, scene.split, scene.scene_id, "object0"))
+        "object0", task_rng(robot.name, scene.split, scene.scene_id, "object0")
+    )
     a.validate()
     return a
 

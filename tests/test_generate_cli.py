@@ -48,7 +48,9 @@ def test_same_output_for_workers_0_1_2_and_manifest(tmp_path):
     m = manifests[0]
     assert manifest_schema_problems(m) == []
     assert m["counts"]["per_split"] == {"train": 6, "val": 6, "test": 6} and m["counts"]["shards"] == 9
-    assert [e["file"] for e in m["splits"]["val"]["shards"]] == [f"scenes/val/scenes-val-0000{i}.parquet" for i in range(3)]
+    assert [e["file"] for e in m["splits"]["val"]["shards"]] == [
+        f"scenes/val/scenes-val-0000{i}.parquet" for i in range(3)
+    ]
     recipe = load_recipe("demo")
     assert list(iter_scenes(outs[2], "val")) == [generate_scene(recipe, "val", i) for i in range(6)]
 
@@ -78,10 +80,23 @@ def test_resume_after_simulated_interruption(tmp_path):
 @pytest.mark.parametrize("sig,workers", [(signal.SIGKILL, "0"), (signal.SIGINT, "2")])
 def test_resume_after_kill_or_interrupt(tmp_path, sig, workers):
     ref, out = tmp_path / "ref", tmp_path / "out"
-    args = ["--recipe", "panda-3d-4", "--split", "test", "--scenes", "1500", "--shard-size", "25", "--quiet",
-            "--workers", workers]
+    args = [
+        "--recipe",
+        "panda-3d-4",
+        "--split",
+        "test",
+        "--scenes",
+        "1500",
+        "--shard-size",
+        "25",
+        "--quiet",
+        "--workers",
+        workers,
+    ]
     cmd = [sys.executable, "-m", "grnfactory", "generate", "--out", str(out), *args]
-    proc = subprocess.Popen(cmd, cwd=ROOT, preexec_fn=_default_sigint, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, preexec_fn=_default_sigint, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     shard_dir = out / "scenes" / "test"
     deadline = time.time() + 60
     while time.time() < deadline and len(list(shard_dir.glob("*.parquet"))) < 3:
@@ -92,8 +107,12 @@ def test_resume_after_kill_or_interrupt(tmp_path, sig, workers):
     assert not (out / "manifest.json").exists(), "killed before the end"
     assert 3 <= n_before < 60
     assert subprocess.run(cmd, cwd=ROOT, capture_output=True).returncode == 0
-    assert subprocess.run([sys.executable, "-m", "grnfactory", "generate", "--out", str(ref), *args],
-                          cwd=ROOT, capture_output=True).returncode == 0
+    assert (
+        subprocess.run(
+            [sys.executable, "-m", "grnfactory", "generate", "--out", str(ref), *args], cwd=ROOT, capture_output=True
+        ).returncode
+        == 0
+    )
     assert _shards(out) == _shards(ref)
     ids = [s.scene_id for s in iter_scenes(out)]
     assert ids == [f"scene_{i}" for i in range(1500)]
@@ -105,8 +124,10 @@ def test_rerun_with_other_seed_or_recipe_is_refused(tmp_path):
     before = _shards(out)
     res = CliRunner().invoke(main, ["generate", "--recipe", "demo", "--out", str(out), "--scenes", "2", "--seed", "9"])
     assert res.exit_code == 1
-    assert res.output == (f"Error: {out}: already holds a dataset generated with a different seed, splits "
-                          "(see generate.json); refusing to mix or overwrite it: use another --out directory\n")
+    assert res.output == (
+        f"Error: {out}: already holds a dataset generated with a different seed, splits "
+        "(see generate.json); refusing to mix or overwrite it: use another --out directory\n"
+    )
     res = CliRunner().invoke(main, ["generate", "--recipe", "panda-3d-4", "--out", str(out), "--scenes", "2"])
     assert res.exit_code == 1 and "different recipe" in res.output
     assert _shards(out) == before
@@ -144,10 +165,12 @@ def test_show_writes_a_png(tmp_path):
 
 
 def test_help_imports_no_heavy_backend():
-    code = ("import sys; from click.testing import CliRunner; from grnfactory.cli import main; "
-            "r = CliRunner().invoke(main, ['generate', '--help']); assert r.exit_code == 0; "
-            "import grnfactory.generate, grnfactory.recipes; "
-            "print(sorted(m for m in ('fcl', 'pybullet', 'ompl', 'torch') if m in sys.modules))")
+    code = (
+        "import sys; from click.testing import CliRunner; from grnfactory.cli import main; "
+        "r = CliRunner().invoke(main, ['generate', '--help']); assert r.exit_code == 0; "
+        "import grnfactory.generate, grnfactory.recipes; "
+        "print(sorted(m for m in ('fcl', 'pybullet', 'ompl', 'torch') if m in sys.modules))"
+    )
     res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert res.stdout.strip() == "[]", res.stderr
 

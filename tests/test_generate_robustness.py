@@ -13,8 +13,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def _gen(out: Path, *extra: str):
-    return CliRunner().invoke(main, ["generate", "--recipe", "demo", "--out", str(out), "--quiet",
-                                     "--scenes", "2", "--split", "val", *extra])
+    return CliRunner().invoke(
+        main, ["generate", "--recipe", "demo", "--out", str(out), "--quiet", "--scenes", "2", "--split", "val", *extra]
+    )
 
 
 def test_corrupt_run_specification_on_rerun_is_a_one_line_error(tmp_path):
@@ -24,13 +25,17 @@ def test_corrupt_run_specification_on_rerun_is_a_one_line_error(tmp_path):
     (out / "generate.json").write_text('{"recipe": ')
     res = _gen(out)
     assert res.exit_code == 1
-    assert res.output == (f"Error: {out / 'generate.json'}: corrupt run specification (not valid JSON); "
-                          "refusing to resume: use another --out directory\n")
+    assert res.output == (
+        f"Error: {out / 'generate.json'}: corrupt run specification (not valid JSON); "
+        "refusing to resume: use another --out directory\n"
+    )
     (out / "generate.json").write_bytes(b"\xff\xfe[]")
     assert _gen(out).output.startswith(f"Error: {out / 'generate.json'}: corrupt run specification (not valid JSON)")
     (out / "generate.json").write_text("[1, 2]")
-    assert _gen(out).output == (f"Error: {out / 'generate.json'}: corrupt run specification (not a JSON object); "
-                                "refusing to resume: use another --out directory\n")
+    assert _gen(out).output == (
+        f"Error: {out / 'generate.json'}: corrupt run specification (not a JSON object); "
+        "refusing to resume: use another --out directory\n"
+    )
     assert sorted(p.read_bytes() for p in (out / "scenes").rglob("*.parquet")) == shards  # nothing lost
 
 
@@ -48,9 +53,11 @@ def test_resume_refuses_shards_of_another_version_or_code(tmp_path, key, value):
     res = _gen(out)
     assert res.exit_code == 1
     old = value if key == "grnfactory_version" else __version__
-    assert res.output == (f"Error: {out}: already holds a dataset generated with a different {key} (written by "
-                          f"grnfactory {old}, this is {__version__}) (see generate.json); refusing to mix or "
-                          "overwrite it: use another --out directory\n")
+    assert res.output == (
+        f"Error: {out}: already holds a dataset generated with a different {key} (written by "
+        f"grnfactory {old}, this is {__version__}) (see generate.json); refusing to mix or "
+        "overwrite it: use another --out directory\n"
+    )
 
 
 def test_recipe_hash_is_part_of_the_specification(tmp_path):
@@ -68,8 +75,11 @@ def test_rerun_cleans_only_its_own_temporaries(tmp_path):
     out = tmp_path / "d"
     assert _gen(out).exit_code == 0
     mine = [out / "scenes/val/scenes-val-00000.parquet.tmp-4242", out / "manifest.json.tmp-4242"]
-    theirs = [out / "labels/panda/labels-val-00000.parquet.tmp-4242", out / "labels/panda/manifest.json.tmp-4242",
-              out / "other/notes.tmp-1"]
+    theirs = [
+        out / "labels/panda/labels-val-00000.parquet.tmp-4242",
+        out / "labels/panda/manifest.json.tmp-4242",
+        out / "other/notes.tmp-1",
+    ]
     for p in mine + theirs:
         p.parent.mkdir(parents=True, exist_ok=True)
         p.write_bytes(b"half")
@@ -89,8 +99,9 @@ def test_out_under_a_file_and_unreadable_manifest_are_one_line_errors(tmp_path):
     (out / "manifest.json").write_bytes(b'{"schema": "\xff"}')
     res = CliRunner().invoke(main, ["validate", "--quiet", str(out)])
     assert res.exit_code == 1
-    assert res.output == (f"{out / 'manifest.json'}: not valid JSON (not UTF-8 text at byte 12)\n"
-                          f"Error: {out}: 1 problem(s)\n")
+    assert res.output == (
+        f"{out / 'manifest.json'}: not valid JSON (not UTF-8 text at byte 12)\nError: {out}: 1 problem(s)\n"
+    )
 
 
 def test_show_unwritable_output_is_a_one_line_error(tmp_path):
@@ -105,7 +116,7 @@ def test_show_unwritable_output_is_a_one_line_error(tmp_path):
 
 
 def _rgb(h: str) -> tuple[float, float, float]:
-    return tuple(int(h[i:i + 2], 16) / 255 for i in (1, 3, 5))
+    return tuple(int(h[i : i + 2], 16) / 255 for i in (1, 3, 5))
 
 
 def test_movable_palette_has_no_grey_or_brown():
@@ -138,8 +149,9 @@ def test_show_draws_movable_boxes_in_palette_colours(tmp_path, monkeypatch):
 
     monkeypatch.setattr(art3d.Poly3DCollection, "__init__", spy)
     out = tmp_path / "d"
-    res = CliRunner().invoke(main, ["generate", "--recipe", "panda-3d-4", "--out", str(out), "--quiet",
-                                    "--scenes", "1", "--split", "test"])
+    res = CliRunner().invoke(
+        main, ["generate", "--recipe", "panda-3d-4", "--out", str(out), "--quiet", "--scenes", "1", "--split", "test"]
+    )
     assert res.exit_code == 0
     res = CliRunner().invoke(main, ["show", str(out), "--scene", "scene_0", "--out", str(tmp_path / "s.png")])
     assert res.exit_code == 0, res.output

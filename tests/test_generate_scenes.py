@@ -55,8 +55,12 @@ def test_invariants_over_many_seeds(name):
 
 
 def _sat_pairs(centres, half, yaws) -> set[tuple[int, int]]:
-    return {(i, j) for i in range(len(centres)) for j in range(i + 1, len(centres))
-            if _sat_overlap(centres[i], half[i], yaws[i], centres[j], half[j], yaws[j])}
+    return {
+        (i, j)
+        for i in range(len(centres))
+        for j in range(i + 1, len(centres))
+        if _sat_overlap(centres[i], half[i], yaws[i], centres[j], half[j], yaws[j])
+    }
 
 
 @pytest.mark.parametrize("name", ["panda-3d-4", "panda-tabletop-4", "pr2-3d-4", "panda-3d-20"])
@@ -94,8 +98,9 @@ def test_validation_catches_broken_scenes():
     s = generate_scene(r, "test", 0)
     o = s.movable[0]
     sunk = replace(o, pose=replace(o.pose, z=o.pose.z - 0.01), abs_pose=replace(o.abs_pose, z=o.abs_pose.z - 0.01))
-    broken = Scene(s.scene_id, s.recipe, s.robot, s.split, s.index, s.seed,
-                   tuple(sunk if x.id == o.id else x for x in s.objects))
+    broken = Scene(
+        s.scene_id, s.recipe, s.robot, s.split, s.index, s.seed, tuple(sunk if x.id == o.id else x for x in s.objects)
+    )
     problems = scene_problems(broken, r)
     assert f"test/scene_0: {o.id} does not rest on its support {o.frame_id}" in problems
     assert any(p.endswith(f"and {o.id} interpenetrate") or f": {o.id} and " in p for p in problems)
@@ -104,8 +109,12 @@ def test_validation_catches_broken_scenes():
 def _rect_corners(o) -> np.ndarray:
     p, (l, w, _) = o.abs_pose, o.dimensions
     c, sn = math.cos(p.yaw), math.sin(p.yaw)
-    return np.array([[p.x + c * a * l / 2 - sn * b * w / 2, p.y + sn * a * l / 2 + c * b * w / 2]
-                     for a, b in ((1, 1), (-1, 1), (-1, -1), (1, -1))])
+    return np.array(
+        [
+            [p.x + c * a * l / 2 - sn * b * w / 2, p.y + sn * a * l / 2 + c * b * w / 2]
+            for a, b in ((1, 1), (-1, 1), (-1, -1), (1, -1))
+        ]
+    )
 
 
 def _inside(points: np.ndarray, o, tol: float = 1e-7) -> bool:
@@ -122,8 +131,14 @@ def _inside(points: np.ndarray, o, tol: float = 1e-7) -> bool:
 def _covering_surfaces(s: Scene, o) -> list:
     """Fixed support surfaces whose bottom is at or above o's top and whose footprint covers o's."""
     top = o.abs_pose.z + o.dimensions[2] / 2
-    return [x for x in s.fixed_objects if x.support and x.id != o.frame_id
-            and x.abs_pose.z - x.dimensions[2] / 2 >= top - 1e-9 and _inside(_rect_corners(o), x)]
+    return [
+        x
+        for x in s.fixed_objects
+        if x.support
+        and x.id != o.frame_id
+        and x.abs_pose.z - x.dimensions[2] / 2 >= top - 1e-9
+        and _inside(_rect_corners(o), x)
+    ]
 
 
 @pytest.mark.parametrize("name", ["panda-3d-4", "pr2-3d-4", "panda-3d-10"])
@@ -153,18 +168,31 @@ def test_validation_rejects_underneath_boxes_not_fully_covered():
     # centre is still covered, a part of its footprint is not
     reach = cover.dimensions[0] / 2 - 1e-3
     dx, dy = q.x + math.cos(q.yaw) * reach - o.abs_pose.x, q.y + math.sin(q.yaw) * reach - o.abs_pose.y
-    moved = replace(o, pose=replace(o.pose, x=o.pose.x + dx, y=o.pose.y + dy),
-                    abs_pose=replace(o.abs_pose, x=o.abs_pose.x + dx, y=o.abs_pose.y + dy))
-    broken = Scene(s.scene_id, s.recipe, s.robot, s.split, s.index, s.seed,
-                   tuple(moved if x.id == o.id else x for x in s.objects))
+    moved = replace(
+        o,
+        pose=replace(o.pose, x=o.pose.x + dx, y=o.pose.y + dy),
+        abs_pose=replace(o.abs_pose, x=o.abs_pose.x + dx, y=o.abs_pose.y + dy),
+    )
+    broken = Scene(
+        s.scene_id, s.recipe, s.robot, s.split, s.index, s.seed, tuple(moved if x.id == o.id else x for x in s.objects)
+    )
     assert not _covering_surfaces(broken, moved)
     problems = scene_problems(broken, r)
     assert f"test/{s.scene_id}: {o.id} is placed underneath but no support surface covers it" in problems
     # tagged underneath on the open floor: no cover at all
     far = next(x for x in s.movable if x.placement is not Placement.UNDERNEATH and not _covering_surfaces(s, x))
-    tagged = Scene(s.scene_id, s.recipe, s.robot, s.split, s.index, s.seed,
-                   tuple(replace(x, placement=Placement.UNDERNEATH) if x.id == far.id else x for x in s.objects))
-    assert f"test/{s.scene_id}: {far.id} is placed underneath but no support surface covers it" in scene_problems(tagged, r)
+    tagged = Scene(
+        s.scene_id,
+        s.recipe,
+        s.robot,
+        s.split,
+        s.index,
+        s.seed,
+        tuple(replace(x, placement=Placement.UNDERNEATH) if x.id == far.id else x for x in s.objects),
+    )
+    assert f"test/{s.scene_id}: {far.id} is placed underneath but no support surface covers it" in scene_problems(
+        tagged, r
+    )
 
 
 def test_tabletop_everything_stands_on_the_base():
@@ -180,6 +208,7 @@ def test_tabletop_everything_stands_on_the_base():
 
 def test_yaw_jitter_and_headroom_are_recipe_parameters():
     r = RECIPES["panda-3d-4"]
+
     def yaw_errors(recipe) -> list[float]:
         out = []
         for i in range(10):
@@ -246,10 +275,15 @@ def test_round_trips_and_schema(tmp_path):
 
 def test_unsatisfiable_recipe_fails_clearly():
     r = load_recipe("demo")
-    tight = replace(r, movable=replace(r.movable, count=40), max_tries=20, max_scene_tries=2,
-                    structures=replace(r.structures, min=0, max=0, types=(), rack=None, bar=None, basket=None, counter=None),
-                    placement=replace(r.placement, underneath=0.0),
-                    workspace=replace(r.workspace, movable_radius=Range((0.3, 0.35))))
+    tight = replace(
+        r,
+        movable=replace(r.movable, count=40),
+        max_tries=20,
+        max_scene_tries=2,
+        structures=replace(r.structures, min=0, max=0, types=(), rack=None, bar=None, basket=None, counter=None),
+        placement=replace(r.placement, underneath=0.0),
+        workspace=replace(r.workspace, movable_radius=Range((0.3, 0.35))),
+    )
     with pytest.raises(GenerationError) as info:
         generate_scene(tight, "train", 3)
     msg = str(info.value)

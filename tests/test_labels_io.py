@@ -19,7 +19,11 @@ def _types(feasible_top: bool) -> tuple[GraspTypeLabels, ...]:
     out = []
     for g in GRASP_TYPES:
         if g == "Top" and feasible_top:
-            out.append(GraspTypeLabels(g, 4, {"feasible": 1, "not_planned": 1, "eef_obstructed": 2}, 0, (("shelf0_board1", 2),)))
+            out.append(
+                GraspTypeLabels(
+                    g, 4, {"feasible": 1, "not_planned": 1, "eef_obstructed": 2}, 0, (("shelf0_board1", 2),)
+                )
+            )
         elif g == "Rear":
             out.append(GraspTypeLabels(g, 3, {"no_ik": 3}, 3))
         else:
@@ -30,10 +34,19 @@ def _types(feasible_top: bool) -> tuple[GraspTypeLabels, ...]:
 def _annotation(feasible: bool) -> ObjectAnnotation:
     types = _types(feasible)
     return ObjectAnnotation(
-        scene_id="scene_3", object_id="object1", split="train", robot="panda", status=AnnotationStatus.OK,
-        types=types, failing_stage=failing_stage_of(types), planning_time_s=0.12, planner="bitrrt",
-        planner_budget_s=1.0, trajectory=np.zeros((5, 7)) if feasible else None,
-        trajectory_grasp_type="Top" if feasible else None, trajectory_grasp_index=0 if feasible else None,
+        scene_id="scene_3",
+        object_id="object1",
+        split="train",
+        robot="panda",
+        status=AnnotationStatus.OK,
+        types=types,
+        failing_stage=failing_stage_of(types),
+        planning_time_s=0.12,
+        planner="bitrrt",
+        planner_budget_s=1.0,
+        trajectory=np.zeros((5, 7)) if feasible else None,
+        trajectory_grasp_type="Top" if feasible else None,
+        trajectory_grasp_index=0 if feasible else None,
         stage_times_s={"ik": 0.01},
     )
 
@@ -55,8 +68,11 @@ def test_timeout_only_is_undecided():
 
 
 def test_round_trip(tmp_path):
-    rows = [_annotation(True), _annotation(False),
-            ObjectAnnotation("scene_4", "object0", "train", "panda", AnnotationStatus.ERROR, error="boom")]
+    rows = [
+        _annotation(True),
+        _annotation(False),
+        ObjectAnnotation("scene_4", "object0", "train", "panda", AnnotationStatus.ERROR, error="boom"),
+    ]
     entry = write_label_shard(tmp_path / "l.parquet", rows)
     assert entry["rows"] == 3
     back = read_label_shard(tmp_path / "l.parquet")
@@ -83,6 +99,7 @@ def test_corrupt_shard_named(tmp_path):
 
 def test_inconsistent_derived_column_rejected(tmp_path):
     import pyarrow as pa
+
     p = tmp_path / "l.parquet"
     write_label_shard(p, [_annotation(True)])
     t = pq.read_table(p)

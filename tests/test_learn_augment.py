@@ -39,7 +39,14 @@ def test_turn_then_inverse_is_identity_on_features_and_labels():
     assert torch.equal(x2[:, :6], b.x[:, :6])
     dyaw = torch.remainder(x2[:, 6] - b.x[:, 6] + math.pi, 2 * math.pi) - math.pi
     assert dyaw.abs().max() < 1e-5
-    for lab, kk in ((b.f, k), (b.f_mask, k), (b.ik, k), (b.ik_mask, k), (b.go, k[b.edge_index[1]]), (b.go_mask, k[b.edge_index[1]])):
+    for lab, kk in (
+        (b.f, k),
+        (b.f_mask, k),
+        (b.ik, k),
+        (b.ik_mask, k),
+        (b.go, k[b.edge_index[1]]),
+        (b.go_mask, k[b.edge_index[1]]),
+    ):
         once = turn_grasp_labels(lab, kk)
         assert torch.equal(turn_grasp_labels(once, inverse_turns(kk)), lab)
     assert not torch.equal(turn_grasp_labels(b.ik, k), b.ik)  # the turn really permutes something
@@ -71,21 +78,32 @@ def test_permutation_matches_relabelling_a_physically_turned_box(k):
     for i in range(6):
         s = make_scene(rng, i, n_fixed=8, n_movable=4)
         before = {a.object_id: a for a in label_scene(s) if a.status.value == "ok"}
-        for oid, a in before.items():
+        for oid, _a in before.items():
             t = _turn_object(s, oid, k)
-            g0, g1 = build_graph(s, before), build_graph(t, {b.object_id: b for b in label_scene(t) if b.status.value == "ok"})
+            g0, g1 = (
+                build_graph(s, before),
+                build_graph(t, {b.object_id: b for b in label_scene(t) if b.status.value == "ok"}),
+            )
             node = s.index_of(oid)
             kk = torch.tensor([k])
             assert np.array_equal(g1.edge_index, g0.edge_index)  # edges are turn-invariant
-            assert torch.equal(turn_grasp_labels(torch.from_numpy(g0.f[node:node + 1]), kk), torch.from_numpy(g1.f[node:node + 1]))
-            assert torch.equal(turn_grasp_labels(torch.from_numpy(g0.ik[node:node + 1]), kk), torch.from_numpy(g1.ik[node:node + 1]))
+            assert torch.equal(
+                turn_grasp_labels(torch.from_numpy(g0.f[node : node + 1]), kk), torch.from_numpy(g1.f[node : node + 1])
+            )
+            assert torch.equal(
+                turn_grasp_labels(torch.from_numpy(g0.ik[node : node + 1]), kk),
+                torch.from_numpy(g1.ik[node : node + 1]),
+            )
             into = g0.edge_index[1] == node
             ke = torch.full((int(into.sum()),), k)
             assert torch.allclose(turn_grasp_labels(torch.from_numpy(g0.go[into]), ke), torch.from_numpy(g1.go[into]))
             checked += 1
         obstacle = next(o.id for o in s.objects if o.id.startswith("obstacle"))
         t = _turn_object(s, obstacle, k)
-        g0, g1 = build_graph(s, before), build_graph(t, {b.object_id: b for b in label_scene(t) if b.status.value == "ok"})
+        g0, g1 = (
+            build_graph(s, before),
+            build_graph(t, {b.object_id: b for b in label_scene(t) if b.status.value == "ok"}),
+        )
         assert np.array_equal(g0.f, g1.f) and np.array_equal(g0.ik, g1.ik) and np.allclose(g0.go, g1.go)
     assert checked > 10
 

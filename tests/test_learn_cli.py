@@ -47,22 +47,59 @@ def test_train_writes_stage_checkpoints_and_logs(trained):
 
 def test_stage_selection_resumes_from_previous_stage(trained, tmp_path):
     root, out = trained
-    r = CliRunner().invoke(main, ["train", str(root), "--robot", "panda", "--out", str(tmp_path), "--stages", "joint", *SMALL])
+    r = CliRunner().invoke(
+        main, ["train", str(root), "--robot", "panda", "--out", str(tmp_path), "--stages", "joint", *SMALL]
+    )
     assert r.exit_code == 1
-    assert r.output.strip() == f"Error: stage 'joint' needs the 'agf' stage first: {tmp_path / 'grn-agf.pt'} not found (or pass --init)"
-    r = CliRunner().invoke(main, ["train", str(root), "--robot", "panda", "--out", str(tmp_path), "--stages", "joint",
-                                  "--init", str(out / "grn-agf.pt"), *SMALL])
+    assert (
+        r.output.strip()
+        == f"Error: stage 'joint' needs the 'agf' stage first: {tmp_path / 'grn-agf.pt'} not found (or pass --init)"
+    )
+    r = CliRunner().invoke(
+        main,
+        [
+            "train",
+            str(root),
+            "--robot",
+            "panda",
+            "--out",
+            str(tmp_path),
+            "--stages",
+            "joint",
+            "--init",
+            str(out / "grn-agf.pt"),
+            *SMALL,
+        ],
+    )
     assert r.exit_code == 0, r.output
     assert read_checkpoint(tmp_path / "grn.pt")["stages_done"] == ["ik", "go", "agf", "joint"]
-    r = CliRunner().invoke(main, ["train", str(root), "--robot", "panda", "--out", str(tmp_path), "--stages", "agf,ik", *SMALL])
+    r = CliRunner().invoke(
+        main, ["train", str(root), "--robot", "panda", "--out", str(tmp_path), "--stages", "agf,ik", *SMALL]
+    )
     assert r.exit_code == 1 and r.output.strip() == "Error: stages must be in the order ik, go, agf, joint"
 
 
 def test_eval_prints_the_table_side_by_side(trained, tmp_path):
     root, out = trained
     md, js = tmp_path / "t.md", tmp_path / "t.json"
-    r = CliRunner().invoke(main, ["eval", str(out / "grn.pt"), str(out / "mlp.pt"), str(out / "fgcn.pt"), str(out / "fgat.pt"),
-                                  str(root), "--split", "test", "--quiet", "--markdown", str(md), "--json", str(js)])
+    r = CliRunner().invoke(
+        main,
+        [
+            "eval",
+            str(out / "grn.pt"),
+            str(out / "mlp.pt"),
+            str(out / "fgcn.pt"),
+            str(out / "fgat.pt"),
+            str(root),
+            "--split",
+            "test",
+            "--quiet",
+            "--markdown",
+            str(md),
+            "--json",
+            str(js),
+        ],
+    )
     assert r.exit_code == 0, r.output
     lines = r.output.splitlines()
     assert lines[0].split()[:3] == ["Model", "Action", "(F1)"]
@@ -79,9 +116,14 @@ def test_eval_rows_stay_apart_for_checkpoints_of_one_model(trained, tmp_path):
     from grnfactory.learn.runner import row_labels
 
     assert row_labels([tmp_path / "a/grn.pt", tmp_path / "b/grn.pt", tmp_path / "a/mlp.pt"], ["grn", "grn", "mlp"]) == [
-        "GRN (a/grn)", "GRN (b/grn)", "MLP"]
+        "GRN (a/grn)",
+        "GRN (b/grn)",
+        "MLP",
+    ]
     root, out = trained
-    r = CliRunner().invoke(main, ["eval", str(out / "grn.pt"), str(out / "grn-agf.pt"), str(root), "--quiet", "--split", "train"])
+    r = CliRunner().invoke(
+        main, ["eval", str(out / "grn.pt"), str(out / "grn-agf.pt"), str(root), "--quiet", "--split", "train"]
+    )
     assert r.exit_code == 0, r.output
     assert [ln.split("  ")[0] for ln in r.output.splitlines()[2:4]] == ["GRN (grn)", "GRN (grn-agf)"]
     assert r.output.splitlines()[-1] == "note: GRN (grn), GRN (grn-agf) were trained on exactly these scenes and labels"
@@ -109,7 +151,7 @@ def test_predict_both_scene_formats(trained, tmp_path):
     assert [o["id"] for o in a["objects"]] == ["object0", "object1", "object2", "object3"]
     for oa, ob in zip(a["objects"], b["objects"]):
         assert oa["p_action"] == pytest.approx(ob["p_action"], abs=1e-5)
-        for g, e in oa["grasps"].items():
+        for _g, e in oa["grasps"].items():
             assert set(e) == {"p_feasible", "feasible", "p_ik", "obstructors", "cause"}
             assert e["cause"] in (None, "no_ik", "obstructed", "other")
             assert (e["cause"] is None) == e["feasible"]
@@ -135,23 +177,44 @@ def test_cli_errors(trained, tmp_path):
     r = CliRunner().invoke(main, ["predict", str(out / "grn.pt"), str(bad_scene), "--out", str(tmp_path / "p.json")])
     assert r.exit_code == 1 and r.output.strip() == f"Error: {bad_scene}: 'objects' must be a list or a dict"
     no_base = tmp_path / "scene_3.json"
-    no_base.write_text(json.dumps({"objects": {"object0": {"frame_id": "world", "pose": [0.5, 0, 0.05, 0, 0, 0],
-                                                           "dimensions": [0.05, 0.05, 0.1], "fixed": False}}}))
+    no_base.write_text(
+        json.dumps(
+            {
+                "objects": {
+                    "object0": {
+                        "frame_id": "world",
+                        "pose": [0.5, 0, 0.05, 0, 0, 0],
+                        "dimensions": [0.05, 0.05, 0.1],
+                        "fixed": False,
+                    }
+                }
+            }
+        )
+    )
     r = CliRunner().invoke(main, ["predict", str(out / "grn.pt"), str(no_base), "--out", str(tmp_path / "p.json")])
     assert r.exit_code == 1
     assert r.output.strip() == f"Error: {no_base}: the first object must be 'base' (the published format requires it)"
     r = CliRunner().invoke(main, ["eval", str(out / "grn.pt"), str(root), "--split", "nosuch", "--quiet"])
-    assert r.exit_code == 1 and r.output.strip() == f"Error: {root}: no label shards for robot 'panda' and split 'nosuch'"
+    assert (
+        r.exit_code == 1 and r.output.strip() == f"Error: {root}: no label shards for robot 'panda' and split 'nosuch'"
+    )
     if not torch.cuda.is_available():
-        r = CliRunner().invoke(main, ["train", str(root), "--robot", "panda", "--out", str(tmp_path), "--device", "cuda"])
+        r = CliRunner().invoke(
+            main, ["train", str(root), "--robot", "panda", "--out", str(tmp_path), "--device", "cuda"]
+        )
         assert r.exit_code == 1
-        assert r.output.strip() == "Error: --device cuda: no CUDA device is available (this torch build or machine has none)"
+        assert (
+            r.output.strip()
+            == "Error: --device cuda: no CUDA device is available (this torch build or machine has none)"
+        )
 
 
 def test_help_does_not_import_torch():
-    code = ("import sys; from click.testing import CliRunner; from grnfactory.cli import main;"
-            "r = CliRunner().invoke(main, ['train', '--help']); assert r.exit_code == 0, r.output;"
-            "r = CliRunner().invoke(main, ['eval', '--help']); assert r.exit_code == 0;"
-            "r = CliRunner().invoke(main, ['predict', '--help']); assert r.exit_code == 0;"
-            "assert 'torch' not in sys.modules, 'torch imported'")
+    code = (
+        "import sys; from click.testing import CliRunner; from grnfactory.cli import main;"
+        "r = CliRunner().invoke(main, ['train', '--help']); assert r.exit_code == 0, r.output;"
+        "r = CliRunner().invoke(main, ['eval', '--help']); assert r.exit_code == 0;"
+        "r = CliRunner().invoke(main, ['predict', '--help']); assert r.exit_code == 0;"
+        "assert 'torch' not in sys.modules, 'torch imported'"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)

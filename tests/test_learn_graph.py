@@ -8,15 +8,33 @@ import pytest
 from grnfactory.errors import DatasetError, ModelError
 from grnfactory.labels import GRASP_TYPES, AnnotationStatus, GraspTypeLabels, ObjectAnnotation, failing_stage_of
 from grnfactory.learn.graph import (
-    EDGE_PROXIMITY, EDGE_SELF, EDGE_SUPPORT, NEIGHBOUR_K, SUP_DOWN, SUP_SELF, SUP_UP, build_graph, node_features, planning_frame,
+    EDGE_PROXIMITY,
+    EDGE_SELF,
+    EDGE_SUPPORT,
+    NEIGHBOUR_K,
+    SUP_DOWN,
+    SUP_SELF,
+    SUP_UP,
+    build_graph,
+    node_features,
+    planning_frame,
 )
 from grnfactory.scene import ObjectKind, Placement, Pose, Scene, SceneObject
 from tests.learn_fixtures import make_scene
 
 
 def _obj(oid, kind, dims, abs_pose, frame, parent_abs, fixed=True, support=False):
-    return SceneObject(oid, kind, dims, parent_abs.relative(abs_pose), abs_pose, frame, fixed, support,
-                       placement=None if fixed else Placement.RANDOM)
+    return SceneObject(
+        oid,
+        kind,
+        dims,
+        parent_abs.relative(abs_pose),
+        abs_pose,
+        frame,
+        fixed,
+        support,
+        placement=None if fixed else Placement.RANDOM,
+    )
 
 
 def hand_scene() -> Scene:
@@ -33,7 +51,9 @@ def hand_scene() -> Scene:
     ]
     # threshold(object0, object1) = (0.1 + 0.1 + 0.6) / 2 = 0.4 m; put object1 exactly 0.4 m away in xy
     objs.append(_obj("object0", ObjectKind.MOVABLE, (0.1, 0.05, 0.1), o0, "counter0_top", counter, fixed=False))
-    objs.append(_obj("object1", ObjectKind.MOVABLE, (0.05, 0.1, 0.1), Pose(0.6, -0.4, 0.05, 0), "base", base, fixed=False))
+    objs.append(
+        _obj("object1", ObjectKind.MOVABLE, (0.05, 0.1, 0.1), Pose(0.6, -0.4, 0.05, 0), "base", base, fixed=False)
+    )
     return Scene("scene_1", "hand", "panda", "test", 1, 0, tuple(objs))
 
 
@@ -42,9 +62,12 @@ def test_hand_computed_edges():
     ids = g.object_ids
     edges = {(ids[s], ids[t], int(k)) for (s, t), k in zip(g.edge_index.T, g.edge_kind)}
     assert edges == {
-        ("object0", "object0", EDGE_SELF), ("counter0_top", "object0", EDGE_SUPPORT),
+        ("object0", "object0", EDGE_SELF),
+        ("counter0_top", "object0", EDGE_SUPPORT),
         ("object1", "object0", EDGE_PROXIMITY),  # exactly at the 0.4 m threshold: <= keeps it
-        ("object1", "object1", EDGE_SELF), ("base", "object1", EDGE_SUPPORT), ("object0", "object1", EDGE_PROXIMITY),
+        ("object1", "object1", EDGE_SELF),
+        ("base", "object1", EDGE_SUPPORT),
+        ("object0", "object1", EDGE_PROXIMITY),
         ("counter0_top", "object1", EDGE_PROXIMITY),  # 0.4 m <= (0.4 + 0.1 + 0.6)/2
     }
     # obstacle1 is 0.5 m from object0 and its threshold is (0.2 + 0.1 + 0.6)/2 = 0.45 m: no edge;
@@ -139,8 +162,19 @@ def _types(obstructors=(), undecided_left=False):
 
 def _row(oid, types):
     feas = any(t.feasible for t in types)
-    return ObjectAnnotation("scene_1", oid, "test", "panda", AnnotationStatus.OK, types, failing_stage_of(types), 0.1, "x", 1.0,
-                            np.zeros((2, 7)) if feas else None)
+    return ObjectAnnotation(
+        "scene_1",
+        oid,
+        "test",
+        "panda",
+        AnnotationStatus.OK,
+        types,
+        failing_stage_of(types),
+        0.1,
+        "x",
+        1.0,
+        np.zeros((2, 7)) if feas else None,
+    )
 
 
 def test_labels_and_masks():
@@ -165,7 +199,9 @@ def test_labels_and_masks():
     g = build_graph(s, rows)
     assert not g.f_mask[i0].any() and g.ik_mask[i0].all()
     # an error row masks everything
-    g = build_graph(s, {"object0": ObjectAnnotation("scene_1", "object0", "test", "panda", AnnotationStatus.ERROR, error="x")})
+    g = build_graph(
+        s, {"object0": ObjectAnnotation("scene_1", "object0", "test", "panda", AnnotationStatus.ERROR, error="x")}
+    )
     assert not g.f_mask.any() and not g.ik_mask.any() and not g.go_mask.any()
 
 

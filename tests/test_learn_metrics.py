@@ -19,20 +19,27 @@ def test_f1_by_hand():
 
 
 def test_metrics_by_hand():
-    f_prob = np.array([[0.9, 0.9, 0.1, 0.8, 0.2, 0.6],
-                       [0.2, 0.3, 0.7, 0.1, 0.9, 0.4],
-                       [0.8, 0.6, 0.6, 0.6, 0.6, 0.6]])
-    f = np.array([[1, 1, 0, 1, 0, 1],
-                  [0, 0, 1, 1, 1, 0],
-                  [1, 1, 1, 0, 1, 1]], np.float32)
+    f_prob = np.array([[0.9, 0.9, 0.1, 0.8, 0.2, 0.6], [0.2, 0.3, 0.7, 0.1, 0.9, 0.4], [0.8, 0.6, 0.6, 0.6, 0.6, 0.6]])
+    f = np.array([[1, 1, 0, 1, 0, 1], [0, 0, 1, 1, 1, 0], [1, 1, 1, 0, 1, 1]], np.float32)
     f_mask = np.ones_like(f, bool)
     f_mask[2, 3] = False  # an undecided Rear: excluded
     go_pred = np.array([[0.1, 0.0, 0.5, 0.2, 0.0], [0.3, 0.0, 0.5, 0.0, 0.0]])
     go = np.array([[0.0, 0.0, 1.0, 0.2, 0.0], [0.1, 0.5, 0.5, 0.0, 0.0]])
     go_mask = np.ones_like(go, bool)
     go_mask[1, 1] = False
-    m = compute_metrics({"f_prob": f_prob, "f": f, "f_mask": f_mask, "ik_prob": f_prob[:, 1:], "ik": f[:, 1:],
-                         "ik_mask": f_mask[:, 1:], "go_pred": go_pred, "go": go, "go_mask": go_mask})
+    m = compute_metrics(
+        {
+            "f_prob": f_prob,
+            "f": f,
+            "f_mask": f_mask,
+            "ik_prob": f_prob[:, 1:],
+            "ik": f[:, 1:],
+            "ik_mask": f_mask[:, 1:],
+            "go_pred": go_pred,
+            "go": go,
+            "go_mask": go_mask,
+        }
+    )
     assert m["action_f1"] == pytest.approx(1.0)
     # Top: TP 2 FN 0 FP 0 -> 1; Front: TP 2 (rows 1, 2), FN 0, FP 0 -> 1; Rear: row 0 TP, row 1 FN -> 2/3;
     # Right: row 1 TP, row 2 TP -> 1; Left: row 0 TP, row 2 TP -> 1
@@ -51,8 +58,16 @@ def test_mean_std_is_unbiased():
 
 
 def test_table_formats():
-    m = {"action_f1": 0.9391, "grasp_f1_mean": 0.939, "grasp_f1_std": 0.009, "objects": 10,
-         "ik_f1_mean": 0.995, "ik_f1_std": 0.001, "go_mae_mean": 0.028, "go_mae_std": 0.003}
+    m = {
+        "action_f1": 0.9391,
+        "grasp_f1_mean": 0.939,
+        "grasp_f1_std": 0.009,
+        "objects": 10,
+        "ik_f1_mean": 0.995,
+        "ik_f1_std": 0.001,
+        "go_mae_mean": 0.028,
+        "go_mae_std": 0.003,
+    }
     base = {"action_f1": 0.8, "grasp_f1_mean": 0.7, "grasp_f1_std": 0.05, "objects": 10}
     text = format_table({"GRN": m, "MLP": base})
     assert "0.939 (± 0.009)" in text and "0.028 (± 0.003)" in text

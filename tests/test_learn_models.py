@@ -22,7 +22,9 @@ def one_thread():
 
 def _batch(seed=0, n=3):
     rng = np.random.default_rng(seed)
-    graphs = [build_graph(s, {a.object_id: a for a in label_scene(s)}) for s in (make_scene(rng, i, 8, 4) for i in range(n))]
+    graphs = [
+        build_graph(s, {a.object_id: a for a in label_scene(s)}) for s in (make_scene(rng, i, 8, 4) for i in range(n))
+    ]
     store = GraphStore.from_graphs(graphs, "panda")
     return store, store.batch(np.arange(n))
 
@@ -60,8 +62,15 @@ def test_equivariant_to_node_order(name):
     rng = np.random.default_rng(4)
     scene = make_scene(rng, 0, 10, 4)
     perm = rng.permutation(len(scene.objects))
-    shuffled = Scene(scene.scene_id, scene.recipe, scene.robot, scene.split, scene.index, scene.seed,
-                     tuple(scene.objects[i] for i in perm))
+    shuffled = Scene(
+        scene.scene_id,
+        scene.recipe,
+        scene.robot,
+        scene.split,
+        scene.index,
+        scene.seed,
+        tuple(scene.objects[i] for i in perm),
+    )
     torch.manual_seed(0)
     model = build_model(ModelConfig(model=name)).double().eval()
     outs = []

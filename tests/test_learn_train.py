@@ -44,8 +44,11 @@ def _tiny_run(data, out, seed):
     train = load_store(data, "panda", "train", progress=False, limit=6)
     val = load_store(data, "panda", "val", progress=False)
     spec = StageSpec(1, 3, 1e-3)
-    cfg = TrainConfig(model=ModelConfig(ik_hidden=32, go_hidden=32, agf_hidden=16, heads=2), seed=seed,
-                      specs={s: spec for s in ("ik", "go", "agf", "joint")})
+    cfg = TrainConfig(
+        model=ModelConfig(ik_hidden=32, go_hidden=32, agf_hidden=16, heads=2),
+        seed=seed,
+        specs={s: spec for s in ("ik", "go", "agf", "joint")},
+    )
     tr = Trainer(cfg, train, val, out, progress=False, log=lambda m: None)
     return tr.run(), tr, val
 
@@ -85,8 +88,14 @@ def test_malformed_checkpoints_are_rejected(tmp_path):
     torch.save({"weights": torch.zeros(2)}, other)
     with pytest.raises(ModelError, match=r"other.pt: not a grnfactory checkpoint$"):
         load_checkpoint(other)
-    good = save_checkpoint(tmp_path / "good.pt", build_model(ModelConfig(model="mlp")), ModelConfig(model="mlp"),
-                           stage="f", stages_done=["f"], dataset={"fingerprint": "x", "robot": "panda"})
+    good = save_checkpoint(
+        tmp_path / "good.pt",
+        build_model(ModelConfig(model="mlp")),
+        ModelConfig(model="mlp"),
+        stage="f",
+        stages_done=["f"],
+        dataset={"fingerprint": "x", "robot": "panda"},
+    )
     blob = torch.load(good, weights_only=True)
     trunc = tmp_path / "trunc.pt"
     trunc.write_bytes(good.read_bytes()[:500])
@@ -94,7 +103,11 @@ def test_malformed_checkpoints_are_rejected(tmp_path):
         load_checkpoint(trunc)
     for name, change, msg in (
         ("newer", {"version": 99}, "checkpoint version 99 is not supported"),
-        ("cfg", {"model_config": {**blob["model_config"], "layers": 3}}, r"bad model config: unknown model config keys \['layers'\]"),
+        (
+            "cfg",
+            {"model_config": {**blob["model_config"], "layers": 3}},
+            r"bad model config: unknown model config keys \['layers'\]",
+        ),
         ("arch", {"model_config": {**blob["model_config"], "model": "fgcn"}}, "weights do not match the architecture"),
         ("shape", {"model_config": {**blob["model_config"], "baseline_hidden": 64}}, "has shape"),
         ("nodata", {"dataset": None, "stage": None}, None),
@@ -113,7 +126,9 @@ def test_malformed_datasets_are_rejected(tmp_path):
     root = write_dataset(tmp_path / "ds", {"train": 2}, seed=0)
     with pytest.raises(DatasetError, match="no label shards for robot 'pr2_right' and split 'train'"):
         load_store(root, "pr2_right", "train", progress=False)
-    with pytest.raises(DatasetError, match="no scene shards for split 'val'|no label shards for robot 'panda' and split 'val'"):
+    with pytest.raises(
+        DatasetError, match="no scene shards for split 'val'|no label shards for robot 'panda' and split 'val'"
+    ):
         load_store(root, "panda", "val", progress=False)
     shard = layout.label_shard_path(root, "panda", "train", 0)
     shard.write_bytes(shard.read_bytes()[:100])

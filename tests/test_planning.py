@@ -122,8 +122,18 @@ def test_unreachable_goal_is_timeout_not_infeasible(backend):
     # planner can only say that its budget ran out.
     shell = [([0.2, 0.2], [0.8, 0.3]), ([0.2, 0.7], [0.8, 0.8]), ([0.2, 0.2], [0.3, 0.8]), ([0.7, 0.2], [0.8, 0.8])]
     world = BoxWorld(shell)
-    r = plan(np.array([-0.5, -0.5]), np.array([0.5, 0.5]), LO2, HI2, world, 0.02, 0.3,
-             np.random.default_rng(0), backend, config=BiTRRTConfig(max_iterations=10**9))
+    r = plan(
+        np.array([-0.5, -0.5]),
+        np.array([0.5, 0.5]),
+        LO2,
+        HI2,
+        world,
+        0.02,
+        0.3,
+        np.random.default_rng(0),
+        backend,
+        config=BiTRRTConfig(max_iterations=10**9),
+    )
     assert r.status is PlanStatus.TIMEOUT and r.undecided and not r.feasible
     assert r.path is None
     assert 0.25 <= r.time_s <= 3.0 and r.budget_s == 0.3
@@ -131,8 +141,17 @@ def test_unreachable_goal_is_timeout_not_infeasible(backend):
 
 def test_iteration_cap_is_timeout():
     shell = [([0.2, 0.2], [0.8, 0.3]), ([0.2, 0.7], [0.8, 0.8]), ([0.2, 0.2], [0.3, 0.8]), ([0.7, 0.2], [0.8, 0.8])]
-    r = plan(np.array([-0.5, -0.5]), np.array([0.5, 0.5]), LO2, HI2, BoxWorld(shell), 0.02, 60.0,
-             np.random.default_rng(0), config=BiTRRTConfig(max_iterations=50))
+    r = plan(
+        np.array([-0.5, -0.5]),
+        np.array([0.5, 0.5]),
+        LO2,
+        HI2,
+        BoxWorld(shell),
+        0.02,
+        60.0,
+        np.random.default_rng(0),
+        config=BiTRRTConfig(max_iterations=50),
+    )
     assert r.status is PlanStatus.TIMEOUT and r.iterations == 50 and r.time_s < 30
 
 
@@ -176,10 +195,16 @@ def test_bitrrt_runs_on_custom_callables():
     world = BoxWorld([([-0.1, -1.0], [0.1, 0.6])])
     checker = CountingChecker(world)
     w = np.array([1.0, 3.0])
-    planner = BiTRRT(LO2, HI2, checker, 0.02, BiTRRTConfig(range=0.3),
-                     cost=lambda q: np.zeros(len(np.atleast_2d(q))),
-                     sample=lambda rng: rng.uniform([-1.0, 0.0], [1.0, 1.0]),
-                     distance=lambda q, nodes: np.sqrt(np.sum(w * (nodes - q) ** 2, axis=1)))
+    planner = BiTRRT(
+        LO2,
+        HI2,
+        checker,
+        0.02,
+        BiTRRTConfig(range=0.3),
+        cost=lambda q: np.zeros(len(np.atleast_2d(q))),
+        sample=lambda rng: rng.uniform([-1.0, 0.0], [1.0, 1.0]),
+        distance=lambda q, nodes: np.sqrt(np.sum(w * (nodes - q) ** 2, axis=1)),
+    )
     start, goal = np.array([-0.5, 0.0]), np.array([0.5, 0.0])
     path = planner.solve(start, goal, time.perf_counter() + 5.0, np.random.default_rng(4))
     assert path is not None and planner.temperature == BiTRRTConfig().init_temperature  # never uphill
@@ -199,5 +224,7 @@ def test_rounding_outside_the_limits_is_no_invalid_goal():
     assert r.status is PlanStatus.FEASIBLE
     assert np.all(r.path >= lower) and np.all(r.path <= upper)
     far = goal + np.array([2 * JOINT_LIMIT_TOL, 0, 0])
-    assert plan(start, far, lower, upper, lambda q: np.ones(len(q), bool), 0.05, 1.0,
-                np.random.default_rng(0)).status is PlanStatus.INVALID_GOAL
+    assert (
+        plan(start, far, lower, upper, lambda q: np.ones(len(q), bool), 0.05, 1.0, np.random.default_rng(0)).status
+        is PlanStatus.INVALID_GOAL
+    )

@@ -75,12 +75,22 @@ def _write(tmp_path: Path, old: str, new: str) -> str:
         ("gap = [0.25, 0.4]", "gap = 0.3", "structures.rack.gap: expected a range [min, max], got 0.3"),
         ("height = [0.05, 0.22]", "height = [-0.05, 0.22]", "movable.height: must be > 0, got -0.05"),
         ("min = 1\nmax = 2", "min = 3\nmax = 2", "structures: impossible range min=3 > max=2"),
-        ('holders = ["sides", "corners"]', 'holders = ["legs"]', "structures.rack.holders: unknown value 'legs'; known: sides, corners"),
+        (
+            'holders = ["sides", "corners"]',
+            'holders = ["legs"]',
+            "structures.rack.holders: unknown value 'legs'; known: sides, corners",
+        ),
         ("max_tries = 300 ", "", "max_tries: missing key"),
-        ("train = { scenes = 8, seed = 101 }", "training = { scenes = 8, seed = 101 }",
-         "splits.training: unknown split; known: train, val, test"),
-        ('types = ["rack", "bar", "basket", "counter"]', 'types = ["rack", "bar", "basket"]',
-         "structures.counter: section given but 'counter' is not in structures.types"),
+        (
+            "train = { scenes = 8, seed = 101 }",
+            "training = { scenes = 8, seed = 101 }",
+            "splits.training: unknown split; known: train, val, test",
+        ),
+        (
+            'types = ["rack", "bar", "basket", "counter"]',
+            'types = ["rack", "bar", "basket"]',
+            "structures.counter: section given but 'counter' is not in structures.types",
+        ),
         ("angle = [-2.6, 2.6]", "angle = [-4.0, 2.6]", "workspace.angle: must lie within [-pi, pi], got [-4.0, 2.6]"),
     ],
 )
@@ -97,7 +107,10 @@ def test_underneath_without_covering_structures_is_refused(tmp_path):
     p.write_text(text)
     with pytest.raises(RecipeError) as info:
         load_recipe(str(p))
-    assert str(info.value) == f"{p}: placement.underneath: needs structures of type 'rack' or 'bar' (nothing to be underneath)"
+    assert (
+        str(info.value)
+        == f"{p}: placement.underneath: needs structures of type 'rack' or 'bar' (nothing to be underneath)"
+    )
 
 
 def test_unknown_name_and_bad_toml(tmp_path):
@@ -134,8 +147,13 @@ def _dimension_ranges(r: Recipe) -> dict[str, list]:
     for sec in ("movable", "obstacles"):
         out.update({f"{sec}.{k}": v for k, v in d[sec].items() if isinstance(v, list)})
     for t in d["structures"]["types"]:
-        out.update({f"structures.{t}.{k}": v for k, v in d["structures"][t].items()
-                    if isinstance(v, list) and all(isinstance(x, (int, float)) for x in v)})
+        out.update(
+            {
+                f"structures.{t}.{k}": v
+                for k, v in d["structures"][t].items()
+                if isinstance(v, list) and all(isinstance(x, (int, float)) for x in v)
+            }
+        )
     return out
 
 
@@ -195,10 +213,13 @@ def test_recipe_loading_does_not_import_robot_backends():
     import subprocess
     import sys
 
-    code = ("import sys; from grnfactory.recipes import list_recipes; list_recipes(); "
-            "print(sorted(m for m in ('pybullet', 'fcl', 'grnfactory.robots') if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         cwd=str(recipes_dir().parent))
+    code = (
+        "import sys; from grnfactory.recipes import list_recipes; list_recipes(); "
+        "print(sorted(m for m in ('pybullet', 'fcl', 'grnfactory.robots') if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=str(recipes_dir().parent)
+    )
     assert out.stdout.strip() == "[]"
 
 
@@ -206,18 +227,34 @@ def test_recipe_loading_does_not_import_robot_backends():
     "old,new,message",
     [
         ('robot = "panda"', 'robot = "kuka"', "robot: unknown value 'kuka'; known: panda, pr2_left, pr2_right"),
-        ('fallback = "renormalise"', 'fallback = "random"', "placement.fallback: unknown value 'random'; known: renormalise, restart"),
+        (
+            'fallback = "renormalise"',
+            'fallback = "random"',
+            "placement.fallback: unknown value 'random'; known: renormalise, restart",
+        ),
         ("yaw_jitter = 0.35", "", "structures.yaw_jitter: missing key"),
-        ("underneath_headroom = 0.01", "underneath_headroom = -0.01", "placement.underneath_headroom: must be >= 0, got -0.01"),
-        ("movable_radius = [0.25, 1.0]", "movable_radius = [1.5, 1.6]",
-         "workspace.movable_radius: no movable box fits: radius 1.5 m is beyond the workspace corner (1.393 m for the smallest box)"),
-        ("structure_radius = [0.45, 0.8]", "structure_radius = [1.3, 1.4]",
-         "workspace.structure_radius: no rack fits: radius 1.3 m is beyond the workspace corner (1.237 m for the smallest rack)"),
-        ("z_max = 1.25", "z_max = 0.27",
-         "structures.rack: the smallest rack (0.280 m) is taller than workspace.z_max"),
-        ("height = [0.05, 0.22]", "height = [0.6, 0.7]",
-         "placement.underneath: no structure can cover a box: the largest clear height is 0.53 m, the smallest box "
-         "needs 0.61 m (movable.height min + placement.underneath_headroom)"),
+        (
+            "underneath_headroom = 0.01",
+            "underneath_headroom = -0.01",
+            "placement.underneath_headroom: must be >= 0, got -0.01",
+        ),
+        (
+            "movable_radius = [0.25, 1.0]",
+            "movable_radius = [1.5, 1.6]",
+            "workspace.movable_radius: no movable box fits: radius 1.5 m is beyond the workspace corner (1.393 m for the smallest box)",
+        ),
+        (
+            "structure_radius = [0.45, 0.8]",
+            "structure_radius = [1.3, 1.4]",
+            "workspace.structure_radius: no rack fits: radius 1.3 m is beyond the workspace corner (1.237 m for the smallest rack)",
+        ),
+        ("z_max = 1.25", "z_max = 0.27", "structures.rack: the smallest rack (0.280 m) is taller than workspace.z_max"),
+        (
+            "height = [0.05, 0.22]",
+            "height = [0.6, 0.7]",
+            "placement.underneath: no structure can cover a box: the largest clear height is 0.53 m, the smallest box "
+            "needs 0.61 m (movable.height min + placement.underneath_headroom)",
+        ),
     ],
 )
 def test_more_bad_recipes(tmp_path, old, new, message):
@@ -246,5 +283,7 @@ def test_recipes_command_with_no_builtin_recipes_is_an_error(tmp_path, monkeypat
     monkeypatch.setattr(res_mod, "_candidates", lambda name: [empty])
     res = CliRunner().invoke(main, ["recipes"])
     assert res.exit_code == 1
-    assert res.output == (f"Error: no built-in recipes found (looked for *.toml in: {empty}); "
-                          "the installation is incomplete: reinstall grnfactory\n")
+    assert res.output == (
+        f"Error: no built-in recipes found (looked for *.toml in: {empty}); "
+        "the installation is incomplete: reinstall grnfactory\n"
+    )

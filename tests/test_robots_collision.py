@@ -38,7 +38,9 @@ def test_home_free_in_empty_scene() -> None:
 
 
 def _one_object_scene(robot, dims, pose) -> Scene:
-    base = SceneObject("base", ObjectKind.BASE, (3.0, 3.0, 0.1), Pose(0, 0, -0.05, 0), Pose(0, 0, -0.05, 0), "world", True, True)
+    base = SceneObject(
+        "base", ObjectKind.BASE, (3.0, 3.0, 0.1), Pose(0, 0, -0.05, 0), Pose(0, 0, -0.05, 0), "world", True, True
+    )
     rel = Pose(pose.x, pose.y, pose.z + 0.05, pose.yaw)
     obj = SceneObject("object0", ObjectKind.MOVABLE, dims, rel, pose, "base", False, False)
     return Scene("scene_0", "test", robot.name, "test", 0, 0, (base, obj))
@@ -73,7 +75,9 @@ def test_attached_box() -> None:
     T = np.eye(4)
     T[2, 3] = 0.06  # a 4 cm cube held 6 cm beyond the TCP, along the approach axis
     centre = (tcp @ T)[:3, 3]
-    scene = _one_object_scene(robot, (0.03, 0.03, 0.03), Pose(float(centre[0]), float(centre[1]), float(centre[2]), 0.0))
+    scene = _one_object_scene(
+        robot, (0.03, 0.03, 0.03), Pose(float(centre[0]), float(centre[1]), float(centre[2]), 0.0)
+    )
     world, exact = CollisionWorld(robot, scene), ExactChecker(robot, scene)
     k = scene.index_of("object0")
     assert not world.check(q).in_collision[0]  # the robot alone does not reach it
@@ -84,7 +88,9 @@ def test_attached_box() -> None:
     assert not world.check(q, attached=ign).in_collision[0]
     assert not exact.check(q, attached=ign).in_collision[0]
     # the held box swung into the arm counts as self-collision
-    into_arm = Attachment(np.linalg.inv(tcp) @ robot.fk(q)["panda_link4"][0], np.array([0.03, 0.03, 0.03]), ignore=("object0",))
+    into_arm = Attachment(
+        np.linalg.inv(tcp) @ robot.fk(q)["panda_link4"][0], np.array([0.03, 0.03, 0.03]), ignore=("object0",)
+    )
     assert world.check(q, attached=into_arm).self_collision[0]
     assert exact.check(q, attached=into_arm).self_collision[0]
 

@@ -121,7 +121,9 @@ def test_geometry_layer_imports_no_heavy_backend() -> None:
         "print(','.join(bad))\n"
     )
     env = dict(os.environ)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=Path(__file__).parents[1], env=env)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=Path(__file__).parents[1], env=env
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == ""
 

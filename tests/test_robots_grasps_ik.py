@@ -47,7 +47,11 @@ def test_grasp_geometry(name: str) -> None:
             assert s.depth <= robot.gripper.palm_depth - robot.grasp_params.depth_margin + 1e-12
             # pre-grasp: same orientation, standoff back along the approach
             np.testing.assert_allclose(s.pregrasp[:, :3, :3], s.poses[:, :3, :3], atol=1e-12)
-            np.testing.assert_allclose(s.poses[:, :3, 3] - s.pregrasp[:, :3, 3], np.tile(robot.grasp_params.standoff * s.approach, (len(s), 1)), atol=1e-12)
+            np.testing.assert_allclose(
+                s.poses[:, :3, 3] - s.pregrasp[:, :3, 3],
+                np.tile(robot.grasp_params.standoff * s.approach, (len(s), 1)),
+                atol=1e-12,
+            )
 
 
 def test_grasp_count_scales_with_size() -> None:

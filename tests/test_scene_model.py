@@ -15,12 +15,37 @@ def _scene() -> Scene:
     table_abs = base_pose.compose(table_rel)
     obj_rel = Pose(0.1, 0.0, 0.41, 0.3)
     return Scene(
-        scene_id="scene_7", recipe="demo", robot="panda", split="test", index=7, seed=123,
+        scene_id="scene_7",
+        recipe="demo",
+        robot="panda",
+        split="test",
+        index=7,
+        seed=123,
         objects=(
             SceneObject("base", ObjectKind.BASE, (2.0, 2.0, 0.1), base_pose, base_pose, "world", True, True),
-            SceneObject("counter0_top", ObjectKind.STRUCTURE, (0.8, 0.5, 0.7), table_rel, table_abs, "base", True, True, "counter0"),
-            SceneObject("object0", ObjectKind.MOVABLE, (0.06, 0.04, 0.12), obj_rel, table_abs.compose(obj_rel),
-                        "counter0_top", False, False, None, Placement.RANDOM),
+            SceneObject(
+                "counter0_top",
+                ObjectKind.STRUCTURE,
+                (0.8, 0.5, 0.7),
+                table_rel,
+                table_abs,
+                "base",
+                True,
+                True,
+                "counter0",
+            ),
+            SceneObject(
+                "object0",
+                ObjectKind.MOVABLE,
+                (0.06, 0.04, 0.12),
+                obj_rel,
+                table_abs.compose(obj_rel),
+                "counter0_top",
+                False,
+                False,
+                None,
+                Placement.RANDOM,
+            ),
         ),
     )
 
@@ -51,8 +76,18 @@ def test_conventions_and_round_trips(tmp_path):
 def test_reserved_ids_rejected():
     s = _scene()
     o = s.objects[1]
-    bad = Scene(s.scene_id, s.recipe, s.robot, s.split, s.index, s.seed,
-                (s.objects[0], SceneObject("link_shelf", o.kind, o.dimensions, o.pose, o.abs_pose, o.frame_id, True, True),
-                 s.objects[2]))
+    bad = Scene(
+        s.scene_id,
+        s.recipe,
+        s.robot,
+        s.split,
+        s.index,
+        s.seed,
+        (
+            s.objects[0],
+            SceneObject("link_shelf", o.kind, o.dimensions, o.pose, o.abs_pose, o.frame_id, True, True),
+            s.objects[2],
+        ),
+    )
     with pytest.raises(SceneError, match="reserved word"):
         bad.check_conventions()

@@ -7,17 +7,41 @@ import math
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from toolkit_fixtures import make_dataset
 
 from grnfactory.cli import main
 from grnfactory.labels import GRASP_TYPES, AnnotationStatus
 from grnfactory.toolkit.grn_export import export_grn, planning_frame_transform
 from grnfactory.toolkit.io import iter_label_shards, iter_scene_shards
-from toolkit_fixtures import make_dataset
 
-COLUMNS = ["scene_id", "object_id", "generation_type", "frame_id", "abs_x", "abs_y", "abs_z", "abs_yaw",
-           "feasibility", "failing_stage", "Top_F", "Front_F", "Rear_F", "Right_F", "Left_F",
-           "Top_IC", "Front_IC", "Rear_IC", "Right_IC", "Left_IC",
-           "Nb_Top_grasps", "Nb_Front_grasps", "Nb_Rear_grasps", "Nb_Right_grasps", "Nb_Left_grasps", "planning_time"]
+COLUMNS = [
+    "scene_id",
+    "object_id",
+    "generation_type",
+    "frame_id",
+    "abs_x",
+    "abs_y",
+    "abs_z",
+    "abs_yaw",
+    "feasibility",
+    "failing_stage",
+    "Top_F",
+    "Front_F",
+    "Rear_F",
+    "Right_F",
+    "Left_F",
+    "Top_IC",
+    "Front_IC",
+    "Rear_IC",
+    "Right_IC",
+    "Left_IC",
+    "Nb_Top_grasps",
+    "Nb_Front_grasps",
+    "Nb_Rear_grasps",
+    "Nb_Right_grasps",
+    "Nb_Left_grasps",
+    "planning_time",
+]
 
 
 def published_derivation(ic, nb, f, stage):
@@ -108,7 +132,7 @@ def test_every_movable_object_has_a_row_and_scene_layout(exported):
             ids = list(objs)
             assert ids[0] == "base" and objs["base"]["frame_id"] == "world"
             movable = [i for i in ids if not objs[i]["fixed"]]
-            assert movable == [f"object{k}" for k in range(len(movable))] == ids[len(ids) - len(movable):]
+            assert movable == [f"object{k}" for k in range(len(movable))] == ids[len(ids) - len(movable) :]
             assert by_scene[p.stem] == movable
             s = scenes[(split, p.stem)]
             for o in s.objects:
@@ -184,7 +208,9 @@ def test_planning_frame_transform_rotates_and_shifts(tmp_path):
                     assert [x, y] == pytest.approx(j["abs_pose"][:2], abs=1e-12)
     rows = load_rows(tmp_path / "o" / "test_set" / "data" / "data_annotated.json")
     for r in rows:
-        j = json.loads((tmp_path / "o" / "test_set" / "scenes" / f"{r['scene_id']}.json").read_text())["objects"][r["object_id"]]
+        j = json.loads((tmp_path / "o" / "test_set" / "scenes" / f"{r['scene_id']}.json").read_text())["objects"][
+            r["object_id"]
+        ]
         assert [r["abs_x"], r["abs_y"], r["abs_z"], r["abs_yaw"]] == [j["abs_pose"][i] for i in (0, 1, 2, 5)]
 
 
@@ -195,8 +221,10 @@ def test_robot_frame_hook(tmp_path):
     res = CliRunner().invoke(main, ["export", str(root), "--out", str(tmp_path / "o"), "--undecided", "infeasible"])
     if importlib.util.find_spec("grnfactory.robots") is None:
         assert res.exit_code == 1
-        assert res.output.endswith("Error: cannot export for robot 'pr2_right': its planning frame needs "
-                                   "grnfactory.robots, which is not installed in this checkout\n")
+        assert res.output.endswith(
+            "Error: cannot export for robot 'pr2_right': its planning frame needs "
+            "grnfactory.robots, which is not installed in this checkout\n"
+        )
     else:
         from grnfactory.robots import get_robot
 
@@ -205,7 +233,9 @@ def test_robot_frame_hook(tmp_path):
         assert res.exit_code == 0, res.output
         for _, sh in iter_scene_shards(root):
             for s in sh:
-                objs = json.loads((tmp_path / "o" / "test_set" / "scenes" / f"{s.scene_id}.json").read_text())["objects"]
+                objs = json.loads((tmp_path / "o" / "test_set" / "scenes" / f"{s.scene_id}.json").read_text())[
+                    "objects"
+                ]
                 for o in s.objects:
                     p = T @ np.array([o.abs_pose.x, o.abs_pose.y, o.abs_pose.z, 1.0])
                     assert objs[o.id]["abs_pose"][:3] == pytest.approx(p[:3].tolist(), abs=1e-12)

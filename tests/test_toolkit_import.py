@@ -6,6 +6,8 @@ import math
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from test_toolkit_merge_split import labels_schema_problems
+from toolkit_fixtures import make_dataset
 
 from grnfactory.cli import main
 from grnfactory.labels import IMPORTED_PLANNER, Outcome
@@ -13,8 +15,6 @@ from grnfactory.toolkit.grn_export import export_grn
 from grnfactory.toolkit.grn_import import import_grn
 from grnfactory.toolkit.io import iter_label_shards, iter_scene_shards
 from grnfactory.toolkit.stats import dataset_stats
-from test_toolkit_merge_split import labels_schema_problems
-from toolkit_fixtures import make_dataset
 
 
 def _files(d):
@@ -32,8 +32,9 @@ def grn_dir(tmp_path_factory):
 
 def test_round_trip_is_byte_identical(grn_dir, tmp_path):
     _, g = grn_dir
-    r = CliRunner().invoke(main, ["import", str(g), "--out", str(tmp_path / "imp"), "--robot", "panda",
-                                  "--shard-size", "2"])
+    r = CliRunner().invoke(
+        main, ["import", str(g), "--out", str(tmp_path / "imp"), "--robot", "panda", "--shard-size", "2"]
+    )
     assert r.exit_code == 0, r.output
     assert r.stdout.startswith(f"imported {g} into {tmp_path / 'imp'}: train: ")
     r = CliRunner().invoke(main, ["export", str(tmp_path / "imp"), "--out", str(tmp_path / "g2")])
@@ -110,27 +111,48 @@ def grn_copy(grn_dir, tmp_path):
 def _import_error(g, tmp_path):
     r = CliRunner().invoke(main, ["import", str(g), "--out", str(tmp_path / "o"), "--robot", "panda"])
     assert r.exit_code == 1
-    err = r.output[r.output.rindex("Error: "):]  # after any progress bar
+    err = r.output[r.output.rindex("Error: ") :]  # after any progress bar
     assert err.count("\n") == 1 and err.endswith("\n")
     return err
 
 
-@pytest.mark.parametrize("mutate, message", [
-    (lambda d: d.pop("Rear_IC"), "column 'Rear_IC' is missing"),
-    (lambda d: d["abs_y"].__setitem__("1", None), "row 1: column 'abs_y' must be a number, got null"),
-    (lambda d: d["Nb_Top_grasps"].__setitem__("0", "5"), "row 0: column 'Nb_Top_grasps' must be an integer > 0, got \"5\""),
-    (lambda d: d["Left_F"].__setitem__("2", 2), "row 2: column 'Left_F' must be 0 or 1, got 2"),
-    (lambda d: d["Front_IC"].__setitem__("0", [["no_ik"]]),
-     "row 0: column 'Front_IC' must be a list of [cause, count] with 0 < count <= Nb_Front_grasps, got [[\"no_ik\"]]"),
-    (lambda d: d["scene_id"].__setitem__("0", "room_1"), "row 0: column 'scene_id' must be of the form scene_<int>, got \"room_1\""),
-    (lambda d: d["feasibility"].__setitem__("0", 1 - d["feasibility"]["0"]), "row 0: column 'feasibility' is"),
-    (lambda d: d["object_id"].__setitem__("1", d["object_id"]["0"]) or d["scene_id"].__setitem__("1", d["scene_id"]["0"]),
-     "row 1: a second row for "),
-    (lambda d: d["scene_id"].pop("5"), "column 'object_id' and column 'scene_id' disagree on row 5"),
-    (lambda d: d["Top_F"].__setitem__("0", 1) or d["feasibility"].__setitem__("0", 1)
-     or d["Top_IC"].__setitem__("0", [["no_ik", d["Nb_Top_grasps"]["0"]]]),
-     "row 0: Top: 1 candidates passed IK but no_ik_count is"),
-])
+@pytest.mark.parametrize(
+    "mutate, message",
+    [
+        (lambda d: d.pop("Rear_IC"), "column 'Rear_IC' is missing"),
+        (lambda d: d["abs_y"].__setitem__("1", None), "row 1: column 'abs_y' must be a number, got null"),
+        (
+            lambda d: d["Nb_Top_grasps"].__setitem__("0", "5"),
+            "row 0: column 'Nb_Top_grasps' must be an integer > 0, got \"5\"",
+        ),
+        (lambda d: d["Left_F"].__setitem__("2", 2), "row 2: column 'Left_F' must be 0 or 1, got 2"),
+        (
+            lambda d: d["Front_IC"].__setitem__("0", [["no_ik"]]),
+            "row 0: column 'Front_IC' must be a list of [cause, count] with 0 < count <= Nb_Front_grasps, got [[\"no_ik\"]]",
+        ),
+        (
+            lambda d: d["scene_id"].__setitem__("0", "room_1"),
+            "row 0: column 'scene_id' must be of the form scene_<int>, got \"room_1\"",
+        ),
+        (lambda d: d["feasibility"].__setitem__("0", 1 - d["feasibility"]["0"]), "row 0: column 'feasibility' is"),
+        (
+            lambda d: (
+                d["object_id"].__setitem__("1", d["object_id"]["0"])
+                or d["scene_id"].__setitem__("1", d["scene_id"]["0"])
+            ),
+            "row 1: a second row for ",
+        ),
+        (lambda d: d["scene_id"].pop("5"), "column 'object_id' and column 'scene_id' disagree on row 5"),
+        (
+            lambda d: (
+                d["Top_F"].__setitem__("0", 1)
+                or d["feasibility"].__setitem__("0", 1)
+                or d["Top_IC"].__setitem__("0", [["no_ik", d["Nb_Top_grasps"]["0"]]])
+            ),
+            "row 0: Top: 1 candidates passed IK but no_ik_count is",
+        ),
+    ],
+)
 def test_malformed_table(grn_copy, tmp_path, mutate, message):
     p = _mutate_table(grn_copy, mutate)
     assert _import_error(grn_copy, tmp_path).startswith(f"Error: {p}: {message}")
@@ -142,7 +164,10 @@ def test_malformed_records_layout(grn_copy, tmp_path):
     rows = [{c: cols[c][k] for c in cols} for k in cols["scene_id"]]
     rows[3]["planning_time"] = "fast"
     p.write_text(json.dumps(rows))
-    assert _import_error(grn_copy, tmp_path) == f"Error: {p}: row 3: column 'planning_time' must be a number, got \"fast\"\n"
+    assert (
+        _import_error(grn_copy, tmp_path)
+        == f"Error: {p}: row 3: column 'planning_time' must be a number, got \"fast\"\n"
+    )
     del rows[1]["frame_id"]
     p.write_text(json.dumps(rows))
     assert _import_error(grn_copy, tmp_path) == f"Error: {p}: column 'frame_id' is missing (row 1)\n"
@@ -156,8 +181,9 @@ def test_malformed_scene_files(grn_copy, tmp_path):
     assert _import_error(grn_copy, tmp_path) == f"Error: {p}: object 'object0': field 'abs_pose' is missing\n"
     d["objects"]["object0"]["abs_pose"] = [0, 0, "x", 0, 0, 0]
     p.write_text(json.dumps(d))
-    assert _import_error(grn_copy, tmp_path) == (f"Error: {p}: object 'object0': field 'abs_pose' must be a list "
-                                                 f"of 6 numbers, got [0, 0, \"x\", 0, 0, 0]\n")
+    assert _import_error(grn_copy, tmp_path) == (
+        f"Error: {p}: object 'object0': field 'abs_pose' must be a list of 6 numbers, got [0, 0, \"x\", 0, 0, 0]\n"
+    )
     p.write_text("{not json")
     assert _import_error(grn_copy, tmp_path).startswith(f"Error: {p}: not valid JSON (")
 
@@ -173,4 +199,6 @@ def test_row_without_scene_file(grn_copy, tmp_path):
     p.unlink()
     t = grn_copy / "test_set" / "data" / "data_annotated.json"
     out = _import_error(grn_copy, tmp_path)
-    assert out.startswith(f"Error: {t}: row ") and out.endswith(f": scene file {p.stem}.json is missing in {p.parent}\n")
+    assert out.startswith(f"Error: {t}: row ") and out.endswith(
+        f": scene file {p.stem}.json is missing in {p.parent}\n"
+    )

@@ -5,10 +5,10 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
+from toolkit_fixtures import make_dataset
 
 from grnfactory.cli import main
 from grnfactory.dataset import layout
-from toolkit_fixtures import make_dataset
 
 
 def _rewrite(path, fn):
@@ -37,10 +37,14 @@ def ds(tmp_path):
 LABEL_CASES = [
     (lambda t: t.drop_columns(["Left_no_ik_count"]), "column 'Left_no_ik_count' is missing"),
     (lambda t: _null_first(t, "planning_time_s"), "column 'planning_time_s' has 1 null value(s) (first at row 0)"),
-    (lambda t: _set(t, "Top_grasps_tried", pc.cast(t.column("Top_grasps_tried"), pa.string())),
-     "column 'Top_grasps_tried' has type string, expected int32"),
-    (lambda t: _set(t, "action_feasible", pc.cast(t.column("action_feasible"), pa.int64())),
-     "column 'action_feasible' has type int64, expected bool"),
+    (
+        lambda t: _set(t, "Top_grasps_tried", pc.cast(t.column("Top_grasps_tried"), pa.string())),
+        "column 'Top_grasps_tried' has type string, expected int32",
+    ),
+    (
+        lambda t: _set(t, "action_feasible", pc.cast(t.column("action_feasible"), pa.int64())),
+        "column 'action_feasible' has type int64, expected bool",
+    ),
 ]
 
 
@@ -82,11 +86,17 @@ def test_null_inside_obstructors(ds):
     assert r.output.splitlines()[-1].endswith(" null value(s) inside its items")
 
 
-@pytest.mark.parametrize("mutate, message", [
-    (lambda t: t.drop_columns(["objects"]), "column 'objects' is missing"),
-    (lambda t: _set(t, "index", pc.cast(t.column("index"), pa.string())), "column 'index' has type string, expected int64"),
-    (lambda t: _null_first(t, "recipe"), "column 'recipe' has 1 null value(s) (first at row 0)"),
-])
+@pytest.mark.parametrize(
+    "mutate, message",
+    [
+        (lambda t: t.drop_columns(["objects"]), "column 'objects' is missing"),
+        (
+            lambda t: _set(t, "index", pc.cast(t.column("index"), pa.string())),
+            "column 'index' has type string, expected int64",
+        ),
+        (lambda t: _null_first(t, "recipe"), "column 'recipe' has 1 null value(s) (first at row 0)"),
+    ],
+)
 def test_malformed_scene_shard(ds, mutate, message):
     p = layout.scene_shard_path(ds, "train", 1)
     _rewrite(p, mutate)

@@ -4,19 +4,18 @@ import json
 from collections import Counter
 from pathlib import Path
 
-import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
+from toolkit_fixtures import make_dataset
 
 from grnfactory.cli import main
 from grnfactory.dataset import layout
 from grnfactory.dataset.shards import SCHEMA_VERSION_KEY
-from grnfactory.toolkit.io import iter_label_shards, iter_scene_shards
-from grnfactory.toolkit.merge_split import split_assignment
 from grnfactory.generate.validate import validate_dataset
 from grnfactory.recipes import load_recipe
-from toolkit_fixtures import make_dataset
+from grnfactory.toolkit.io import iter_label_shards, iter_scene_shards
+from grnfactory.toolkit.merge_split import split_assignment
 
 
 def labels_schema_problems(root, robot="panda"):
@@ -25,7 +24,10 @@ def labels_schema_problems(root, robot="panda"):
 
     schema = json.loads((Path(__file__).resolve().parent.parent / "schemas" / "labels.schema.json").read_text())
     row_schema = dict(schema["$defs"]["row"], **{"$defs": schema["$defs"]})
-    v_row, v_man = jsonschema.Draft202012Validator(row_schema), jsonschema.Draft202012Validator(schema["$defs"]["manifest"])
+    v_row, v_man = (
+        jsonschema.Draft202012Validator(row_schema),
+        jsonschema.Draft202012Validator(schema["$defs"]["manifest"]),
+    )
     out = [e.message for e in v_man.iter_errors(json.loads(layout.labels_manifest_path(root, robot).read_text()))]
     for p in layout.labels_dir(root, robot).glob("labels-*.parquet"):
         for row in pq.read_table(p).to_pylist():
@@ -58,7 +60,8 @@ def test_merge_renumbers_and_keeps_labels(tmp_path):
     assert r.stdout == f"merged 2 datasets into {tmp_path / 'm'}: train 7, val 2, test 2 scenes\n"
     m = _scenes(tmp_path / "m")
     assert [(s.split, s.scene_id, s.index) for s in m if s.split == "train"] == [
-        ("train", f"scene_{i}", i) for i in range(7)]
+        ("train", f"scene_{i}", i) for i in range(7)
+    ]
     src = {(_key(s), s.split): s for s in _scenes(a) + _scenes(b)}
     for s in m:
         o = src[(_key(s), s.split)]
@@ -78,7 +81,12 @@ def test_merge_renumbers_and_keeps_labels(tmp_path):
     by_id = {(s.split, s.scene_id): _key(s) for s in m}
     for x in lab_m:
         o = lab_src[(by_id[(x.split, x.scene_id)], x.split, x.object_id)]
-        assert (x.types, x.failing_stage, x.status, x.planning_time_s) == (o.types, o.failing_stage, o.status, o.planning_time_s)
+        assert (x.types, x.failing_stage, x.status, x.planning_time_s) == (
+            o.types,
+            o.failing_stage,
+            o.status,
+            o.planning_time_s,
+        )
     man = json.loads((tmp_path / "m" / "manifest.json").read_text())
     assert man["splits"]["train"]["scenes"] == 7 and man["recipe_name"] == "demo"
     assert man["splits"]["train"]["first_scene_seed"] == m[0].seed
@@ -90,7 +98,12 @@ def test_merge_renumbers_and_keeps_labels(tmp_path):
     lman = json.loads((tmp_path / "m" / "labels" / "panda" / "manifest.json").read_text())
     assert lman["objects"] == len(lab_m) and lman["complete"] is True and lman["params"]["plan_budget_s"] == 5.0
     assert lman["scenes_per_shard"] == 3 and sorted(lman["shards"]) == [
-        "test-00000", "train-00000", "train-00001", "train-00002", "val-00000"]
+        "test-00000",
+        "train-00000",
+        "train-00001",
+        "train-00002",
+        "val-00000",
+    ]
 
 
 def test_merge_refusals(tmp_path):
@@ -99,40 +112,62 @@ def test_merge_refusals(tmp_path):
     cases = {
         "robot": dict(robot="pr2_left"),
         "recipe": dict(recipe="demo-b"),
-        "content": dict(recipe_changes={"placement": {**load_recipe("demo").to_dict()["placement"],
-                                                      "random": 1.0, "proximity": 0.0, "underneath": 0.0}}),
+        "content": dict(
+            recipe_changes={
+                "placement": {
+                    **load_recipe("demo").to_dict()["placement"],
+                    "random": 1.0,
+                    "proximity": 0.0,
+                    "underneath": 0.0,
+                }
+            }
+        ),
         "params": dict(params={"plan_budget_s": 9.0}),
     }
     for name, kw in cases.items():
         make_dataset(tmp_path / name, seed=2, n_scenes={"train": 2}, **kw)
     r = _run("merge", a, tmp_path / "robot", "--out", tmp_path / "o")
     assert r.exit_code == 1
-    assert r.output.endswith(f"Error: incompatible datasets: scene robot 'panda' in {a} vs 'pr2_left' in {tmp_path / 'robot'}\n")
+    assert r.output.endswith(
+        f"Error: incompatible datasets: scene robot 'panda' in {a} vs 'pr2_left' in {tmp_path / 'robot'}\n"
+    )
     r = _run("merge", a, tmp_path / "recipe", "--out", tmp_path / "o")
-    assert r.output.endswith(f"Error: incompatible datasets: recipe family 'demo' in {a} vs 'demo-b' in {tmp_path / 'recipe'}\n")
+    assert r.output.endswith(
+        f"Error: incompatible datasets: recipe family 'demo' in {a} vs 'demo-b' in {tmp_path / 'recipe'}\n"
+    )
     r = _run("merge", a, tmp_path / "content", "--out", tmp_path / "o")
-    assert r.output.endswith(f"Error: incompatible datasets: recipe 'demo' differs between {a} and "
-                        f"{tmp_path / 'content'} (section 'placement')\n")
+    assert r.output.endswith(
+        f"Error: incompatible datasets: recipe 'demo' differs between {a} and "
+        f"{tmp_path / 'content'} (section 'placement')\n"
+    )
     r = _run("merge", a, tmp_path / "params", "--out", tmp_path / "o")
-    assert r.output.endswith(f"Error: incompatible datasets: annotation params for 'panda' differ between {a} and "
-                        f"{tmp_path / 'params'} ('plan_budget_s')\n")
+    assert r.output.endswith(
+        f"Error: incompatible datasets: annotation params for 'panda' differ between {a} and "
+        f"{tmp_path / 'params'} ('plan_budget_s')\n"
+    )
     # labelled robots differ: drop b's labels
     make_dataset(tmp_path / "nolab", seed=3, n_scenes={"train": 2})
     for p in (tmp_path / "nolab" / "labels" / "panda").iterdir():
         p.unlink()
     r = _run("merge", a, tmp_path / "nolab", "--out", tmp_path / "o")
-    assert r.output.endswith(f"Error: incompatible datasets: labelled robots [panda] in {a} vs [] in {tmp_path / 'nolab'}\n")
+    assert r.output.endswith(
+        f"Error: incompatible datasets: labelled robots [panda] in {a} vs [] in {tmp_path / 'nolab'}\n"
+    )
     # a scene schema version from the future
     make_dataset(tmp_path / "v2", seed=4, n_scenes={"train": 2})
     p = layout.scene_shard_path(tmp_path / "v2", "train", 0)
     t = pq.read_table(p)
     pq.write_table(t.replace_schema_metadata({**t.schema.metadata, SCHEMA_VERSION_KEY: b"2"}), p)
     r = _run("merge", a, tmp_path / "v2", "--out", tmp_path / "o")
-    assert r.output.endswith(f"Error: incompatible datasets: scene schema grnfactory.scenes v1 in {a} vs v2 in {tmp_path / 'v2'}\n")
+    assert r.output.endswith(
+        f"Error: incompatible datasets: scene schema grnfactory.scenes v1 in {a} vs v2 in {tmp_path / 'v2'}\n"
+    )
     # the same dataset twice: the same scenes twice
     r = _run("merge", a, a, "--out", tmp_path / "o")
-    assert r.output.endswith(f"Error: incompatible datasets: {a}/train/scene_0 repeats {a}/train/scene_0 "
-                        f"(recipe 'demo', seed {_scenes(a)[0].seed})\n")
+    assert r.output.endswith(
+        f"Error: incompatible datasets: {a}/train/scene_0 repeats {a}/train/scene_0 "
+        f"(recipe 'demo', seed {_scenes(a)[0].seed})\n"
+    )
     assert not (tmp_path / "o").exists()  # nothing half-written is left behind
     r = _run("merge", a, "--out", tmp_path / "o")
     assert r.output.endswith("Error: merge needs at least two datasets\n")
@@ -140,12 +175,35 @@ def test_merge_refusals(tmp_path):
 
 def test_split_fractions_determinism_and_labels(tmp_path):
     make_dataset(tmp_path / "d", seed=5, n_scenes={"train": 12, "val": 3, "test": 5}, shard_size=4)
-    r = _run("split", tmp_path / "d", "--out", tmp_path / "s1", "--fractions", "0.5,0.25,0.25", "--seed", 9,
-             "--shard-size", 3)
+    r = _run(
+        "split",
+        tmp_path / "d",
+        "--out",
+        tmp_path / "s1",
+        "--fractions",
+        "0.5,0.25,0.25",
+        "--seed",
+        9,
+        "--shard-size",
+        3,
+    )
     assert r.exit_code == 0, r.output
     assert r.stdout == f"split {tmp_path / 'd'} into {tmp_path / 's1'}: train 10, val 5, test 5 scenes\n"
-    assert _run("split", tmp_path / "d", "--out", tmp_path / "s2", "--fractions", "0.5,0.25,0.25", "--seed", 9,
-                "--shard-size", 3).exit_code == 0
+    assert (
+        _run(
+            "split",
+            tmp_path / "d",
+            "--out",
+            tmp_path / "s2",
+            "--fractions",
+            "0.5,0.25,0.25",
+            "--seed",
+            9,
+            "--shard-size",
+            3,
+        ).exit_code
+        == 0
+    )
     files1 = {p.relative_to(tmp_path / "s1"): p.read_bytes() for p in (tmp_path / "s1").rglob("*.parquet")}
     files2 = {p.relative_to(tmp_path / "s2"): p.read_bytes() for p in (tmp_path / "s2").rglob("*.parquet")}
     assert files1 == files2 and len(list((tmp_path / "s1" / "scenes" / "train").iterdir())) == 4
@@ -154,8 +212,7 @@ def test_split_fractions_determinism_and_labels(tmp_path):
     assert Counter(s.split for s in new) == {"train": 10, "val": 5, "test": 5}
     for split in ("train", "val", "test"):
         assert [s.index for s in new if s.split == split] == list(range(sum(s.split == split for s in new)))
-    assert split_assignment(20, (0.5, 0.25, 0.25), 9) == [
-        {_key(s): s.split for s in new}[_key(o)] for o in orig]
+    assert split_assignment(20, (0.5, 0.25, 0.25), 9) == [{_key(s): s.split for s in new}[_key(o)] for o in orig]
     assert split_assignment(20, (0.5, 0.25, 0.25), 10) != split_assignment(20, (0.5, 0.25, 0.25), 9)
     # labels follow their scenes, and label shard k holds the rows of scene shard k
     old_ids = {(s.split, s.scene_id): _key(s) for s in orig}
@@ -178,11 +235,14 @@ def test_split_fractions_determinism_and_labels(tmp_path):
     assert man["shard_size"] == 3 and man["counts"]["per_split"] == {"train": 10, "val": 5, "test": 5}
 
 
-@pytest.mark.parametrize("fractions, message", [
-    ("0.7,0.2", "need three non-negative fractions summing to 1"),
-    ("0.7,0.2,0.2", "need three non-negative fractions summing to 1"),
-    ("a,b,c", "expected three numbers like 0.7,0.1,0.2"),
-])
+@pytest.mark.parametrize(
+    "fractions, message",
+    [
+        ("0.7,0.2", "need three non-negative fractions summing to 1"),
+        ("0.7,0.2,0.2", "need three non-negative fractions summing to 1"),
+        ("a,b,c", "expected three numbers like 0.7,0.1,0.2"),
+    ],
+)
 def test_split_bad_fractions(tmp_path, fractions, message):
     make_dataset(tmp_path / "d", seed=5, n_scenes={"train": 2})
     r = _run("split", tmp_path / "d", "--out", tmp_path / "o", "--fractions", fractions, "--seed", 1)

@@ -7,21 +7,32 @@ from fractions import Fraction
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from toolkit_fixtures import make_dataset, make_scene
 
 from grnfactory.cli import main
 from grnfactory.dataset import layout
 from grnfactory.dataset.labels_io import write_label_shard
 from grnfactory.dataset.scenes_io import write_scene_shard
-from grnfactory.labels import GRASP_TYPES, AnnotationStatus, GraspTypeLabels, ObjectAnnotation, failing_stage_of
+from grnfactory.labels import AnnotationStatus, GraspTypeLabels, ObjectAnnotation, failing_stage_of
 from grnfactory.toolkit.io import iter_label_shards, iter_scene_shards
 from grnfactory.toolkit.stats import TIME_EDGES, LabelStats, dataset_stats, object_infos, stats_of
-from toolkit_fixtures import make_dataset, make_scene
 
 
 def _ann(scene, oid, types, t=1.0):
     feas = any(x.feasible for x in types)
-    return ObjectAnnotation(scene.scene_id, oid, scene.split, "panda", AnnotationStatus.OK, types,
-                            failing_stage_of(types), t, "bitrrt", 1.0, np.zeros((2, 7)) if feas else None)
+    return ObjectAnnotation(
+        scene.scene_id,
+        oid,
+        scene.split,
+        "panda",
+        AnnotationStatus.OK,
+        types,
+        failing_stage_of(types),
+        t,
+        "bitrrt",
+        1.0,
+        np.zeros((2, 7)) if feas else None,
+    )
 
 
 def _hand_set(root):
@@ -29,16 +40,30 @@ def _hand_set(root):
     rng = np.random.default_rng(5)
     s = make_scene(rng, "train", 0, n_movable=3)
     G = GraspTypeLabels
-    a0 = _ann(s, "object0", (G("Top", 4, {"feasible": 1, "not_planned": 1, "no_ik": 2}, 2),
-                             G("Front", 2, {"no_ik": 2}, 2),
-                             G("Rear", 5, {"eef_obstructed": 5}, 1, (("rack0_board0", 5), ("obstacle0", 2))),
-                             G("Right", 3, {"motion_planning": 2, "no_ik": 1}, 1),
-                             G("Left", 2, {"approach": 2}, 0)), t=0.5)
-    a1 = _ann(s, "object1", (G("Top", 4, {"no_ik": 4}, 4),
-                             G("Front", 4, {"arm_collision": 1, "lift": 3}, 0, (("object0", 1),)),
-                             G("Rear", 2, {"self_collision": 2}, 0),
-                             G("Right", 1, {"motion_planning": 1}, 0),
-                             G("Left", 10, {"eef_obstructed": 10}, 10, (("base", 10),))), t=2.0)
+    a0 = _ann(
+        s,
+        "object0",
+        (
+            G("Top", 4, {"feasible": 1, "not_planned": 1, "no_ik": 2}, 2),
+            G("Front", 2, {"no_ik": 2}, 2),
+            G("Rear", 5, {"eef_obstructed": 5}, 1, (("rack0_board0", 5), ("obstacle0", 2))),
+            G("Right", 3, {"motion_planning": 2, "no_ik": 1}, 1),
+            G("Left", 2, {"approach": 2}, 0),
+        ),
+        t=0.5,
+    )
+    a1 = _ann(
+        s,
+        "object1",
+        (
+            G("Top", 4, {"no_ik": 4}, 4),
+            G("Front", 4, {"arm_collision": 1, "lift": 3}, 0, (("object0", 1),)),
+            G("Rear", 2, {"self_collision": 2}, 0),
+            G("Right", 1, {"motion_planning": 1}, 0),
+            G("Left", 10, {"eef_obstructed": 10}, 10, (("base", 10),)),
+        ),
+        t=2.0,
+    )
     a2 = ObjectAnnotation(s.scene_id, "object2", "train", "panda", AnnotationStatus.ERROR, error="boom")
     write_scene_shard(layout.scene_shard_path(root, "train", 0), [s])
     write_label_shard(layout.label_shard_path(root, "panda", "train", 0), [a0, a1, a2])
@@ -53,22 +78,36 @@ def test_hand_made_values(tmp_path):
     # object1: no feasible type; Front reached lift, the furthest stage
     assert d["action"] == {"feasible": 1, "infeasible": 1, "undecided": 0}
     assert d["failing_stage"] == {"lift": 1}
-    assert d["types"]["Right"] == {"feasible": 0, "infeasible": 2, "undecided": 0, "ik_feasible": 2,
-                                   "ik_infeasible": 0, "grasps_tried": 4}
+    assert d["types"]["Right"] == {
+        "feasible": 0,
+        "infeasible": 2,
+        "undecided": 0,
+        "ik_feasible": 2,
+        "ik_infeasible": 0,
+        "grasps_tried": 4,
+    }
     # causes per the published derivation of the exported rows:
     #  Front: o0 all no_ik -> IK;  o1 [object0 1/4], F=0, stage lift -> Motion Planning
     #  Rear: o0 rack0_board0 5/5 -> Collision; o1 [robot 2] -> F=0, stage lift -> Motion Planning
     #  Right: o0 [no_ik 1/3], stage none (the action is feasible) -> Collision; o1 IC [] -> "None"
     #  Left: o0 IC [] -> "None" (published: empty IC stops before the F check); o1 no_ik 10/10 -> IK
     #  Top: o0 feasible -> not counted; o1 no_ik 4/4 -> IK
-    assert d["causes"] == {"Top": {"IK": 1}, "Front": {"IK": 1, "Motion Planning": 1},
-                           "Rear": {"Collision": 1, "Motion Planning": 1}, "Right": {"Collision": 1, "None": 1},
-                           "Left": {"IK": 1, "None": 1}}
+    assert d["causes"] == {
+        "Top": {"IK": 1},
+        "Front": {"IK": 1, "Motion Planning": 1},
+        "Rear": {"Collision": 1, "Motion Planning": 1},
+        "Right": {"Collision": 1, "None": 1},
+        "Left": {"IK": 1, "None": 1},
+    }
     # by grnfactory's own outcomes: Right o1 failed planning; Left o0 approach -> Motion Planning;
     # Rear o1 self-collision only -> Collision; Front o1 reached lift -> Motion Planning
-    assert d["stage_causes"] == {"Top": {"IK": 1}, "Front": {"IK": 1, "Motion Planning": 1},
-                                 "Rear": {"Collision": 2}, "Right": {"Motion Planning": 2},
-                                 "Left": {"IK": 1, "Motion Planning": 1}}
+    assert d["stage_causes"] == {
+        "Top": {"IK": 1},
+        "Front": {"IK": 1, "Motion Planning": 1},
+        "Rear": {"Collision": 2},
+        "Right": {"Motion Planning": 2},
+        "Left": {"IK": 1, "Motion Planning": 1},
+    }
     # GO ratios kept by the derivation: Rear 5/5 -> bin 19, 2/5 -> bin 7; Front 1/4 -> bin 4;
     # Left's base obstructor follows an all-no_ik entry, so the published derivation drops it
     go = d["go_ratio_hist"]
@@ -91,7 +130,7 @@ def test_merge_is_exact(tmp_path):
     rng = np.random.default_rng(3)
     for _ in range(5):
         cut = sorted(rng.choice(len(anns), size=2, replace=False))
-        parts = [anns[:cut[0]], anns[cut[0]:cut[1]], anns[cut[1]:]]
+        parts = [anns[: cut[0]], anns[cut[0] : cut[1]], anns[cut[1] :]]
         merged = stats_of(parts[2], infos).merge(stats_of(parts[0], infos)).merge(stats_of(parts[1], infos))
         assert merged == whole
         assert json.dumps(merged.to_dict()) == json.dumps(whole.to_dict())
@@ -104,8 +143,12 @@ def test_merge_is_exact(tmp_path):
 def test_quantile_bin_holds_true_quantile(tmp_path):
     make_dataset(tmp_path, seed=2, n_scenes={"train": 20}, shard_size=5)
     _, st = dataset_stats(tmp_path)
-    times = sorted(a.planning_time_s for _, sh in iter_label_shards(tmp_path, "panda") for a in sh
-                   if a.status is AnnotationStatus.OK)
+    times = sorted(
+        a.planning_time_s
+        for _, sh in iter_label_shards(tmp_path, "panda")
+        for a in sh
+        if a.status is AnnotationStatus.OK
+    )
     for q in (0.1, 0.5, 0.9):
         true = times[max(1, math.ceil(q * len(times))) - 1]
         got = st.time_quantile(q)
@@ -132,8 +175,14 @@ def test_cli_table_json_plots(tmp_path):
     assert r.exit_code == 0, r.output
     assert "\n  action                  1 ( 50.0%)        1 ( 50.0%)        0 (  0.0%)        2\n" in r.output
     pngs = sorted(p.name for p in (tmp_path / "png").iterdir())
-    assert pngs == ["breakdown.png", "causes.png", "feasibility.png", "go_ratios.png", "pick_maps.png",
-                    "planning_time.png"]
+    assert pngs == [
+        "breakdown.png",
+        "causes.png",
+        "feasibility.png",
+        "go_ratios.png",
+        "pick_maps.png",
+        "planning_time.png",
+    ]
     assert all((tmp_path / "png" / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in pngs)
 
 

@@ -14,7 +14,6 @@ import numpy as np
 
 from grnfactory.dataset import layout
 from grnfactory.dataset.labels_io import write_label_shard
-from grnfactory.dataset.scenes_io import write_scene_shard
 from grnfactory.labels import (
     GRASP_TYPES,
     AnnotationStatus,
@@ -26,8 +25,14 @@ from grnfactory.labels import (
 from grnfactory.scene import ObjectKind, Placement, Pose, Scene, SceneObject
 
 
-def make_scene(rng: np.random.Generator, split: str, index: int, recipe: str = "fixture-3d",
-               robot: str = "panda", n_movable: int | None = None) -> Scene:
+def make_scene(
+    rng: np.random.Generator,
+    split: str,
+    index: int,
+    recipe: str = "fixture-3d",
+    robot: str = "panda",
+    n_movable: int | None = None,
+) -> Scene:
     """base, a two-board rack, a counter top, an obstacle, then 1-4 movable boxes on random supports."""
     base_p = Pose(0.0, 0.0, -0.05, 0.0)
     objs = [SceneObject("base", ObjectKind.BASE, (3.0, 3.0, 0.1), base_p, base_p, "world", True, True)]
@@ -38,31 +43,75 @@ def make_scene(rng: np.random.Generator, split: str, index: int, recipe: str = "
 
     yaw = float(rng.uniform(-math.pi, math.pi))
     r = float(rng.uniform(0.5, 0.9))
-    add_fixed("rack0_board0", ObjectKind.STRUCTURE, (0.4, 0.6, 0.02),
-              Pose(r * math.cos(yaw), r * math.sin(yaw), 0.35, yaw), "base", True, "rack0")
-    add_fixed("rack0_board1", ObjectKind.STRUCTURE, (0.4, 0.6, 0.02), Pose(0.0, 0.0, 0.3, 0.0), "rack0_board0", True, "rack0")
-    add_fixed("counter0_top", ObjectKind.STRUCTURE, (0.5, 0.8, 0.7),
-              Pose(float(rng.uniform(-0.9, -0.4)), float(rng.uniform(-0.6, 0.6)), 0.4, float(rng.uniform(0, 3))),
-              "base", True, "counter0")
-    add_fixed("obstacle0", ObjectKind.OBSTACLE, (0.1, 0.1, 0.3),
-              Pose(float(rng.uniform(0.3, 1.0)), float(rng.uniform(-1.0, 1.0)), 0.2, 0.0), "base", False)
+    add_fixed(
+        "rack0_board0",
+        ObjectKind.STRUCTURE,
+        (0.4, 0.6, 0.02),
+        Pose(r * math.cos(yaw), r * math.sin(yaw), 0.35, yaw),
+        "base",
+        True,
+        "rack0",
+    )
+    add_fixed(
+        "rack0_board1", ObjectKind.STRUCTURE, (0.4, 0.6, 0.02), Pose(0.0, 0.0, 0.3, 0.0), "rack0_board0", True, "rack0"
+    )
+    add_fixed(
+        "counter0_top",
+        ObjectKind.STRUCTURE,
+        (0.5, 0.8, 0.7),
+        Pose(float(rng.uniform(-0.9, -0.4)), float(rng.uniform(-0.6, 0.6)), 0.4, float(rng.uniform(0, 3))),
+        "base",
+        True,
+        "counter0",
+    )
+    add_fixed(
+        "obstacle0",
+        ObjectKind.OBSTACLE,
+        (0.1, 0.1, 0.3),
+        Pose(float(rng.uniform(0.3, 1.0)), float(rng.uniform(-1.0, 1.0)), 0.2, 0.0),
+        "base",
+        False,
+    )
     n = int(rng.integers(1, 5)) if n_movable is None else n_movable
     for k in range(n):
         sup = objs[int(rng.integers(0, 4))] if k == 0 else objs[int(rng.integers(0, len(objs)))]
         if not sup.support:
             sup = objs[0]
         dims = tuple(float(v) for v in rng.uniform(0.03, 0.12, size=3))
-        rel = Pose(float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.1, 0.1)),
-                   sup.dimensions[2] / 2 + dims[2] / 2, float(rng.uniform(-math.pi, math.pi)))
-        objs.append(SceneObject(f"object{k}", ObjectKind.MOVABLE, dims, rel, sup.abs_pose.compose(rel), sup.id,
-                                False, False, None, list(Placement)[int(rng.integers(0, 3))]))
+        rel = Pose(
+            float(rng.uniform(-0.1, 0.1)),
+            float(rng.uniform(-0.1, 0.1)),
+            sup.dimensions[2] / 2 + dims[2] / 2,
+            float(rng.uniform(-math.pi, math.pi)),
+        )
+        objs.append(
+            SceneObject(
+                f"object{k}",
+                ObjectKind.MOVABLE,
+                dims,
+                rel,
+                sup.abs_pose.compose(rel),
+                sup.id,
+                False,
+                False,
+                None,
+                list(Placement)[int(rng.integers(0, 3))],
+            )
+        )
     s = Scene(f"scene_{index}", recipe, robot, split, index, int(rng.integers(0, 2**31)), tuple(objs))
     s.check_conventions()
     return s
 
 
-_DECIDED = [Outcome.EEF_OBSTRUCTED, Outcome.NO_IK, Outcome.ARM_COLLISION, Outcome.SELF_COLLISION,
-            Outcome.APPROACH, Outcome.MOTION_PLANNING, Outcome.LIFT]
+_DECIDED = [
+    Outcome.EEF_OBSTRUCTED,
+    Outcome.NO_IK,
+    Outcome.ARM_COLLISION,
+    Outcome.SELF_COLLISION,
+    Outcome.APPROACH,
+    Outcome.MOTION_PLANNING,
+    Outcome.LIFT,
+]
 
 
 def make_type(rng: np.random.Generator, g: str, scene: Scene, object_id: str, mode: str) -> GraspTypeLabels:
@@ -94,28 +143,55 @@ def make_type(rng: np.random.Generator, g: str, scene: Scene, object_id: str, mo
     return GraspTypeLabels(g, n, counts, no_ik, pairs)
 
 
-def make_annotation(rng: np.random.Generator, scene: Scene, object_id: str, robot: str = "panda",
-                    error_rate: float = 0.05) -> ObjectAnnotation:
+def make_annotation(
+    rng: np.random.Generator, scene: Scene, object_id: str, robot: str = "panda", error_rate: float = 0.05
+) -> ObjectAnnotation:
     if rng.random() < error_rate:
-        return ObjectAnnotation(scene.scene_id, object_id, scene.split, robot, AnnotationStatus.ERROR,
-                                planner="bitrrt", error="RuntimeError: fixture failure")
+        return ObjectAnnotation(
+            scene.scene_id,
+            object_id,
+            scene.split,
+            robot,
+            AnnotationStatus.ERROR,
+            planner="bitrrt",
+            error="RuntimeError: fixture failure",
+        )
     modes = ["feasible", "infeasible", "undecided", "all_no_ik", "blocked"]
     p = [0.3, 0.35, 0.05, 0.2, 0.1]
     types = tuple(make_type(rng, g, scene, object_id, modes[int(rng.choice(5, p=p))]) for g in GRASP_TYPES)
     feas = any(t.feasible for t in types)
     ftype = next((t.grasp_type for t in types if t.feasible), None)
     a = ObjectAnnotation(
-        scene.scene_id, object_id, scene.split, robot, AnnotationStatus.OK, types, failing_stage_of(types),
-        planning_time_s=float(10 ** rng.uniform(-2.5, 1.5)), planner="bitrrt", planner_budget_s=2.0,
-        trajectory=rng.normal(size=(6, 7)) if feas else None, trajectory_grasp_type=ftype,
-        trajectory_grasp_index=0 if feas else None, stage_times_s={"ik": 0.01})
+        scene.scene_id,
+        object_id,
+        scene.split,
+        robot,
+        AnnotationStatus.OK,
+        types,
+        failing_stage_of(types),
+        planning_time_s=float(10 ** rng.uniform(-2.5, 1.5)),
+        planner="bitrrt",
+        planner_budget_s=2.0,
+        trajectory=rng.normal(size=(6, 7)) if feas else None,
+        trajectory_grasp_type=ftype,
+        trajectory_grasp_index=0 if feas else None,
+        stage_times_s={"ik": 0.01},
+    )
     a.validate()
     return a
 
 
-def make_dataset(root: Path, seed: int, n_scenes: dict[str, int] | None = None, shard_size: int = 3,
-                 recipe: str = "demo", robot: str | None = None, error_rate: float = 0.05,
-                 recipe_changes: dict | None = None, params: dict | None = None) -> dict[str, list[Scene]]:
+def make_dataset(
+    root: Path,
+    seed: int,
+    n_scenes: dict[str, int] | None = None,
+    shard_size: int = 3,
+    recipe: str = "demo",
+    robot: str | None = None,
+    error_rate: float = 0.05,
+    recipe_changes: dict | None = None,
+    params: dict | None = None,
+) -> dict[str, list[Scene]]:
     """A dataset made by the real generator (``demo`` recipe, resized) plus fixture labels.
 
     Writes the generate manifest (by ``generate_dataset``), label shards aligned with the scene
@@ -145,7 +221,13 @@ def make_dataset(root: Path, seed: int, n_scenes: dict[str, int] | None = None, 
         write_label_shard(layout.label_shard_path(root, rec.robot, split, k), anns)
     from grnfactory.annotate.params import default_params
 
-    write_labels_manifest(root, rec.robot, shard_size,
-                          {"params": {**default_params(rec.robot).to_dict(), **(params or {})},
-                           "dense_resolution_rad": default_params(rec.robot).dense_resolution})
+    write_labels_manifest(
+        root,
+        rec.robot,
+        shard_size,
+        {
+            "params": {**default_params(rec.robot).to_dict(), **(params or {})},
+            "dense_resolution_rad": default_params(rec.robot).dense_resolution,
+        },
+    )
     return out

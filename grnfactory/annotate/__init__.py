@@ -9,6 +9,12 @@ from grnfactory.annotate.runner import DEFAULT_SCENES_PER_SHARD, annotate_datase
 from grnfactory.annotate.worker import task_rng
 
 __all__ = [
-    "AnnotateParams", "DEFAULT_SCENES_PER_SHARD", "ObjectAnnotator", "annotate_dataset", "annotate_object",
-    "default_params", "error_annotation", "task_rng",
+    "AnnotateParams",
+    "DEFAULT_SCENES_PER_SHARD",
+    "ObjectAnnotator",
+    "annotate_dataset",
+    "annotate_object",
+    "default_params",
+    "error_annotation",
+    "task_rng",
 ]

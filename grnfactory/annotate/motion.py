@@ -7,7 +7,7 @@ The Jacobian is numerical (forward differences through ``robot.tcp_pose`` on one
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -31,7 +31,9 @@ def rotation_error(r_target: np.ndarray, r: np.ndarray) -> np.ndarray:
 
 def pose_error(target: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """[..., 6]: position error (m) then rotation error (rad), both in the base frame."""
-    return np.concatenate([target[..., :3, 3] - pose[..., :3, 3], rotation_error(target[..., :3, :3], pose[..., :3, :3])], axis=-1)
+    return np.concatenate(
+        [target[..., :3, 3] - pose[..., :3, 3], rotation_error(target[..., :3, :3], pose[..., :3, :3])], axis=-1
+    )
 
 
 def jacobian(tcp: TcpFn, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -90,9 +92,19 @@ def dls_step(j: np.ndarray, err: np.ndarray) -> np.ndarray:
     return np.einsum("mji,mj->mi", j, np.linalg.solve(jjt, err[..., None])[..., 0])
 
 
-def follow_line(tcp: TcpFn, q0: np.ndarray, delta: np.ndarray, lower: np.ndarray, upper: np.ndarray, step: float,
-                pos_tol: float, rot_tol: float, corrections: int = 2, max_joint_step: float = 0.3,
-                jac: JacFn | None = None) -> tuple[np.ndarray, np.ndarray]:
+def follow_line(
+    tcp: TcpFn,
+    q0: np.ndarray,
+    delta: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    step: float,
+    pos_tol: float,
+    rot_tol: float,
+    corrections: int = 2,
+    max_joint_step: float = 0.3,
+    jac: JacFn | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Move the TCP of each start configuration in a straight line by ``delta`` at fixed orientation.
 
     Args:

@@ -70,7 +70,7 @@ class AnnotateParams:
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
-    def with_planner(self, planner: str | None) -> "AnnotateParams":
+    def with_planner(self, planner: str | None) -> AnnotateParams:
         return self if planner is None else replace(self, planner=planner)
 
 

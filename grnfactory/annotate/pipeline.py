@@ -75,8 +75,11 @@ def _attachment(obj, pose: np.ndarray, ignore: tuple[str, ...]):
     from grnfactory.robots.collision import Attachment
     from grnfactory.robots.grasps import object_pose_matrix
 
-    return Attachment(tcp_T_box=np.linalg.inv(pose) @ object_pose_matrix(obj),
-                      half_extents=np.asarray(obj.dimensions, dtype=np.float64) / 2.0, ignore=ignore)
+    return Attachment(
+        tcp_T_box=np.linalg.inv(pose) @ object_pose_matrix(obj),
+        half_extents=np.asarray(obj.dimensions, dtype=np.float64) / 2.0,
+        ignore=ignore,
+    )
 
 
 class ObjectAnnotator:
@@ -121,8 +124,18 @@ class ObjectAnnotator:
         p = self.params
         q0 = np.stack([c.solutions[s] for c, s in pairs])
         delta = np.stack([c.pregrasp[:3, 3] - c.pose[:3, 3] for c, _ in pairs])
-        lines, ok = follow_line(self.robot.tcp_pose, q0, delta, self.lower, self.upper, p.cartesian_step,
-                                p.line_pos_tol, p.line_rot_tol, corrections=p.line_corrections, jac=self._jac)
+        lines, ok = follow_line(
+            self.robot.tcp_pose,
+            q0,
+            delta,
+            self.lower,
+            self.upper,
+            p.cartesian_step,
+            p.line_pos_tol,
+            p.line_rot_tol,
+            corrections=p.line_corrections,
+            jac=self._jac,
+        )
         idx = [i for i in range(len(pairs)) if ok[i]]
         free = self._dense_ok([lines[i] for i in idx], allow_touch=oid)
         good = {i for i, f in zip(idx, free) if f}
@@ -134,8 +147,18 @@ class ObjectAnnotator:
             return
         p = self.params
         q0 = np.stack([c.solutions[s] for c, s in pairs])
-        lines, ok = follow_line(self.robot.tcp_pose, q0, np.array([0.0, 0.0, p.lift_height]), self.lower, self.upper,
-                                p.cartesian_step, p.line_pos_tol, p.line_rot_tol, corrections=p.line_corrections, jac=self._jac)
+        lines, ok = follow_line(
+            self.robot.tcp_pose,
+            q0,
+            np.array([0.0, 0.0, p.lift_height]),
+            self.lower,
+            self.upper,
+            p.cartesian_step,
+            p.line_pos_tol,
+            p.line_rot_tol,
+            corrections=p.line_corrections,
+            jac=self._jac,
+        )
         for i, (c, s) in enumerate(pairs):
             c.lift[s] = None
             if not ok[i]:
@@ -143,8 +166,10 @@ class ObjectAnnotator:
             # Straight up: the TCP rises monotonically, so the states within the support allowance
             # lie in the segments that start within it; only those need their TCP height.
             wp_rise = self.robot.tcp_pose(lines[i])[:, 2, 3] - c.pose[2, 3]
-            seg = [interpolate_edge(a, b, p.dense_resolution, include_start=k == 0)
-                   for k, (a, b) in enumerate(zip(lines[i][:-1], lines[i][1:]))]
+            seg = [
+                interpolate_edge(a, b, p.dense_resolution, include_start=k == 0)
+                for k, (a, b) in enumerate(zip(lines[i][:-1], lines[i][1:]))
+            ]
             dense = np.concatenate(seg)
             n_low = sum(len(sg) for k, sg in enumerate(seg) if wp_rise[k] < p.lift_support_allowance)
             near = np.zeros(len(dense), dtype=bool)
@@ -177,8 +202,13 @@ class ObjectAnnotator:
 
         # 1. gripper alone along the approach (one batch)
         t = time.perf_counter()
-        n_along = max(2, int(np.ceil(max(np.linalg.norm(c.pregrasp[:3, 3] - c.pose[:3, 3]) for c in cands)
-                                     / p.gripper_approach_step)) + 1)
+        n_along = max(
+            2,
+            int(
+                np.ceil(max(np.linalg.norm(c.pregrasp[:3, 3] - c.pose[:3, 3]) for c in cands) / p.gripper_approach_step)
+            )
+            + 1,
+        )
         alphas = np.linspace(0.0, 1.0, n_along)
         tcp = np.empty((len(cands), n_along, 4, 4))
         for k, c in enumerate(cands):
@@ -195,7 +225,9 @@ class ObjectAnnotator:
         # 2. IK for every candidate, whatever its stage-1 outcome
         t = time.perf_counter()
         for c in cands:
-            c.solutions = np.asarray(solve_ik(self.robot, c.pose, max_solutions=p.max_ik), dtype=np.float64).reshape(-1, len(self.lower))
+            c.solutions = np.asarray(solve_ik(self.robot, c.pose, max_solutions=p.max_ik), dtype=np.float64).reshape(
+                -1, len(self.lower)
+            )
             if c.outcome is None and len(c.solutions) == 0:
                 c.outcome = Outcome.NO_IK
         times["ik"] += time.perf_counter() - t
@@ -283,19 +315,28 @@ class ObjectAnnotator:
             cs = [c for c in cands if c.grasp_type == g]
             counts = Counter(c.outcome.value for c in cs)
             obst = Counter(oid for c in cs for oid in c.obstructors)
-            types.append(GraspTypeLabels(
-                grasp_type=g,
-                grasps_tried=len(cs),
-                outcomes=dict(counts),
-                no_ik_count=sum(1 for c in cs if len(c.solutions) == 0),
-                obstructors=tuple(sorted(obst.items(), key=lambda kv: (-kv[1], col.get(kv[0], 1 << 30), kv[0]))),
-            ))
+            types.append(
+                GraspTypeLabels(
+                    grasp_type=g,
+                    grasps_tried=len(cs),
+                    outcomes=dict(counts),
+                    no_ik_count=sum(1 for c in cs if len(c.solutions) == 0),
+                    obstructors=tuple(sorted(obst.items(), key=lambda kv: (-kv[1], col.get(kv[0], 1 << 30), kv[0]))),
+                )
+            )
         types_t = tuple(types)
         chosen = next((c for c in cands if c.outcome is Outcome.FEASIBLE), None)
         return ObjectAnnotation(
-            scene_id=self.scene.scene_id, object_id=object_id, split=self.scene.split, robot=self.robot.name,
-            status=AnnotationStatus.OK, types=types_t, failing_stage=failing_stage_of(types_t),
-            planning_time_s=time.perf_counter() - t_start, planner=p.planner, planner_budget_s=p.plan_budget_s,
+            scene_id=self.scene.scene_id,
+            object_id=object_id,
+            split=self.scene.split,
+            robot=self.robot.name,
+            status=AnnotationStatus.OK,
+            types=types_t,
+            failing_stage=failing_stage_of(types_t),
+            planning_time_s=time.perf_counter() - t_start,
+            planner=p.planner,
+            planner_budget_s=p.plan_budget_s,
             trajectory=None if chosen is None else chosen.trajectory,
             trajectory_grasp_type=None if chosen is None else chosen.grasp_type,
             trajectory_grasp_index=None if chosen is None else chosen.index,
@@ -303,7 +344,9 @@ class ObjectAnnotator:
             error=plan_error_note(self._plan_errors),
         )
 
-    def _plan_candidate(self, c: _Candidate, obj, rng: np.random.Generator, home_ok: bool, times: dict[str, float]) -> Outcome:
+    def _plan_candidate(
+        self, c: _Candidate, obj, rng: np.random.Generator, home_ok: bool, times: dict[str, float]
+    ) -> Outcome:
         """Stages 5 and 6 of one candidate that passed stage 4; returns its outcome."""
         p = self.params
         planned_ok_lift_bad = False
@@ -321,9 +364,19 @@ class ObjectAnnotator:
 
         def query(s: int):
             t = time.perf_counter()
-            r = plan(self.home, c.approach[s][0], self.lower, self.upper, self._valid, p.plan_resolution,
-                     p.plan_budget_s, rng, p.planner, dense_resolution=p.dense_resolution,
-                     config=_bitrrt_config(p))
+            r = plan(
+                self.home,
+                c.approach[s][0],
+                self.lower,
+                self.upper,
+                self._valid,
+                p.plan_resolution,
+                p.plan_budget_s,
+                rng,
+                p.planner,
+                dense_resolution=p.dense_resolution,
+                config=_bitrrt_config(p),
+            )
             times["planning"] += time.perf_counter() - t
             if r.status is PlanStatus.ERROR:  # undecided like a timeout, but named in the row's `error`
                 self._plan_errors.append(f"{c.grasp_type} grasp {c.index}: {r.message or 'planner error'}")
@@ -373,7 +426,6 @@ class ObjectAnnotator:
             return Outcome.PLANNER_TIMEOUT
         return Outcome.MOTION_PLANNING
 
-
     def pick_queries(self, object_id: str, rng: np.random.Generator) -> list[tuple[str, np.ndarray]]:
         """(grasp type, pre-grasp configuration [dof]) of the first candidate of each type that passes
         stages 1-4: the home -> pre-grasp planning queries a pick of this object asks (benchmarks)."""
@@ -392,7 +444,10 @@ def plan_error_note(errors: list[str]) -> str | None:
     (those count as planner_timeout: undecided, never a proof); None when there was none."""
     if not errors:
         return None
-    return f"{len(errors)} planning quer{'y' if len(errors) == 1 else 'ies'} ended in a planner ERROR (counted as planner_timeout): " + "; ".join(errors[:3])
+    return (
+        f"{len(errors)} planning quer{'y' if len(errors) == 1 else 'ies'} ended in a planner ERROR (counted as planner_timeout): "
+        + "; ".join(errors[:3])
+    )
 
 
 def _bitrrt_config(p: AnnotateParams):
@@ -401,13 +456,25 @@ def _bitrrt_config(p: AnnotateParams):
     return BiTRRTConfig(range=p.plan_range, max_iterations=p.plan_max_iterations)
 
 
-def error_annotation(scene: Scene, object_id: str, robot_name: str, params: AnnotateParams, message: str) -> ObjectAnnotation:
+def error_annotation(
+    scene: Scene, object_id: str, robot_name: str, params: AnnotateParams, message: str
+) -> ObjectAnnotation:
     """The row stored for an object whose annotation raised (after one retry)."""
-    return ObjectAnnotation(scene_id=scene.scene_id, object_id=object_id, split=scene.split, robot=robot_name,
-                            status=AnnotationStatus.ERROR, failing_stage="error", planner=params.planner,
-                            planner_budget_s=params.plan_budget_s, error=message or "error")
+    return ObjectAnnotation(
+        scene_id=scene.scene_id,
+        object_id=object_id,
+        split=scene.split,
+        robot=robot_name,
+        status=AnnotationStatus.ERROR,
+        failing_stage="error",
+        planner=params.planner,
+        planner_budget_s=params.plan_budget_s,
+        error=message or "error",
+    )
 
 
-def annotate_object(scene: Scene, object_id: str, robot, params: AnnotateParams, rng: np.random.Generator) -> ObjectAnnotation:
+def annotate_object(
+    scene: Scene, object_id: str, robot, params: AnnotateParams, rng: np.random.Generator
+) -> ObjectAnnotation:
     """Labels of one movable object (builds the scene's CollisionWorld; use ObjectAnnotator for many)."""
     return ObjectAnnotator(robot, scene, params).annotate(object_id, rng)

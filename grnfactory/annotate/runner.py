@@ -18,9 +18,10 @@ import multiprocessing as mp
 import os
 import time
 from collections import deque
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from grnfactory import __version__
 from grnfactory.annotate.params import AnnotateParams, default_params
@@ -112,9 +113,16 @@ def _load_manifest(path: Path, expect: dict[str, Any]) -> dict[str, Any]:
     return m
 
 
-def annotate_dataset(root: Path, robot_name: str, workers: int = 1, limit: int | None = None,
-                     planner: str | None = None, params: AnnotateParams | None = None,
-                     scenes_per_shard: int = DEFAULT_SCENES_PER_SHARD, progress: bool = True) -> dict[str, Any]:
+def annotate_dataset(
+    root: Path,
+    robot_name: str,
+    workers: int = 1,
+    limit: int | None = None,
+    planner: str | None = None,
+    params: AnnotateParams | None = None,
+    scenes_per_shard: int = DEFAULT_SCENES_PER_SHARD,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Annotate the movable objects of a dataset for ``robot_name``; returns the labels manifest.
 
     ``workers=0`` runs inline in this process (same code, same rows). Resumable: see module doc.
@@ -156,17 +164,29 @@ def annotate_dataset(root: Path, robot_name: str, workers: int = 1, limit: int |
         rows = _rows_in_order(chunk)
         path = layout.label_shard_path(root, robot_name, chunk.split, chunk.shard)
         entry = write_label_shard(path, rows)
-        entry.update(split=chunk.split, shard=chunk.shard, n_scenes=len(chunk.scenes),
-                     first_scene=chunk.scenes[0].scene_id, last_scene=chunk.scenes[-1].scene_id,
-                     errors=sum(a.status is AnnotationStatus.ERROR for a in rows))
+        entry.update(
+            split=chunk.split,
+            shard=chunk.shard,
+            n_scenes=len(chunk.scenes),
+            first_scene=chunk.scenes[0].scene_id,
+            last_scene=chunk.scenes[-1].scene_id,
+            errors=sum(a.status is AnnotationStatus.ERROR for a in rows),
+        )
         manifest["shards"][chunk.key] = entry
         manifest["complete"] = False
         write_atomic_json(mpath, manifest)
 
     from tqdm import tqdm
 
-    bar = tqdm(total=total, initial=done_objects, unit="obj", desc=f"annotate {robot_name}", disable=not progress,
-               dynamic_ncols=True, smoothing=0.1)
+    bar = tqdm(
+        total=total,
+        initial=done_objects,
+        unit="obj",
+        desc=f"annotate {robot_name}",
+        disable=not progress,
+        dynamic_ncols=True,
+        smoothing=0.1,
+    )
     t0 = time.perf_counter()
     try:
         if workers == 0:
@@ -204,6 +224,7 @@ def _run_inline(todo: list[_Chunk], robot_name: str, params: AnnotateParams, fin
             bar.update(len(rows))
         finish(chunk)
 
+
 def _context() -> mp.context.BaseContext:
     methods = mp.get_all_start_methods()
     return mp.get_context("forkserver" if "forkserver" in methods else "spawn")
@@ -218,12 +239,18 @@ def _run_pool(todo: list[_Chunk], robot_name: str, params: AnnotateParams, worke
     from grnfactory.annotate.pipeline import error_annotation
 
     def new_pool() -> cf.ProcessPoolExecutor:
-        return cf.ProcessPoolExecutor(max_workers=workers, mp_context=_context(), initializer=init_worker,
-                                      initargs=(robot_name, params, True, os.environ.get(FAULT_ENV, "")))
+        return cf.ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=_context(),
+            initializer=init_worker,
+            initargs=(robot_name, params, True, os.environ.get(FAULT_ENV, "")),
+        )
 
     for c in todo:
         c.results = {i: {} for i in range(len(c.scenes))}
-    queue: deque[Task] = deque((ci, si, None) for ci, c in enumerate(todo) for si, s in enumerate(c.scenes) if s.movable)
+    queue: deque[Task] = deque(
+        (ci, si, None) for ci, c in enumerate(todo) for si, s in enumerate(c.scenes) if s.movable
+    )
     suspects: deque[Task] = deque()
     remaining = {ci: c.n_objects for ci, c in enumerate(todo)}
     next_to_finish = 0
@@ -273,8 +300,11 @@ def _run_pool(todo: list[_Chunk], robot_name: str, params: AnnotateParams, worke
                     continue
                 except Exception as exc:  # the task itself failed outside the per-object guard
                     scene = scene_of(task)
-                    rows = [error_annotation(scene, o.id, robot_name, params, f"{type(exc).__name__}: {exc}")
-                            for o in scene.movable if task[2] in (None, o.id)]
+                    rows = [
+                        error_annotation(scene, o.id, robot_name, params, f"{type(exc).__name__}: {exc}")
+                        for o in scene.movable
+                        if task[2] in (None, o.id)
+                    ]
                 deliver(task, rows)
             if crashed:
                 crashed += list(in_flight.values())
@@ -289,8 +319,14 @@ def _run_pool(todo: list[_Chunk], robot_name: str, params: AnnotateParams, worke
                         # the scene crashed on its own: find the object(s) responsible, one at a time
                         suspects.extend((task[0], task[1], o.id) for o in scene.movable)
                     else:
-                        deliver(task, [error_annotation(scene, o.id, robot_name, params, "worker process crashed")
-                                       for o in scene.movable if task[2] in (None, o.id)])
+                        deliver(
+                            task,
+                            [
+                                error_annotation(scene, o.id, robot_name, params, "worker process crashed")
+                                for o in scene.movable
+                                if task[2] in (None, o.id)
+                            ],
+                        )
     except KeyboardInterrupt:
         # Workers ignore SIGINT; end them now rather than after their current scene.
         for proc in list(getattr(pool, "_processes", {}).values()):

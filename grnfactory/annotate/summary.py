@@ -19,13 +19,17 @@ def summarize(rows: list[ObjectAnnotation]) -> str:
     def pct(k: int, d: int = n) -> str:
         return f"{k:6d} {100.0 * k / max(d, 1):5.1f}%"
 
-    lines.append(f"action feasible    {pct(sum(a.action_feasible for a in ok))}   undecided {sum(a.action_undecided for a in ok)}")
+    lines.append(
+        f"action feasible    {pct(sum(a.action_feasible for a in ok))}   undecided {sum(a.action_undecided for a in ok)}"
+    )
     lines.append(f"{'type':<8}{'feasible':>15}{'IK feasible':>16}{'obstructed':>16}{'undecided':>11}")
     for g in GRASP_TYPES:
         ts = [a.type_labels(g) for a in ok]
         obstructed = sum(1 for t in ts if t.obstructors)
-        lines.append(f"{g:<8}{pct(sum(t.feasible for t in ts)):>15}{pct(sum(t.ik_feasible for t in ts)):>16}"
-                     f"{pct(obstructed):>16}{sum(t.undecided for t in ts):>11}")
+        lines.append(
+            f"{g:<8}{pct(sum(t.feasible for t in ts)):>15}{pct(sum(t.ik_feasible for t in ts)):>16}"
+            f"{pct(obstructed):>16}{sum(t.undecided for t in ts):>11}"
+        )
     stages = Counter(a.failing_stage for a in ok)
     lines.append("failing stage      " + ", ".join(f"{k} {v}" for k, v in stages.most_common()))
     outcomes: Counter[str] = Counter()
@@ -33,7 +37,10 @@ def summarize(rows: list[ObjectAnnotation]) -> str:
         for t in a.types:
             outcomes.update(t.outcomes)
     total = sum(outcomes.values())
-    lines.append("candidate outcomes " + ", ".join(f"{o.value} {100.0 * outcomes[o.value] / total:.1f}%" for o in Outcome if outcomes[o.value]))
+    lines.append(
+        "candidate outcomes "
+        + ", ".join(f"{o.value} {100.0 * outcomes[o.value] / total:.1f}%" for o in Outcome if outcomes[o.value])
+    )
     times = sorted(a.planning_time_s for a in ok)
     lines.append(f"time per object    median {1e3 * times[n // 2]:.0f} ms, mean {1e3 * sum(times) / n:.0f} ms")
     return "\n".join(lines)

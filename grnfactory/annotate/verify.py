@@ -58,8 +58,9 @@ def _pose_close(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return (np.linalg.norm(e[..., :3], axis=-1) <= POS_TOL) & (np.linalg.norm(e[..., 3:], axis=-1) <= ROT_TOL)
 
 
-def dls_ik(robot, targets: np.ndarray, rng: np.random.Generator, restarts: int = DLS_RESTARTS,
-           iterations: int = DLS_ITERATIONS) -> np.ndarray:
+def dls_ik(
+    robot, targets: np.ndarray, rng: np.random.Generator, restarts: int = DLS_RESTARTS, iterations: int = DLS_ITERATIONS
+) -> np.ndarray:
     """Numerical IK independent of the analytic libraries: damped least squares on the robot's own
     FK / Jacobian from ``restarts`` random in-limit starts per target, clipped to the joint limits.
 
@@ -86,7 +87,7 @@ def dls_ik(robot, targets: np.ndarray, rng: np.random.Generator, restarts: int =
         q = np.clip(q + np.clip(dq, -DLS_MAX_STEP, DLS_MAX_STEP), lo, hi)
     ok = np.zeros(n, dtype=bool)
     for i in range(n):
-        ok[i] = verify_solutions(robot, q[i * restarts:(i + 1) * restarts], targets[i]).any()
+        ok[i] = verify_solutions(robot, q[i * restarts : (i + 1) * restarts], targets[i]).any()
     return ok
 
 
@@ -135,7 +136,9 @@ class LabelVerifier:
         # The annotator's grid first (cheap); only its unsolved candidates get the exhaustive search.
         from grnfactory.robots.ik import solve_ik
 
-        rng = np.random.default_rng([7919, *task_rng(self.robot.name, a.split, a.scene_id, a.object_id).integers(0, 2**31, 2)])
+        rng = np.random.default_rng(
+            [7919, *task_rng(self.robot.name, a.split, a.scene_id, a.object_id).integers(0, 2**31, 2)]
+        )
         out = []
         for g in GRASP_TYPES:
             poses = np.asarray(grasps[g].poses)
@@ -147,7 +150,9 @@ class LabelVerifier:
             if t.grasps_tried != len(solved):
                 out.append(self._d(a, "ik", f"{g}: {t.grasps_tried} grasps stored, the sampler gives {len(solved)}"))
             elif n_no != t.no_ik_count:
-                out.append(self._d(a, "ik", f"{g}: no_ik_count {t.no_ik_count} stored, exhaustive IK leaves {n_no} unsolved"))
+                out.append(
+                    self._d(a, "ik", f"{g}: no_ik_count {t.no_ik_count} stored, exhaustive IK leaves {n_no} unsolved")
+                )
         return out
 
     def _stage1(self, a: ObjectAnnotation, obj, grasps) -> list[Disagreement]:
@@ -166,9 +171,15 @@ class LabelVerifier:
                 exact = np.asarray(self.exact.check_gripper(tcp, allow_touch=obj.id), bool)
                 for j in np.flatnonzero(fast.any(axis=0)):
                     if not exact[:, j].any():
-                        out.append(self._d(a, "obstructor", f"{g} grasp {i}: {self.ids[j]} named at stage 1 but the exact checker finds no contact"))
+                        out.append(
+                            self._d(
+                                a,
+                                "obstructor",
+                                f"{g} grasp {i}: {self.ids[j]} named at stage 1 but the exact checker finds no contact",
+                            )
+                        )
             stored = dict(a.type_labels(g).obstructors)
-            for oid, n in stored.items():
+            for oid in stored:
                 if oid not in self.ids:
                     out.append(self._d(a, "obstructor", f"{g}: obstructor {oid!r} is not a scene object"))
         return out
@@ -199,16 +210,33 @@ class LabelVerifier:
             dense = densify(seg, REPLAY_RESOLUTION)
             bad = np.asarray(self.exact.check(dense, **kw).in_collision, bool)
             if bad.any():
-                out.append(self._d(a, "trajectory", f"{name} segment collides at {int(bad.sum())} of {len(dense)} dense states (exact checker)"))
+                out.append(
+                    self._d(
+                        a,
+                        "trajectory",
+                        f"{name} segment collides at {int(bad.sum())} of {len(dense)} dense states (exact checker)",
+                    )
+                )
         lift = densify(traj[ig:], REPLAY_RESOLUTION)
         rise = self.robot.tcp_pose(lift)[:, 2, 3] - grasp[2, 3]
         near = rise < self.params.lift_support_allowance
         bad = np.zeros(len(lift), dtype=bool)
         for mask, ignore in ((near, (obj.id, obj.frame_id)), (~near, (obj.id,))):
             if mask.any():
-                bad[mask] = np.asarray(self.exact.check(lift[mask], attached=_attachment(obj, grasp, ignore), allow_touch=obj.id).in_collision, bool)
+                bad[mask] = np.asarray(
+                    self.exact.check(
+                        lift[mask], attached=_attachment(obj, grasp, ignore), allow_touch=obj.id
+                    ).in_collision,
+                    bool,
+                )
         if bad.any():
-            out.append(self._d(a, "trajectory", f"lift segment collides at {int(bad.sum())} of {len(lift)} dense states (exact checker)"))
+            out.append(
+                self._d(
+                    a,
+                    "trajectory",
+                    f"lift segment collides at {int(bad.sum())} of {len(lift)} dense states (exact checker)",
+                )
+            )
         if rise[-1] < self.params.lift_height - 2e-3:
             out.append(self._d(a, "trajectory", f"lift rises {rise[-1]:.3f} m < {self.params.lift_height} m"))
         return out

@@ -16,15 +16,35 @@ PLANNERS = ("bitrrt", "rrtconnect-ompl")
 @click.argument("directory", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--robot", "-r", type=click.Choice(ROBOTS), required=True, help="Robot (arm) to label for.")
 @workers_option
-@click.option("--limit", type=click.IntRange(min=1), default=None, help="Annotate only the first N scenes (split order train, val, test).")
-@click.option("--planner", type=click.Choice(PLANNERS), default="bitrrt", show_default=True, help="Motion-planning backend.")
-@click.option("--scenes-per-shard", type=click.IntRange(min=1), default=32, show_default=True,
-              help="Scenes per label shard (fixed for a label set; resume works per shard).")
+@click.option(
+    "--limit",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Annotate only the first N scenes (split order train, val, test).",
+)
+@click.option(
+    "--planner", type=click.Choice(PLANNERS), default="bitrrt", show_default=True, help="Motion-planning backend."
+)
+@click.option(
+    "--scenes-per-shard",
+    type=click.IntRange(min=1),
+    default=32,
+    show_default=True,
+    help="Scenes per label shard (fixed for a label set; resume works per shard).",
+)
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
 @click.option("--summary", is_flag=True, help="Print a short label table at the end.")
 @handle_errors
-def command(directory: Path, robot: str, workers: int, limit: int | None, planner: str, scenes_per_shard: int, quiet: bool,
-            summary: bool) -> None:
+def command(
+    directory: Path,
+    robot: str,
+    workers: int,
+    limit: int | None,
+    planner: str,
+    scenes_per_shard: int,
+    quiet: bool,
+    summary: bool,
+) -> None:
     """Annotate DIRECTORY's scenes for ROBOT into DIRECTORY/labels/<robot>/ (resumable: rerun to continue).
 
     Example: grnfactory annotate out/demo --robot panda --workers 2
@@ -32,12 +52,21 @@ def command(directory: Path, robot: str, workers: int, limit: int | None, planne
     from grnfactory.annotate import annotate_dataset
 
     try:
-        manifest = annotate_dataset(directory, robot, workers=workers, limit=limit, planner=planner,
-                                    scenes_per_shard=scenes_per_shard, progress=not quiet)
+        manifest = annotate_dataset(
+            directory,
+            robot,
+            workers=workers,
+            limit=limit,
+            planner=planner,
+            scenes_per_shard=scenes_per_shard,
+            progress=not quiet,
+        )
     except KeyboardInterrupt:
         raise click.ClickException("interrupted; finished shards are kept, rerun the same command to resume") from None
-    click.echo(f"annotated {manifest['objects']} objects for {robot} into {directory / 'labels' / robot} "
-               f"({len(manifest['shards'])} shards, {manifest['errors']} error rows)")
+    click.echo(
+        f"annotated {manifest['objects']} objects for {robot} into {directory / 'labels' / robot} "
+        f"({len(manifest['shards'])} shards, {manifest['errors']} error rows)"
+    )
     if summary:
         from grnfactory.annotate.summary import label_summary
 

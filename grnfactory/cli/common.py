@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import click
 
@@ -24,16 +25,24 @@ def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
     return wrapper
 
 
-def out_option(help: str, directory: bool = True, required: bool = True) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+def out_option(
+    help: str, directory: bool = True, required: bool = True
+) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
     """``--out PATH``: a directory (``directory=True``) or a file the command writes; ``help`` says what."""
     return click.option(
-        "--out", type=click.Path(file_okay=not directory, dir_okay=directory, path_type=Path),
-        required=required, help=help,
+        "--out",
+        type=click.Path(file_okay=not directory, dir_okay=directory, path_type=Path),
+        required=required,
+        help=help,
     )
 
 
 workers_option = click.option(
-    "--workers", "-j", type=click.IntRange(min=0), default=1, show_default=True,
+    "--workers",
+    "-j",
+    type=click.IntRange(min=0),
+    default=1,
+    show_default=True,
     help="Worker processes; 0 runs inline in this process. Output does not depend on it.",
 )
 seed_option = click.option("--seed", type=int, default=None, help="Override the recipe's seed(s).")

@@ -11,12 +11,25 @@ from grnfactory.cli.common import handle_errors
 
 @click.command("export")
 @click.argument("directory", type=click.Path(exists=True, file_okay=False, path_type=Path))
-@click.option("--format", "fmt", type=click.Choice(["grn"]), default="grn", show_default=True,
-              help="Output layout (grn = the published GRN code's {train,val,test}_set folders).")
-@click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output directory (new or empty).")
+@click.option(
+    "--format",
+    "fmt",
+    type=click.Choice(["grn"]),
+    default="grn",
+    show_default=True,
+    help="Output layout (grn = the published GRN code's {train,val,test}_set folders).",
+)
+@click.option(
+    "--out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output directory (new or empty)."
+)
 @click.option("--robot", default=None, help="Robot whose labels to export (default: the only one labelled).")
-@click.option("--undecided", type=click.Choice(["drop", "infeasible"]), default="drop", show_default=True,
-              help="Scenes with planner-timeout-only labels: drop them, or export those labels as infeasible.")
+@click.option(
+    "--undecided",
+    type=click.Choice(["drop", "infeasible"]),
+    default="drop",
+    show_default=True,
+    help="Scenes with planner-timeout-only labels: drop them, or export those labels as infeasible.",
+)
 @handle_errors
 def command(directory: Path, fmt: str, out: Path, robot: str | None, undecided: str) -> None:
     """Export DIRECTORY to OUT. Scenes with an error or unlabelled object are dropped and counted.

@@ -10,18 +10,33 @@ from grnfactory.cli.common import handle_errors, out_option, seed_option, worker
 
 
 @click.command("generate")
-@click.option("--recipe", "recipe_name", required=True, metavar="NAME|PATH",
-              help="A built-in recipe name (see `grnfactory recipes`) or a path to a .toml recipe.")
+@click.option(
+    "--recipe",
+    "recipe_name",
+    required=True,
+    metavar="NAME|PATH",
+    help="A built-in recipe name (see `grnfactory recipes`) or a path to a .toml recipe.",
+)
 @out_option("Dataset directory (created; a rerun with the same arguments resumes).")
 @click.option("--split", type=click.Choice(["train", "val", "test", "all"]), default="all", show_default=True)
 @click.option("--scenes", type=click.IntRange(min=1), default=None, help="Scenes per split (default: the recipe's).")
-@click.option("--shard-size", type=click.IntRange(min=1), default=None, help="Scenes per shard (default: the recipe's).")
+@click.option(
+    "--shard-size", type=click.IntRange(min=1), default=None, help="Scenes per shard (default: the recipe's)."
+)
 @workers_option
 @seed_option
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @handle_errors
-def command(recipe_name: str, out: Path, split: str, scenes: int | None, shard_size: int | None, workers: int,
-            seed: int | None, quiet: bool) -> None:
+def command(
+    recipe_name: str,
+    out: Path,
+    split: str,
+    scenes: int | None,
+    shard_size: int | None,
+    workers: int,
+    seed: int | None,
+    quiet: bool,
+) -> None:
     """Generate scenes from a recipe into DIR/scenes/<split>/*.parquet; DIR/manifest.json is written last.
 
     Rerun after an interruption to resume; a different recipe or seed in the same DIR is refused.
@@ -33,7 +48,16 @@ def command(recipe_name: str, out: Path, split: str, scenes: int | None, shard_s
 
     recipe = load_recipe(recipe_name)
     splits = list(recipe.splits) if split == "all" else [split]
-    m = generate_dataset(recipe, out, splits=splits, n_scenes=scenes, workers=workers, seed=seed,
-                         shard_size=shard_size, progress=not quiet, log=lambda msg: click.echo(msg, err=True))
+    m = generate_dataset(
+        recipe,
+        out,
+        splits=splits,
+        n_scenes=scenes,
+        workers=workers,
+        seed=seed,
+        shard_size=shard_size,
+        progress=not quiet,
+        log=lambda msg: click.echo(msg, err=True),
+    )
     counts = ", ".join(f"{s} {n}" for s, n in m.data["counts"]["per_split"].items())
     click.echo(f"wrote {m.n_scenes} scenes ({counts}) in {m.data['counts']['shards']} shards to {out}")

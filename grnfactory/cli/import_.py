@@ -24,5 +24,7 @@ def command(source: Path, out: Path, robot: str, recipe: str, shard_size: int) -
     from grnfactory.toolkit.grn_import import import_grn
 
     counts = import_grn(source, out, robot, recipe, shard_size, show_progress=True)
-    click.echo(f"imported {source} into {out}: " + "; ".join(
-        f"{s}: {c['scenes']} scenes, {c['rows']} rows" for s, c in counts.items()))
+    click.echo(
+        f"imported {source} into {out}: "
+        + "; ".join(f"{s}: {c['scenes']} scenes, {c['rows']} rows" for s, c in counts.items())
+    )

@@ -21,4 +21,8 @@ def command(directories: tuple[Path, ...], out: Path) -> None:
     from grnfactory.toolkit.merge_split import merge_datasets
 
     counts = merge_datasets(list(directories), out, show_progress=True)
-    click.echo(f"merged {len(directories)} datasets into {out}: " + ", ".join(f"{s} {n}" for s, n in counts.items()) + " scenes")
+    click.echo(
+        f"merged {len(directories)} datasets into {out}: "
+        + ", ".join(f"{s} {n}" for s, n in counts.items())
+        + " scenes"
+    )

@@ -12,16 +12,33 @@ from grnfactory.cli.common import handle_errors
 @click.command("predict")
 @click.argument("checkpoint", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.argument("scene", type=click.Path(exists=True, dir_okay=False, path_type=Path))
-@click.option("--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path), help="Prediction JSON to write.")
-@click.option("--png", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Also draw a top view (paper Fig. 1 style).")
-@click.option("--obstruction-threshold", type=click.FloatRange(0, 1), default=0.1, show_default=True,
-              help="Predicted ratio from which a neighbour is named as the cause of an infeasible grasp type.")
+@click.option(
+    "--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path), help="Prediction JSON to write."
+)
+@click.option(
+    "--png",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Also draw a top view (paper Fig. 1 style).",
+)
+@click.option(
+    "--obstruction-threshold",
+    type=click.FloatRange(0, 1),
+    default=0.1,
+    show_default=True,
+    help="Predicted ratio from which a neighbour is named as the cause of an infeasible grasp type.",
+)
 @click.option("--device", default="cpu", show_default=True)
 @handle_errors
-def command(checkpoint: Path, scene: Path, out: Path, png: Path | None, obstruction_threshold: float, device: str) -> None:
+def command(
+    checkpoint: Path, scene: Path, out: Path, png: Path | None, obstruction_threshold: float, device: str
+) -> None:
     """Predict with CHECKPOINT on SCENE (grnfactory Scene JSON or published GRN scene JSON)."""
     from grnfactory.learn.runner import predict_command
 
     pred = predict_command(checkpoint, scene, out, png=png, obstruction_threshold=obstruction_threshold, device=device)
     n_ok = sum(o["action_feasible"] for o in pred["objects"])
-    click.echo(f"{pred['scene_id']}: {n_ok}/{len(pred['objects'])} objects predicted pickable; wrote {out}" + (f" and {png}" if png else ""))
+    click.echo(
+        f"{pred['scene_id']}: {n_ok}/{len(pred['objects'])} objects predicted pickable; wrote {out}"
+        + (f" and {png}" if png else "")
+    )

@@ -19,5 +19,7 @@ def command() -> None:
     for r in list_recipes():
         st, ob = r.structures, r.obstacles
         splits = "/".join(f"{s} {spec.scenes}" for s, spec in r.splits.items())
-        click.echo(f"{r.name:<17} robot={r.robot:<10} movable={r.movable.count:<3} structures={st.min}-{st.max} "
-                   f"obstacles={ob.min}-{ob.max} splits: {splits}")
+        click.echo(
+            f"{r.name:<17} robot={r.robot:<10} movable={r.movable.count:<3} structures={st.min}-{st.max} "
+            f"obstacles={ob.min}-{ob.max} splits: {splits}"
+        )

@@ -12,8 +12,12 @@ from grnfactory.cli.common import handle_errors, out_option
 @click.command("show")
 @click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--scene", "scene_id", required=True, help="Scene id, e.g. scene_0.")
-@click.option("--split", type=click.Choice(["train", "val", "test"]), default=None,
-              help="Split to look in (default: the first split holding the id).")
+@click.option(
+    "--split",
+    type=click.Choice(["train", "val", "test"]),
+    default=None,
+    help="Split to look in (default: the first split holding the id).",
+)
 @out_option("PNG file to write.", directory=False)
 @click.option("--elev", type=float, default=28.0, show_default=True, help="View elevation (deg).")
 @click.option("--azim", type=float, default=-62.0, show_default=True, help="View azimuth (deg).")

@@ -16,12 +16,17 @@ from grnfactory.dataset.layout import SPLITS
 @click.option("--robot", default=None, help="Robot whose labels to read (default: the only one labelled).")
 @click.option("--split", type=click.Choice(SPLITS), default=None, help="Only this split (default: all).")
 @click.option("--json", "as_json", is_flag=True, help="Print the statistics as JSON instead of a table.")
-@click.option("--plots", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Write PNG figures into this directory.")
+@click.option(
+    "--plots",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Write PNG figures into this directory.",
+)
 @workers_option
 @handle_errors
-def command(directory: Path, robot: str | None, split: str | None, as_json: bool, plots: Path | None,
-            workers: int) -> None:
+def command(
+    directory: Path, robot: str | None, split: str | None, as_json: bool, plots: Path | None, workers: int
+) -> None:
     """Label statistics of DIRECTORY (paper Figs. 5-6 and more), streamed shard by shard.
 
     Example: grnfactory stats data/p4 --plots docs/stats

@@ -12,34 +12,107 @@ from grnfactory.cli.common import handle_errors
 @click.command("train")
 @click.argument("dataset", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--robot", required=True, help="Robot whose labels to learn (labels/<robot>/).")
-@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path),
-              help="Checkpoint directory: <model>-<stage>.pt per stage, <model>.pt final, <model>-train_log.json, <model>-train_curves.png.")
+@click.option(
+    "--out",
+    "out",
+    required=True,
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Checkpoint directory: <model>-<stage>.pt per stage, <model>.pt final, <model>-train_log.json, <model>-train_curves.png.",
+)
 @click.option("--model", type=click.Choice(["grn", "mlp", "fgcn", "fgat"]), default="grn", show_default=True)
-@click.option("--stages", default=None, help="Comma-separated subset, in order: ik,go,agf,joint (GRN; default all) or f (baselines).")
-@click.option("--epochs", type=click.IntRange(min=1), default=None, help="Epochs of every selected stage (default: per-stage, see README).")
-@click.option("--batch-size", type=click.IntRange(min=1), default=None, help="Batch size of every stage (rows for ik/go, scenes otherwise).")
-@click.option("--lr", type=click.FloatRange(min=0, min_open=True), default=None, help="Adam learning rate of every stage.")
-@click.option("--val-split", default="val", show_default=True, help="Split that picks the best epoch; 'none' to keep the last.")
+@click.option(
+    "--stages",
+    default=None,
+    help="Comma-separated subset, in order: ik,go,agf,joint (GRN; default all) or f (baselines).",
+)
+@click.option(
+    "--epochs",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Epochs of every selected stage (default: per-stage, see README).",
+)
+@click.option(
+    "--batch-size",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Batch size of every stage (rows for ik/go, scenes otherwise).",
+)
+@click.option(
+    "--lr", type=click.FloatRange(min=0, min_open=True), default=None, help="Adam learning rate of every stage."
+)
+@click.option(
+    "--val-split", default="val", show_default=True, help="Split that picks the best epoch; 'none' to keep the last."
+)
 @click.option("--train-split", default="train", show_default=True)
-@click.option("--attention", type=click.Choice(["sum", "concat"]), default="sum", show_default=True,
-              help="AGF attention: target-aware sum (paper eq. 5) or the published concatenated form.")
+@click.option(
+    "--attention",
+    type=click.Choice(["sum", "concat"]),
+    default="sum",
+    show_default=True,
+    help="AGF attention: target-aware sum (paper eq. 5) or the published concatenated form.",
+)
 @click.option("--no-augment", is_flag=True, help="Switch off the dimension-switch / rotation augmentation.")
-@click.option("--init", "init", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
-              help="Start from this checkpoint (default when the first stage is not the first one: <out>/<model>-<previous stage>.pt).")
-@click.option("--limit", type=click.IntRange(min=1), default=None, help="Use only the first N labelled training scenes.")
+@click.option(
+    "--init",
+    "init",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    default=None,
+    help="Start from this checkpoint (default when the first stage is not the first one: <out>/<model>-<previous stage>.pt).",
+)
+@click.option(
+    "--limit", type=click.IntRange(min=1), default=None, help="Use only the first N labelled training scenes."
+)
 @click.option("--device", default="cpu", show_default=True, help="cpu, or cuda where a GPU exists.")
-@click.option("--threads", type=click.IntRange(min=1), default=None, help="torch CPU threads (default: torch's choice).")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the initial weights, shuffling and augmentation.")
+@click.option(
+    "--threads", type=click.IntRange(min=1), default=None, help="torch CPU threads (default: torch's choice)."
+)
+@click.option(
+    "--seed", type=int, default=0, show_default=True, help="Seed of the initial weights, shuffling and augmentation."
+)
 @click.option("--quiet", is_flag=True, help="No progress bars or per-epoch lines.")
 @handle_errors
-def command(dataset: Path, robot: str, out: Path, model: str, stages: str | None, epochs: int | None, batch_size: int | None,
-            lr: float | None, val_split: str, train_split: str, attention: str, no_augment: bool, init: Path | None,
-            limit: int | None, device: str, threads: int | None, seed: int, quiet: bool) -> None:
+def command(
+    dataset: Path,
+    robot: str,
+    out: Path,
+    model: str,
+    stages: str | None,
+    epochs: int | None,
+    batch_size: int | None,
+    lr: float | None,
+    val_split: str,
+    train_split: str,
+    attention: str,
+    no_augment: bool,
+    init: Path | None,
+    limit: int | None,
+    device: str,
+    threads: int | None,
+    seed: int,
+    quiet: bool,
+) -> None:
     """Train on the --train-split labels of --robot in DATASET; write checkpoints to --out."""
     from grnfactory.learn.runner import train_command
 
-    final = train_command(dataset, robot, out, model=model, stages=stages, epochs=epochs, batch_size=batch_size, lr=lr,
-                          val_split=None if val_split == "none" else val_split, train_split=train_split, attention=attention,
-                          augment=not no_augment, init=init, limit=limit, device=device, threads=threads,
-                          seed=seed, progress=not quiet, log=(lambda m: None) if quiet else click.echo)
+    final = train_command(
+        dataset,
+        robot,
+        out,
+        model=model,
+        stages=stages,
+        epochs=epochs,
+        batch_size=batch_size,
+        lr=lr,
+        val_split=None if val_split == "none" else val_split,
+        train_split=train_split,
+        attention=attention,
+        augment=not no_augment,
+        init=init,
+        limit=limit,
+        device=device,
+        threads=threads,
+        seed=seed,
+        progress=not quiet,
+        log=(lambda m: None) if quiet else click.echo,
+    )
     click.echo(f"wrote {final}")

@@ -9,8 +9,9 @@ the counts and reject a shard where they disagree.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -178,6 +179,8 @@ def iter_annotations(root: Path, robot: str, split: str | None = None):
     """Every annotation record of ``robot`` in a dataset directory (one shard in memory at a time)."""
     paths = label_shard_paths(root, robot, split)
     if not paths:
-        raise DatasetError(f"{root}: no label shards for robot {robot!r}{'' if split is None else f' and split {split!r}'}")
+        raise DatasetError(
+            f"{root}: no label shards for robot {robot!r}{'' if split is None else f' and split {split!r}'}"
+        )
     for p in paths:
         yield from read_label_shard(p)

@@ -1,10 +1,10 @@
 """The on-disk layout of a grnfactory dataset directory (path patterns live here and only here).
 
-    DIR/
-      manifest.json                               generate manifest, written last
-      scenes/<split>/scenes-<split>-<NNNNN>.parquet
-      labels/<robot>/manifest.json                annotate manifest, rewritten after every shard
-      labels/<robot>/labels-<split>-<NNNNN>.parquet
+DIR/
+  manifest.json                               generate manifest, written last
+  scenes/<split>/scenes-<split>-<NNNNN>.parquet
+  labels/<robot>/manifest.json                annotate manifest, rewritten after every shard
+  labels/<robot>/labels-<split>-<NNNNN>.parquet
 """
 
 from __future__ import annotations

@@ -6,8 +6,9 @@ scene, its objects as an ordered list of structs (base first, movable last).
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any
 
 import pyarrow as pa
 
@@ -96,7 +97,7 @@ def iter_scenes(root: Path, split: str | None = None) -> Iterator[Scene]:
 
 def find_scene(root: Path, scene_id: str, split: str | None = None) -> Scene:
     """The scene ``scene_id`` (of ``split``, or of the first split that has it); DatasetError if absent."""
-    for s in (layout.SPLITS if split is None else (split,)):
+    for s in layout.SPLITS if split is None else (split,):
         for p in scene_shard_paths(Path(root), s):
             for scene in read_scene_shard(p):
                 if scene.scene_id == scene_id:

@@ -84,7 +84,9 @@ def read_shard(path: Path, schema_name: str, max_version: int) -> pa.Table:
     except ValueError:
         raise DatasetError(f"{path}: unreadable schema version") from None
     if not 1 <= version <= max_version:
-        raise DatasetError(f"{path}: schema version {version} is not supported (this grnfactory reads <= {max_version})")
+        raise DatasetError(
+            f"{path}: schema version {version} is not supported (this grnfactory reads <= {max_version})"
+        )
     return table
 
 

@@ -21,8 +21,9 @@ def footprint_corners(x: float, y: float, yaw: float, hx: float, hy: float) -> n
     c, s = math.cos(yaw), math.sin(yaw)
     # explicit arithmetic, not a matmul: BLAS calls on tiny arrays are slow and spin up BLAS threads
     ax, ay, bx, by = c * hx, s * hx, -s * hy, c * hy
-    return np.array([[x + ax + bx, y + ay + by], [x - ax + bx, y - ay + by],
-                     [x - ax - bx, y - ay - by], [x + ax - bx, y + ay - by]])
+    return np.array(
+        [[x + ax + bx, y + ay + by], [x - ax + bx, y - ay + by], [x - ax - bx, y - ay - by], [x + ax - bx, y + ay - by]]
+    )
 
 
 def inside_rect(points: np.ndarray, x: float, y: float, yaw: float, hx: float, hy: float, tol: float = 1e-9) -> bool:

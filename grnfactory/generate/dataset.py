@@ -13,13 +13,13 @@ from __future__ import annotations
 import hashlib
 import json
 import multiprocessing
-import os
 import platform
 import sys
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 from grnfactory.dataset import layout
 from grnfactory.dataset.scenes_io import (
@@ -124,10 +124,18 @@ def _work(task: ShardTask):
     assert _WORKER_RECIPE is not None
     return _make_shard(_WORKER_RECIPE, task)
 
+
 # --- the driver -----------------------------------------------------------------------------------
 #: the modules whose code decides what a scene shard holds (hashed into the run specification)
-_CODE_MODULES = ("recipes.py", "scene.py", "generate/sampler.py", "generate/structures.py", "generate/boxes.py",
-                 "dataset/scenes_io.py", "dataset/shards.py")
+_CODE_MODULES = (
+    "recipes.py",
+    "scene.py",
+    "generate/sampler.py",
+    "generate/structures.py",
+    "generate/boxes.py",
+    "dataset/scenes_io.py",
+    "dataset/shards.py",
+)
 _SPEC_KEYS = ("grnfactory_version", "code_sha256", "recipe_sha256", "recipe", "seed", "shard_size", "splits")
 
 
@@ -145,13 +153,21 @@ def code_sha256() -> str:
     return h.hexdigest()
 
 
-def run_spec(recipe: Recipe, splits: Iterable[str], n_scenes: int | None, seed: int | None, shard_size: int) -> dict[str, Any]:
+def run_spec(
+    recipe: Recipe, splits: Iterable[str], n_scenes: int | None, seed: int | None, shard_size: int
+) -> dict[str, Any]:
     """What a run produces; two runs with equal specs produce identical shards."""
     from grnfactory import __version__
 
-    out: dict[str, Any] = {"grnfactory_version": __version__, "code_sha256": code_sha256(),
-                           "recipe_sha256": recipe_sha256(recipe), "recipe": recipe.to_dict(), "seed": seed,
-                           "shard_size": shard_size, "splits": {}}
+    out: dict[str, Any] = {
+        "grnfactory_version": __version__,
+        "code_sha256": code_sha256(),
+        "recipe_sha256": recipe_sha256(recipe),
+        "recipe": recipe.to_dict(),
+        "seed": seed,
+        "shard_size": shard_size,
+        "splits": {},
+    }
     for s in splits:
         if s not in recipe.splits:
             raise DatasetError(f"recipe {recipe.name!r} has no split {s!r} (it has {', '.join(recipe.splits)})")
@@ -166,13 +182,16 @@ def _check_spec(root: Path, spec: dict[str, Any]) -> None:
         try:
             old = json.loads(path.read_text(encoding="utf-8"))
         except (json.JSONDecodeError, UnicodeDecodeError):
-            raise DatasetError(f"{path}: corrupt run specification (not valid JSON); refusing to resume: "
-                               "use another --out directory") from None
+            raise DatasetError(
+                f"{path}: corrupt run specification (not valid JSON); refusing to resume: use another --out directory"
+            ) from None
         except OSError as exc:
             raise DatasetError(f"{path}: cannot read ({exc.strerror or exc})") from None
         if not isinstance(old, dict):
-            raise DatasetError(f"{path}: corrupt run specification (not a JSON object); refusing to resume: "
-                               "use another --out directory")
+            raise DatasetError(
+                f"{path}: corrupt run specification (not a JSON object); refusing to resume: "
+                "use another --out directory"
+            )
         if old != spec:
             diff = [k for k in _SPEC_KEYS if old.get(k) != spec.get(k)]
             what = ", ".join(diff) or "specification"
@@ -216,9 +235,15 @@ def _finished_entry(path: Path, recipe: Recipe, task: ShardTask) -> dict[str, An
 
 
 def _entry(path: Path, task: ShardTask, rows: int, movable: int) -> dict[str, Any]:
-    return {"file": f"{layout.SCENES_DIR}/{task.split}/{path.name}", "rows": rows, "first_index": task.start,
-            "last_index": task.stop - 1, "movable_objects": movable, "sha256": sha256_of(path),
-            "bytes": path.stat().st_size}
+    return {
+        "file": f"{layout.SCENES_DIR}/{task.split}/{path.name}",
+        "rows": rows,
+        "first_index": task.start,
+        "last_index": task.stop - 1,
+        "movable_objects": movable,
+        "sha256": sha256_of(path),
+        "bytes": path.stat().st_size,
+    }
 
 
 def generate_dataset(
@@ -271,8 +296,9 @@ def generate_dataset(
 
     done = sum(e["rows"] for e in entries.values())
     total = sum(spec["splits"][s]["scenes"] for s in splits)
-    bar = tqdm(total=total, initial=done, unit="scene", desc=f"generate {recipe.name}", disable=not progress,
-               file=sys.stderr)
+    bar = tqdm(
+        total=total, initial=done, unit="scene", desc=f"generate {recipe.name}", disable=not progress, file=sys.stderr
+    )
 
     def write(result) -> None:  # noqa: ANN001 - (ShardTask, Table | None, int, str | None)
         task, table, movable, error = result
@@ -293,8 +319,12 @@ def generate_dataset(
         else:
             methods = multiprocessing.get_all_start_methods()
             ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
-            with single_threaded_children(), ctx.Pool(min(workers, len(todo)), initializer=_init_worker,
-                                                        initargs=(recipe.to_dict(), recipe.source)) as pool:
+            with (
+                single_threaded_children(),
+                ctx.Pool(
+                    min(workers, len(todo)), initializer=_init_worker, initargs=(recipe.to_dict(), recipe.source)
+                ) as pool,
+            ):
                 for result in pool.imap_unordered(_work, todo):
                     write(result)
     finally:
@@ -318,9 +348,12 @@ def generate_dataset(
         },
         "package_versions": package_versions(),
         "splits": {
-            s: {"scenes": spec["splits"][s]["scenes"], "seed": spec["splits"][s]["seed"],
+            s: {
+                "scenes": spec["splits"][s]["scenes"],
+                "seed": spec["splits"][s]["seed"],
                 "first_scene_seed": scene_seed(recipe, s, 0, seed),
-                "shards": [entries[key] for key in sorted(entries) if key[0] == s]}
+                "shards": [entries[key] for key in sorted(entries) if key[0] == s],
+            }
             for s in splits
         },
     }

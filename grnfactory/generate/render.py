@@ -16,8 +16,22 @@ _SUPPORT = "#caa472"
 #: movable boxes: saturated colours, none grey or brown, so they never read as fixed objects
 #: (tab10 without its brown and grey, and further saturated hues; 16 colours, then repeated)
 MOVABLE_PALETTE: tuple[str, ...] = (
-    "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#e377c2", "#17becf", "#ff7f0e", "#bcbd22",
-    "#e7298a", "#66a61e", "#1b9e77", "#ffd92f", "#00ced1", "#4169e1", "#8a2be2", "#dc143c",
+    "#1f77b4",
+    "#d62728",
+    "#2ca02c",
+    "#9467bd",
+    "#e377c2",
+    "#17becf",
+    "#ff7f0e",
+    "#bcbd22",
+    "#e7298a",
+    "#66a61e",
+    "#1b9e77",
+    "#ffd92f",
+    "#00ced1",
+    "#4169e1",
+    "#8a2be2",
+    "#dc143c",
 )
 
 
@@ -29,6 +43,8 @@ def fixed_colours() -> tuple[str, ...]:
 def movable_colour(k: int) -> str:
     """The colour of the k-th movable box (0-based)."""
     return MOVABLE_PALETTE[k % len(MOVABLE_PALETTE)]
+
+
 #: approximate base footprint of each robot family (m), drawn as the robot marker
 _ROBOT_BASE = {"panda": (0.2, 0.2, 0.3), "pr2": (0.66, 0.66, 0.35)}
 
@@ -44,7 +60,9 @@ def box_faces(x: float, y: float, z: float, yaw: float, dims: tuple[float, float
     return [v[list(f)] for f in idx]
 
 
-def render_scene(scene: Scene, out: Path, view: tuple[float, float] = (28.0, -62.0), extent: float | None = None) -> Path:
+def render_scene(
+    scene: Scene, out: Path, view: tuple[float, float] = (28.0, -62.0), extent: float | None = None
+) -> Path:
     """Write a PNG of ``scene`` to ``out``; ``view`` is (elevation, azimuth) in degrees."""
     import matplotlib
 
@@ -76,10 +94,19 @@ def render_scene(scene: Scene, out: Path, view: tuple[float, float] = (28.0, -62
             ax.text(p.x, p.y, p.z + o.dimensions[2] / 2 + 0.03, o.id.replace("object", "o"), fontsize=7, ha="center")
     # the robot base: a vertical marker at the origin and an arrow along +x (the way it faces)
     bl, bw, bh = _ROBOT_BASE.get(scene.robot.split("_")[0], (0.2, 0.2, 0.3))
-    ax.add_collection3d(Poly3DCollection(box_faces(-0.02, 0.0, bh / 2, 0.0, (bl, bw, bh)), facecolor="#111111",
-                                         edgecolor="black", linewidths=0.5, alpha=0.7))
+    ax.add_collection3d(
+        Poly3DCollection(
+            box_faces(-0.02, 0.0, bh / 2, 0.0, (bl, bw, bh)),
+            facecolor="#111111",
+            edgecolor="black",
+            linewidths=0.5,
+            alpha=0.7,
+        )
+    )
     ax.quiver(bl / 2, 0, 0.02, 0.25, 0, 0, color="red", arrow_length_ratio=0.3, linewidth=2.5)
-    ax.text(0, 0, bh + 0.06, f"robot base ({scene.robot}), facing +x", fontsize=8, ha="center", color="black", zorder=10)
+    ax.text(
+        0, 0, bh + 0.06, f"robot base ({scene.robot}), facing +x", fontsize=8, ha="center", color="black", zorder=10
+    )
     ax.set_xlim(-extent, extent)
     ax.set_ylim(-extent, extent)
     zmax = max(0.8, max(o.abs_pose.z + o.dimensions[2] / 2 for o in scene.objects[1:]) if len(scene) > 1 else 0.8)
@@ -90,8 +117,11 @@ def render_scene(scene: Scene, out: Path, view: tuple[float, float] = (28.0, -62
     ax.set_zlabel("z (m)")
     ax.view_init(*view)
     n_fixed = len(scene) - len(movable)
-    ax.set_title(f"{scene.recipe} · {scene.split} · {scene.scene_id}\n{len(movable)} movable (colours), "
-                 f"{n_fixed} fixed (brown: support surfaces, grey: obstacles)", fontsize=10)
+    ax.set_title(
+        f"{scene.recipe} · {scene.split} · {scene.scene_id}\n{len(movable)} movable (colours), "
+        f"{n_fixed} fixed (brown: support surfaces, grey: obstacles)",
+        fontsize=10,
+    )
     out = Path(out)
     fig.subplots_adjust(left=0.0, right=1.0, bottom=0.02, top=0.92)
     try:

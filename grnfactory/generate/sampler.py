@@ -130,7 +130,7 @@ class _SceneBuilder:
 
     def _place_structure(self, sid: str, shape: StructureShape) -> None:
         ws = self.r.workspace
-        lo2, hi2 = ws.structure_radius.lo ** 2, ws.structure_radius.hi ** 2
+        lo2, hi2 = ws.structure_radius.lo**2, ws.structure_radius.hi**2
         for _ in range(self.r.max_tries):
             u = self.rng.random(3)
             rad = math.sqrt(lo2 + (hi2 - lo2) * u[0])  # uniform over the annulus area
@@ -138,8 +138,10 @@ class _SceneBuilder:
             yaw = bearing + self.r.structures.yaw_jitter * (2 * u[2] - 1)
             frame = Pose(rad * math.cos(bearing), rad * math.sin(bearing), 0.0, yaw)
             placed = [(p, frame.compose(Pose(*p.centre, 0.0))) for p in shape.parts]
-            if all(self._in_workspace(a.x, a.y, a.z, a.yaw, p.dims) and self._free(a.x, a.y, a.z, a.yaw, p.dims)
-                   for p, a in placed):
+            if all(
+                self._in_workspace(a.x, a.y, a.z, a.yaw, p.dims) and self._free(a.x, a.y, a.z, a.yaw, p.dims)
+                for p, a in placed
+            ):
                 break
         else:
             raise _Retry(f"structure {sid} ({shape.kind})")
@@ -254,13 +256,26 @@ class _SceneBuilder:
                 covers = self._usable_covers()
                 above, s, clear = covers[int(self.rng.integers(len(covers)))]
                 h_hi = min(self.r.movable.height.hi, clear - self.r.placement.underneath_headroom)
-                dims = (dims[0], dims[1], float(self.r.movable.height.lo + (h_hi - self.r.movable.height.lo) * self.rng.random()))
+                dims = (
+                    dims[0],
+                    dims[1],
+                    float(self.r.movable.height.lo + (h_hi - self.r.movable.height.lo) * self.rng.random()),
+                )
                 x, y = self._point_on(above)
-                if not inside_rect(footprint_corners(x, y, yaw, dims[0] / 2, dims[1] / 2), above.x, above.y, above.yaw, above.hx, above.hy):
+                if not inside_rect(
+                    footprint_corners(x, y, yaw, dims[0] / 2, dims[1] / 2),
+                    above.x,
+                    above.y,
+                    above.yaw,
+                    above.hx,
+                    above.hy,
+                ):
                     continue
             if self._accept(s, x, y, yaw, dims):
                 z = s.top + dims[2] / 2
-                self.movable.append(_Rec(f"object{k}", ObjectKind.MOVABLE, dims, Pose(x, y, z, yaw), s.id, False, placement=mode))
+                self.movable.append(
+                    _Rec(f"object{k}", ObjectKind.MOVABLE, dims, Pose(x, y, z, yaw), s.id, False, placement=mode)
+                )
                 self.world.add((x, y, z), (dims[0] / 2, dims[1] / 2, dims[2] / 2), yaw)
                 return
         raise _Retry(f"object{k} ({mode.value})")
@@ -305,8 +320,20 @@ class _SceneBuilder:
         out = []
         for r in recs:
             rel = r.pose if r.frame == WORLD_FRAME else abs_of[r.frame].relative(r.pose)
-            out.append(SceneObject(r.id, r.kind, r.dims, rel, r.pose, r.frame, r.kind is not ObjectKind.MOVABLE,
-                                   r.support, r.structure, r.placement))
+            out.append(
+                SceneObject(
+                    r.id,
+                    r.kind,
+                    r.dims,
+                    rel,
+                    r.pose,
+                    r.frame,
+                    r.kind is not ObjectKind.MOVABLE,
+                    r.support,
+                    r.structure,
+                    r.placement,
+                )
+            )
         return tuple(out)
 
 

@@ -53,7 +53,12 @@ def make_rack(spec: RackSpec, rng: np.random.Generator, min_clear: float) -> Str
     """Shelves of depth x width, ``gap`` apart, held by two side panels or four corner posts."""
     d, w = _u(rng, spec.depth), _u(rng, spec.width)
     n = int(rng.integers(spec.shelves.lo, spec.shelves.hi + 1))
-    gap, t, bottom, ht = _u(rng, spec.gap), _u(rng, spec.thickness), _u(rng, spec.bottom), _u(rng, spec.holder_thickness)
+    gap, t, bottom, ht = (
+        _u(rng, spec.gap),
+        _u(rng, spec.thickness),
+        _u(rng, spec.bottom),
+        _u(rng, spec.holder_thickness),
+    )
     style = spec.holders[int(rng.integers(len(spec.holders)))]
     parts: list[Part] = []
     covers: list[Cover] = []
@@ -72,7 +77,9 @@ def make_rack(spec: RackSpec, rng: np.random.Generator, min_clear: float) -> Str
         k = 0
         for sx in (-1.0, 1.0):
             for sy in (-1.0, 1.0):
-                parts.append(Part(f"holder{k}", (ht, ht, top), (sx * (d / 2 - ht / 2), sy * (w / 2 + ht / 2), top / 2), False))
+                parts.append(
+                    Part(f"holder{k}", (ht, ht, top), (sx * (d / 2 - ht / 2), sy * (w / 2 + ht / 2), top / 2), False)
+                )
                 k += 1
     return StructureShape("rack", tuple(parts), tuple(covers))
 
@@ -92,7 +99,9 @@ def make_bar(spec: BarSpec, rng: np.random.Generator, min_clear: float) -> Struc
 
 def make_basket(spec: BasketSpec, rng: np.random.Generator) -> StructureShape:
     """A floor board on the base surrounded by four walls standing on the base."""
-    d, w, tf, hw, tw = (_u(rng, r) for r in (spec.depth, spec.width, spec.floor_thickness, spec.wall_height, spec.wall_thickness))
+    d, w, tf, hw, tw = (
+        _u(rng, r) for r in (spec.depth, spec.width, spec.floor_thickness, spec.wall_height, spec.wall_thickness)
+    )
     wall_h = tf + hw
     parts = (
         Part("floor", (d, w, tf), (0.0, 0.0, tf / 2), True),

@@ -26,9 +26,7 @@ import torch
 from grnfactory.labels import GRASP_TYPES
 
 #: new[i] = old[QUARTER_TURN[i]] in GRASP_TYPES order (Top, Front, Rear, Right, Left)
-QUARTER_TURN: tuple[int, ...] = tuple(
-    GRASP_TYPES.index(g) for g in ("Top", "Left", "Right", "Front", "Rear")
-)
+QUARTER_TURN: tuple[int, ...] = tuple(GRASP_TYPES.index(g) for g in ("Top", "Left", "Right", "Front", "Rear"))
 
 
 def _turn_tables() -> torch.Tensor:

@@ -28,9 +28,18 @@ CHECKPOINT_VERSION = 1
 REQUIRED = ("format", "version", "model_config", "state_dict", "dataset", "stage")
 
 
-def save_checkpoint(path: Path, model: nn.Module, cfg: ModelConfig, *, stage: str, stages_done: list[str],
-                    dataset: dict[str, Any], train_config: dict[str, Any] | None = None,
-                    metrics: dict[str, Any] | None = None, history: list[dict[str, Any]] | None = None) -> Path:
+def save_checkpoint(
+    path: Path,
+    model: nn.Module,
+    cfg: ModelConfig,
+    *,
+    stage: str,
+    stages_done: list[str],
+    dataset: dict[str, Any],
+    train_config: dict[str, Any] | None = None,
+    metrics: dict[str, Any] | None = None,
+    history: list[dict[str, Any]] | None = None,
+) -> Path:
     """Write a checkpoint atomically (temporary file, then rename)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -70,8 +79,12 @@ def read_checkpoint(path: Path) -> dict[str, Any]:
     if missing:
         raise ModelError(f"{path}: checkpoint lacks {', '.join(missing)}")
     if not isinstance(blob["version"], int) or not 1 <= blob["version"] <= CHECKPOINT_VERSION:
-        raise ModelError(f"{path}: checkpoint version {blob['version']!r} is not supported (this grnfactory reads <= {CHECKPOINT_VERSION})")
-    if not isinstance(blob["state_dict"], dict) or not all(isinstance(v, torch.Tensor) for v in blob["state_dict"].values()):
+        raise ModelError(
+            f"{path}: checkpoint version {blob['version']!r} is not supported (this grnfactory reads <= {CHECKPOINT_VERSION})"
+        )
+    if not isinstance(blob["state_dict"], dict) or not all(
+        isinstance(v, torch.Tensor) for v in blob["state_dict"].values()
+    ):
         raise ModelError(f"{path}: checkpoint state_dict is malformed")
     return blob
 
@@ -97,8 +110,12 @@ def load_weights(model: nn.Module, state: dict[str, torch.Tensor], source: str) 
     missing = sorted(set(own) - set(state))
     unexpected = sorted(set(state) - set(own))
     if missing or unexpected:
-        raise ModelError(f"{source}: weights do not match the architecture (missing {missing[:3]}, unexpected {unexpected[:3]})")
+        raise ModelError(
+            f"{source}: weights do not match the architecture (missing {missing[:3]}, unexpected {unexpected[:3]})"
+        )
     bad = [k for k in own if own[k].shape != state[k].shape]
     if bad:
-        raise ModelError(f"{source}: weight {bad[0]} has shape {tuple(state[bad[0]].shape)}, expected {tuple(own[bad[0]].shape)}")
+        raise ModelError(
+            f"{source}: weight {bad[0]} has shape {tuple(state[bad[0]].shape)}, expected {tuple(own[bad[0]].shape)}"
+        )
     model.load_state_dict(state)

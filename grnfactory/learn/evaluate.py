@@ -16,8 +16,14 @@ from grnfactory.learn.store import GraphStore
 
 
 @torch.no_grad()
-def predict_store(model: nn.Module, store: GraphStore, batch_size: int = 256, mode: str = "predict",
-                  device: str = "cpu", progress: bool = False) -> dict[str, np.ndarray]:
+def predict_store(
+    model: nn.Module,
+    store: GraphStore,
+    batch_size: int = 256,
+    mode: str = "predict",
+    device: str = "cpu",
+    progress: bool = False,
+) -> dict[str, np.ndarray]:
     """Concatenated probabilities and labels over every scene of ``store``, in store order.
 
     Keys: f_prob, f, f_mask [T,6]; for GRN in predict mode also ik_prob, ik, ik_mask [T,5] and
@@ -49,7 +55,13 @@ def predict_store(model: nn.Module, store: GraphStore, batch_size: int = 256, mo
     return {k: np.concatenate(v) for k, v in parts.items()}
 
 
-def evaluate(model: nn.Module, store: GraphStore, batch_size: int = 256, mode: str = "predict",
-             device: str = "cpu", progress: bool = False) -> dict[str, Any]:
+def evaluate(
+    model: nn.Module,
+    store: GraphStore,
+    batch_size: int = 256,
+    mode: str = "predict",
+    device: str = "cpu",
+    progress: bool = False,
+) -> dict[str, Any]:
     """Paper-style metrics of ``model`` on ``store``."""
     return compute_metrics(predict_store(model, store, batch_size, mode, device, progress))

@@ -43,8 +43,8 @@ from __future__ import annotations
 
 import importlib.util
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 
@@ -128,7 +128,9 @@ def node_features(scene: Scene, transform: np.ndarray | None = None) -> np.ndarr
         t = np.asarray(transform, dtype=np.float64)
         if t.shape != (4, 4) or not np.allclose(t[2, :3], [0, 0, 1]) or not np.allclose(t[:2, 2], 0):
             raise ModelError("planning-frame transform must be a 4x4 rotation about z plus a translation")
-        pose = np.concatenate([pose[:, :3] @ t[:3, :3].T + t[:3, 3], pose[:, 3:] + math.atan2(t[1, 0], t[0, 0])], axis=1)
+        pose = np.concatenate(
+            [pose[:, :3] @ t[:3, :3].T + t[:3, 3], pose[:, 3:] + math.atan2(t[1, 0], t[0, 0])], axis=1
+        )
     x = np.concatenate([dims, pose], axis=1)
     x[:, 6] = np.mod(x[:, 6], TWO_PI)
     return x
@@ -149,15 +151,18 @@ def neighbour_matrix(x: np.ndarray, frame_index: np.ndarray, movable: np.ndarray
     return m
 
 
-def grn_edges(x: np.ndarray, frame_index: np.ndarray, movable: np.ndarray, is_base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def grn_edges(
+    x: np.ndarray, frame_index: np.ndarray, movable: np.ndarray, is_base: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """GRN edges: ([2,E] source/target, [E] kind), ordered by (target, kind, source)."""
     tgt_self = np.flatnonzero(movable)
     tgt_sup = tgt_self[frame_index[tgt_self] >= 0]
     src_prox, tgt_prox = np.nonzero(neighbour_matrix(x, frame_index, movable, is_base))
     src = np.concatenate([tgt_self, frame_index[tgt_sup], src_prox])
     tgt = np.concatenate([tgt_self, tgt_sup, tgt_prox])
-    kind = np.concatenate([np.full(len(tgt_self), EDGE_SELF), np.full(len(tgt_sup), EDGE_SUPPORT),
-                           np.full(len(tgt_prox), EDGE_PROXIMITY)]).astype(np.int8)
+    kind = np.concatenate(
+        [np.full(len(tgt_self), EDGE_SELF), np.full(len(tgt_sup), EDGE_SUPPORT), np.full(len(tgt_prox), EDGE_PROXIMITY)]
+    ).astype(np.int8)
     order = np.lexsort((src, kind, tgt))
     return np.stack([src[order], tgt[order]]).astype(np.int64), kind[order]
 
@@ -171,13 +176,16 @@ def support_edges(frame_index: np.ndarray, movable: np.ndarray) -> tuple[np.ndar
     selfs = np.flatnonzero(movable)
     src = np.concatenate([selfs, child, parent])
     tgt = np.concatenate([selfs, parent, child])
-    kind = np.concatenate([np.full(len(selfs), SUP_SELF), np.full(len(child), SUP_UP), np.full(len(child), SUP_DOWN)]).astype(np.int8)
+    kind = np.concatenate(
+        [np.full(len(selfs), SUP_SELF), np.full(len(child), SUP_UP), np.full(len(child), SUP_DOWN)]
+    ).astype(np.int8)
     order = np.lexsort((src, kind, tgt))
     return np.stack([src[order], tgt[order]]).astype(np.int64), kind[order]
 
 
-def build_graph(scene: Scene, annotations: Mapping[str, ObjectAnnotation] | None = None,
-                transform: np.ndarray | None = None) -> SceneGraph:
+def build_graph(
+    scene: Scene, annotations: Mapping[str, ObjectAnnotation] | None = None, transform: np.ndarray | None = None
+) -> SceneGraph:
     """The scene graph of ``scene`` with labels from ``annotations`` (object id → record; may be
     empty or None for an unlabeled scene, then every mask is False).
 
@@ -190,7 +198,9 @@ def build_graph(scene: Scene, annotations: Mapping[str, ObjectAnnotation] | None
     movable = np.array([not o.fixed for o in scene.objects], dtype=bool)
     is_base = np.array([oid == BASE_ID for oid in ids], dtype=bool)
     try:
-        frame_index = np.array([-1 if o.frame_id == WORLD_FRAME else index[o.frame_id] for o in scene.objects], dtype=np.int64)
+        frame_index = np.array(
+            [-1 if o.frame_id == WORLD_FRAME else index[o.frame_id] for o in scene.objects], dtype=np.int64
+        )
     except KeyError as exc:
         raise DatasetError(f"{scene.scene_id}: unknown support frame {exc.args[0]!r}") from None
     edge_index, edge_kind = grn_edges(x, frame_index, movable, is_base)
@@ -226,8 +236,22 @@ def build_graph(scene: Scene, annotations: Mapping[str, ObjectAnnotation] | None
     go = np.where(blocking[:, None], ratio[tgt, src], 0.0).astype(np.float32)
     go_mask = np.repeat((blocking & labelled[tgt])[:, None], N_TYPES, axis=1)
     return SceneGraph(
-        scene_id=scene.scene_id, object_ids=ids, x=x, movable=movable, is_base=is_base, frame_index=frame_index,
-        edge_index=edge_index, edge_kind=edge_kind, sup_edge_index=sup_index, sup_edge_kind=sup_kind,
-        f=f, f_mask=f_mask, ik=ik, ik_mask=ik_mask, go=go, go_mask=go_mask,
-        go_mass=float(mass), go_covered=float(go[go_mask].sum()),
+        scene_id=scene.scene_id,
+        object_ids=ids,
+        x=x,
+        movable=movable,
+        is_base=is_base,
+        frame_index=frame_index,
+        edge_index=edge_index,
+        edge_kind=edge_kind,
+        sup_edge_index=sup_index,
+        sup_edge_kind=sup_kind,
+        f=f,
+        f_mask=f_mask,
+        ik=ik,
+        ik_mask=ik_mask,
+        go=go,
+        go_mask=go_mask,
+        go_mass=float(mass),
+        go_covered=float(go[go_mask].sum()),
     )

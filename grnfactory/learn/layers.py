@@ -50,8 +50,15 @@ class EdgeGATv2Conv(MessagePassing):
         - output: [N_dst, heads·C].
     """
 
-    def __init__(self, in_channels: int, out_channels: int, heads: int = 4, edge_dim: int | None = None,
-                 negative_slope: float = 0.2, attention: str = "sum") -> None:
+    def __init__(
+        self,
+        in_channels: int,
+        out_channels: int,
+        heads: int = 4,
+        edge_dim: int | None = None,
+        negative_slope: float = 0.2,
+        attention: str = "sum",
+    ) -> None:
         super().__init__(aggr="add", node_dim=0)
         if attention not in ("sum", "concat"):
             raise ValueError(f"attention must be 'sum' or 'concat', not {attention!r}")
@@ -60,7 +67,9 @@ class EdgeGATv2Conv(MessagePassing):
         hc = heads * out_channels
         self.lin_l = Linear(in_channels, hc, bias=True, weight_initializer="glorot")
         self.lin_r = Linear(in_channels, hc, bias=True, weight_initializer="glorot")
-        self.lin_e = Linear(edge_dim if edge_dim is not None else in_channels, hc, bias=False, weight_initializer="glorot")
+        self.lin_e = Linear(
+            edge_dim if edge_dim is not None else in_channels, hc, bias=False, weight_initializer="glorot"
+        )
         width = out_channels if attention == "sum" else 3 * out_channels
         self.att = nn.Parameter(torch.empty(1, heads, width))
         self.lin_o = Linear(2 * out_channels, out_channels, bias=True, weight_initializer="glorot")
@@ -84,7 +93,9 @@ class EdgeGATv2Conv(MessagePassing):
         out = F.leaky_relu(self.lin_o(agg), self.negative_slope)  # [N_dst, H, C]
         return out.reshape(-1, h * c) + self.bias
 
-    def message(self, x_j: Tensor, x_i: Tensor, e: Tensor, index: Tensor, ptr: Tensor | None, size_i: int | None) -> Tensor:
+    def message(
+        self, x_j: Tensor, x_i: Tensor, e: Tensor, index: Tensor, ptr: Tensor | None, size_i: int | None
+    ) -> Tensor:
         if self.attention == "sum":
             z = F.leaky_relu(x_i + x_j + e, self.negative_slope)
         else:

@@ -59,7 +59,10 @@ def compute_metrics(pred: dict[str, np.ndarray]) -> dict[str, Any]:
         "action_positive_rate": float(fy[:, 0][fm[:, 0]].mean()) if fm[:, 0].any() else None,
     }
     if pred.get("ik_prob") is not None:
-        ik = {g: f1_score(pred["ik_prob"][:, i], pred["ik"][:, i], pred["ik_mask"][:, i]) for i, g in enumerate(GRASP_TYPES)}
+        ik = {
+            g: f1_score(pred["ik_prob"][:, i], pred["ik"][:, i], pred["ik_mask"][:, i])
+            for i, g in enumerate(GRASP_TYPES)
+        }
         out["ik_f1"] = ik
         out["ik_f1_mean"], out["ik_f1_std"] = mean_std(list(ik.values()))
     if pred.get("go_pred") is not None:
@@ -82,14 +85,16 @@ def table_rows(results: dict[str, dict[str, Any]]) -> tuple[list[str], list[list
     header = ["Model", "Action (F1) ↑", "Grasp (F1) ↑", "IK (F1) ↑", "GO (MAE) ↓", "objects"]
     rows = []
     for name, m in results.items():
-        rows.append([
-            name,
-            f"{m['action_f1']:.3f}",
-            _pm(m["grasp_f1_mean"], m["grasp_f1_std"]),
-            _pm(m.get("ik_f1_mean"), m.get("ik_f1_std")),
-            _pm(m.get("go_mae_mean"), m.get("go_mae_std")),
-            str(m["objects"]),
-        ])
+        rows.append(
+            [
+                name,
+                f"{m['action_f1']:.3f}",
+                _pm(m["grasp_f1_mean"], m["grasp_f1_std"]),
+                _pm(m.get("ik_f1_mean"), m.get("ik_f1_std")),
+                _pm(m.get("go_mae_mean"), m.get("go_mae_std")),
+                str(m["objects"]),
+            ]
+        )
     return header, rows
 
 
@@ -101,4 +106,6 @@ def format_table(results: dict[str, dict[str, Any]], markdown: bool = False) -> 
         return "\n".join(lines) + "\n"
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
     fmt = "  ".join(f"{{:<{w}}}" for w in widths)
-    return "\n".join([fmt.format(*header), fmt.format(*("-" * w for w in widths))] + [fmt.format(*r) for r in rows]) + "\n"
+    return (
+        "\n".join([fmt.format(*header), fmt.format(*("-" * w for w in widths))] + [fmt.format(*r) for r in rows]) + "\n"
+    )

@@ -51,7 +51,7 @@ class ModelConfig:
         return asdict(self)
 
     @staticmethod
-    def from_dict(d: dict[str, Any]) -> "ModelConfig":
+    def from_dict(d: dict[str, Any]) -> ModelConfig:
         known = {f.name for f in fields(ModelConfig)}
         unknown = set(d) - known
         if unknown:
@@ -126,8 +126,16 @@ class GRN(nn.Module):
         self.go = GOEdgeRegressor(7, cfg.go_hidden, 5)
         self.agf = AGFModule(cfg.agf_hidden, cfg.heads, cfg.attention)
 
-    def forward_tensors(self, x: Tensor, edge_index: Tensor, edge_kind: Tensor, movable_index: Tensor,
-                        mode: str = "predict", ik_gt: Tensor | None = None, go_gt: Tensor | None = None) -> ModelOutput:
+    def forward_tensors(
+        self,
+        x: Tensor,
+        edge_index: Tensor,
+        edge_kind: Tensor,
+        movable_index: Tensor,
+        mode: str = "predict",
+        ik_gt: Tensor | None = None,
+        go_gt: Tensor | None = None,
+    ) -> ModelOutput:
         """Shapes: x [N,7]; edge_index [2,E] (targets movable); edge_kind [E]; movable_index [T];
         ik_gt [T,5], go_gt [E,5] for ``mode="gt"``."""
         src, dst = edge_index

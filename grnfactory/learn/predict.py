@@ -64,10 +64,23 @@ def _published_scene(d: dict[str, Any], scene_id: str) -> Scene:
         frame = WORLD_FRAME if o["frame_id"] in ROOT_FRAMES else str(o["frame_id"])
         fixed = bool(o["fixed"])
         support = bool(o.get("support", False))
-        kind = ObjectKind.BASE if oid == BASE_ID else (ObjectKind.MOVABLE if not fixed else
-                                                       (ObjectKind.STRUCTURE if support else ObjectKind.OBSTACLE))
-        objects.append(SceneObject(oid, kind, tuple(float(v) for v in o["dimensions"]),  # type: ignore[arg-type]
-                                   Pose(float(r[0]), float(r[1]), float(r[2]), float(r[-1])), abs_of(oid), frame, fixed, support))
+        kind = (
+            ObjectKind.BASE
+            if oid == BASE_ID
+            else (ObjectKind.MOVABLE if not fixed else (ObjectKind.STRUCTURE if support else ObjectKind.OBSTACLE))
+        )
+        objects.append(
+            SceneObject(
+                oid,
+                kind,
+                tuple(float(v) for v in o["dimensions"]),  # type: ignore[arg-type]
+                Pose(float(r[0]), float(r[1]), float(r[2]), float(r[-1])),
+                abs_of(oid),
+                frame,
+                fixed,
+                support,
+            )
+        )
     return Scene(scene_id, "published", "unknown", "test", 0, 0, tuple(objects))
 
 
@@ -102,8 +115,13 @@ def load_scene_file(path: Path) -> Scene:
 
 
 @torch.no_grad()
-def predict_scene(model: nn.Module, scene: Scene, robot: str | None = None, obstruction_threshold: float = 0.1,
-                  report_threshold: float = 0.02) -> dict[str, Any]:
+def predict_scene(
+    model: nn.Module,
+    scene: Scene,
+    robot: str | None = None,
+    obstruction_threshold: float = 0.1,
+    report_threshold: float = 0.02,
+) -> dict[str, Any]:
     """Per movable object: action and per-type probabilities, IK and obstruction predictions, causes."""
     transform = planning_frame(robot) if robot else None
     g = build_graph(scene, None, transform)
@@ -123,8 +141,10 @@ def predict_scene(model: nn.Module, scene: Scene, robot: str | None = None, obst
             entry: dict[str, Any] = {"p_feasible": float(f[row, 1 + i]), "feasible": bool(f[row, 1 + i] >= 0.5)}
             if ik is not None and go is not None:
                 entry["p_ik"] = float(ik[row, i])
-                obs = sorted(((g.object_ids[src[e]], float(go[e, i])) for e in edges if go[e, i] >= report_threshold),
-                             key=lambda t: (-t[1], t[0]))
+                obs = sorted(
+                    ((g.object_ids[src[e]], float(go[e, i])) for e in edges if go[e, i] >= report_threshold),
+                    key=lambda t: (-t[1], t[0]),
+                )
                 entry["obstructors"] = [{"id": oid, "ratio": round(r, 4)} for oid, r in obs]
                 if entry["feasible"]:
                     entry["cause"] = None
@@ -137,10 +157,21 @@ def predict_scene(model: nn.Module, scene: Scene, robot: str | None = None, obst
             else:
                 entry["cause"] = None if entry["feasible"] else "unknown"
             types[gt] = entry
-        objects.append({"id": g.object_ids[node], "p_action": float(f[row, 0]), "action_feasible": bool(f[row, 0] >= 0.5),
-                        "grasps": types})
-    return {"scene_id": scene.scene_id, "robot": robot, "threshold": 0.5, "obstruction_threshold": obstruction_threshold,
-            "objects": objects}
+        objects.append(
+            {
+                "id": g.object_ids[node],
+                "p_action": float(f[row, 0]),
+                "action_feasible": bool(f[row, 0] >= 0.5),
+                "grasps": types,
+            }
+        )
+    return {
+        "scene_id": scene.scene_id,
+        "robot": robot,
+        "threshold": 0.5,
+        "obstruction_threshold": obstruction_threshold,
+        "objects": objects,
+    }
 
 
 def _corners(o: SceneObject) -> np.ndarray:
@@ -172,8 +203,13 @@ def draw_prediction(scene: Scene, pred: dict[str, Any], path: Path, title: str |
         ax.add_patch(Polygon(corners, closed=True, fc=cmap(p["p_action"]), ec="k", lw=0.6, alpha=0.6, zorder=3))
         # faces in local order: Front (+x) = corners 3→0, Left (+y) 0→1, Rear (−x) 1→2, Right (−y) 2→3
         for gt, (a, b) in {"Front": (3, 0), "Left": (0, 1), "Rear": (1, 2), "Right": (2, 3)}.items():
-            ax.plot(*zip(corners[a], corners[b]), color=cmap(p["grasps"][gt]["p_feasible"]), lw=3.5, zorder=4,
-                    solid_capstyle="butt")
+            ax.plot(
+                *zip(corners[a], corners[b]),
+                color=cmap(p["grasps"][gt]["p_feasible"]),
+                lw=3.5,
+                zorder=4,
+                solid_capstyle="butt",
+            )
         ax.scatter([o.abs_pose.x], [o.abs_pose.y], s=40, color=cmap(p["grasps"]["Top"]["p_feasible"]), ec="k", zorder=5)
         ax.annotate(o.id, (o.abs_pose.x, o.abs_pose.y), textcoords="offset points", xytext=(6, 6), fontsize=7, zorder=6)
         for gt, e in p["grasps"].items():
@@ -181,10 +217,21 @@ def draw_prediction(scene: Scene, pred: dict[str, Any], path: Path, title: str |
                 continue
             for ob in e["obstructors"][:2]:
                 q = scene.get(ob["id"]).abs_pose
-                ax.annotate("", xy=(o.abs_pose.x, o.abs_pose.y), xytext=(q.x, q.y), zorder=5,
-                            arrowprops={"arrowstyle": "->", "color": "tab:red", "lw": 1.0, "alpha": 0.7})
-                ax.text((q.x + o.abs_pose.x) / 2, (q.y + o.abs_pose.y) / 2, f"{gt} {ob['ratio']:.2f}", fontsize=6,
-                        color="tab:red", zorder=6)
+                ax.annotate(
+                    "",
+                    xy=(o.abs_pose.x, o.abs_pose.y),
+                    xytext=(q.x, q.y),
+                    zorder=5,
+                    arrowprops={"arrowstyle": "->", "color": "tab:red", "lw": 1.0, "alpha": 0.7},
+                )
+                ax.text(
+                    (q.x + o.abs_pose.x) / 2,
+                    (q.y + o.abs_pose.y) / 2,
+                    f"{gt} {ob['ratio']:.2f}",
+                    fontsize=6,
+                    color="tab:red",
+                    zorder=6,
+                )
     ax.scatter([0], [0], marker=">", s=160, color="k", zorder=6)
     pts = np.concatenate([_corners(o) for o in scene.objects[1:]] + [np.zeros((1, 2))])
     lo, hi = pts.min(axis=0) - 0.1, pts.max(axis=0) + 0.1
@@ -202,4 +249,3 @@ def draw_prediction(scene: Scene, pred: dict[str, Any], path: Path, title: str |
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
-

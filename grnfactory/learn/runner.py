@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import torch
 
@@ -26,11 +27,28 @@ def resolve_device(device: str) -> str:
     return device
 
 
-def train_command(dataset: Path, robot: str, out: Path, *, model: str = "grn", stages: str | None = None,
-                  epochs: int | None = None, batch_size: int | None = None, lr: float | None = None,
-                  val_split: str | None = "val", train_split: str = "train", attention: str = "sum", augment: bool = True,
-                  init: Path | None = None, limit: int | None = None, device: str = "cpu", threads: int | None = None,
-                  seed: int = 0, progress: bool = True, log: Callable[[str], None] = print) -> Path:
+def train_command(
+    dataset: Path,
+    robot: str,
+    out: Path,
+    *,
+    model: str = "grn",
+    stages: str | None = None,
+    epochs: int | None = None,
+    batch_size: int | None = None,
+    lr: float | None = None,
+    val_split: str | None = "val",
+    train_split: str = "train",
+    attention: str = "sum",
+    augment: bool = True,
+    init: Path | None = None,
+    limit: int | None = None,
+    device: str = "cpu",
+    threads: int | None = None,
+    seed: int = 0,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+) -> Path:
     """Load the splits, train, and return the final checkpoint path."""
     device = resolve_device(device)
     if threads is not None:
@@ -39,7 +57,9 @@ def train_command(dataset: Path, robot: str, out: Path, *, model: str = "grn", s
     chosen = tuple(s.strip() for s in stages.split(",") if s.strip()) if stages else all_stages
     # the paper uses a 256-wide GO module for PR2 (App. A)
     mcfg = ModelConfig(model=model, attention=attention, go_hidden=256 if robot.startswith("pr2") else 512)
-    cfg = TrainConfig(model=mcfg, stages=chosen, seed=seed, augment=augment, device=device).with_overrides(epochs, batch_size, lr)
+    cfg = TrainConfig(model=mcfg, stages=chosen, seed=seed, augment=augment, device=device).with_overrides(
+        epochs, batch_size, lr
+    )
     if init is None and chosen[0] != all_stages[0]:
         prev = all_stages[all_stages.index(chosen[0]) - 1]
         init = Path(out) / f"{model}-{prev}.pt"
@@ -48,14 +68,25 @@ def train_command(dataset: Path, robot: str, out: Path, *, model: str = "grn", s
     train = load_store(dataset, robot, train_split, progress=progress, limit=limit)
     val = load_store(dataset, robot, val_split, progress=progress) if val_split else None
     s = train.summary()
-    log(f"train: {s['scenes']} scenes, {s['labelled_objects']} labelled objects, {s['edges']} edges"
-        + (f"; val: {val.n_scenes} scenes" if val else "; no validation split"))
+    log(
+        f"train: {s['scenes']} scenes, {s['labelled_objects']} labelled objects, {s['edges']} edges"
+        + (f"; val: {val.n_scenes} scenes" if val else "; no validation split")
+    )
     return Trainer(cfg, train, val, out, progress=progress, init=init, log=log).run()
 
 
-def eval_command(checkpoints: list[Path], dataset: Path, *, split: str = "test", robot: str | None = None,
-                 markdown: Path | None = None, json_out: Path | None = None, batch_size: int = 256,
-                 device: str = "cpu", progress: bool = True) -> str:
+def eval_command(
+    checkpoints: list[Path],
+    dataset: Path,
+    *,
+    split: str = "test",
+    robot: str | None = None,
+    markdown: Path | None = None,
+    json_out: Path | None = None,
+    batch_size: int = 256,
+    device: str = "cpu",
+    progress: bool = True,
+) -> str:
     """Evaluate each checkpoint on ``dataset``/``split``; return the text table (and write MD/JSON)."""
     device = resolve_device(device)
     loaded = [(p, *load_checkpoint(p, device)) for p in checkpoints]
@@ -66,14 +97,17 @@ def eval_command(checkpoints: list[Path], dataset: Path, *, split: str = "test",
         robot = robots.pop()
     store = load_store(dataset, robot, split, progress=progress)
     results: dict[str, dict[str, Any]] = {}
-    for (path, model, meta), label in zip(loaded, row_labels(checkpoints, [meta["model_config"].model for _, _, meta in loaded])):
+    for (path, model, meta), label in zip(
+        loaded, row_labels(checkpoints, [meta["model_config"].model for _, _, meta in loaded])
+    ):
         m = evaluate(model, store, batch_size, device=device, progress=progress)
         m["checkpoint"] = str(path)
         m["trained_on_fingerprint"] = meta["dataset"].get("fingerprint")
         results[label] = m
     cov = store.summary()["go_coverage"]
     foot = f"{store.n_scenes} scenes of {dataset} split {split!r}, robot {robot}" + (
-        f"; {100 * cov:.1f}% of the labelled obstruction mass lies on graph edges" if cov is not None else "")
+        f"; {100 * cov:.1f}% of the labelled obstruction mass lies on graph edges" if cov is not None else ""
+    )
     fp = store.fingerprint()
     seen = [name for name, m in results.items() if m["trained_on_fingerprint"] == fp]
     if seen:
@@ -82,9 +116,21 @@ def eval_command(checkpoints: list[Path], dataset: Path, *, split: str = "test",
     if markdown is not None:
         Path(markdown).write_text(format_table(results, markdown=True) + "\n" + foot + "\n")
     if json_out is not None:
-        Path(json_out).write_text(json.dumps({"dataset": str(dataset), "split": split, "robot": robot,
-                                              "fingerprint": fp, "summary": store.summary(),
-                                              "results": results}, indent=2, default=str) + "\n")
+        Path(json_out).write_text(
+            json.dumps(
+                {
+                    "dataset": str(dataset),
+                    "split": split,
+                    "robot": robot,
+                    "fingerprint": fp,
+                    "summary": store.summary(),
+                    "results": results,
+                },
+                indent=2,
+                default=str,
+            )
+            + "\n"
+        )
     return table
 
 
@@ -95,15 +141,24 @@ def row_labels(paths: list[Path], models: list[str]) -> list[str]:
     for i, (p, name) in enumerate(zip(paths, pretty)):
         if pretty.count(name) > 1:
             stems = [Path(q).stem for q, n in zip(paths, pretty) if n == name]
-            name += f" ({Path(p).stem})" if stems.count(Path(p).stem) == 1 else f" ({Path(p).parent.name}/{Path(p).stem})"
+            name += (
+                f" ({Path(p).stem})" if stems.count(Path(p).stem) == 1 else f" ({Path(p).parent.name}/{Path(p).stem})"
+            )
         while name in out:
             name += f" #{i + 1}"
         out.append(name)
     return out
 
 
-def predict_command(checkpoint: Path, scene_path: Path, out: Path, *, png: Path | None = None,
-                    obstruction_threshold: float = 0.1, device: str = "cpu") -> dict[str, Any]:
+def predict_command(
+    checkpoint: Path,
+    scene_path: Path,
+    out: Path,
+    *,
+    png: Path | None = None,
+    obstruction_threshold: float = 0.1,
+    device: str = "cpu",
+) -> dict[str, Any]:
     model, meta = load_checkpoint(checkpoint, resolve_device(device))
     model.to("cpu")
     scene = load_scene_file(scene_path)

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import hashlib
 from collections import defaultdict
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable
 
 import numpy as np
 import torch
@@ -50,7 +50,7 @@ class GraphBatch:
     go_mask: torch.Tensor
     scenes: np.ndarray
 
-    def to(self, device: str | torch.device) -> "GraphBatch":
+    def to(self, device: str | torch.device) -> GraphBatch:
         moved = {k: (v.to(device) if isinstance(v, torch.Tensor) else v) for k, v in self.__dict__.items()}
         return GraphBatch(**moved)
 
@@ -93,7 +93,7 @@ class GraphStore:
         return len(self.scene_ids)
 
     @staticmethod
-    def from_graphs(graphs: list[SceneGraph], robot: str, info: dict | None = None) -> "GraphStore":
+    def from_graphs(graphs: list[SceneGraph], robot: str, info: dict | None = None) -> GraphStore:
         if not graphs:
             raise DatasetError("no labelled scenes to build a dataset from")
         n = np.array([g.n_nodes for g in graphs])
@@ -140,12 +140,22 @@ class GraphStore:
         movable = self.movable[nodes]
         t = torch.from_numpy
         return GraphBatch(
-            x=t(self.x[nodes]), movable=t(movable), is_base=t(self.is_base[nodes]),
-            node_scene=t(np.repeat(np.arange(len(sel)), nlens)), movable_index=t(np.flatnonzero(movable)),
-            edge_index=t(edge_index), edge_kind=t(self.edge_kind[edges]),
-            sup_edge_index=t(sup_index), sup_edge_kind=t(self.sup_edge_kind[sups]),
-            f=t(self.f[nodes]), f_mask=t(self.f_mask[nodes]), ik=t(self.ik[nodes]), ik_mask=t(self.ik_mask[nodes]),
-            go=t(self.go[edges]), go_mask=t(self.go_mask[edges]), scenes=sel,
+            x=t(self.x[nodes]),
+            movable=t(movable),
+            is_base=t(self.is_base[nodes]),
+            node_scene=t(np.repeat(np.arange(len(sel)), nlens)),
+            movable_index=t(np.flatnonzero(movable)),
+            edge_index=t(edge_index),
+            edge_kind=t(self.edge_kind[edges]),
+            sup_edge_index=t(sup_index),
+            sup_edge_kind=t(self.sup_edge_kind[sups]),
+            f=t(self.f[nodes]),
+            f_mask=t(self.f_mask[nodes]),
+            ik=t(self.ik[nodes]),
+            ik_mask=t(self.ik_mask[nodes]),
+            go=t(self.go[edges]),
+            go_mask=t(self.go_mask[edges]),
+            scenes=sel,
         )
 
     def blocking_pairs(self) -> np.ndarray:
@@ -157,8 +167,19 @@ class GraphStore:
         h = hashlib.sha256()
         h.update(self.robot.encode())
         h.update("\n".join(self.scene_ids).encode())
-        for a in (self.node_ptr, self.edge_ptr, self.x, self.edge_index, self.edge_kind, self.f, self.f_mask,
-                  self.ik, self.ik_mask, self.go, self.go_mask):
+        for a in (
+            self.node_ptr,
+            self.edge_ptr,
+            self.x,
+            self.edge_index,
+            self.edge_kind,
+            self.f,
+            self.f_mask,
+            self.ik,
+            self.ik_mask,
+            self.go,
+            self.go_mask,
+        ):
             h.update(np.ascontiguousarray(a).tobytes())
         return h.hexdigest()
 
@@ -202,7 +223,9 @@ def load_store(root: Path, robot: str, split: str, progress: bool = True, limit:
     graphs: list[SceneGraph] = []
     seen: set[str] = set()
     unlabelled = 0
-    for scene in tqdm(iter_scenes(root, split), desc=f"graphs {split}", unit="scene", disable=not progress, leave=False):
+    for scene in tqdm(
+        iter_scenes(root, split), desc=f"graphs {split}", unit="scene", disable=not progress, leave=False
+    ):
         seen.add(scene.scene_id)
         labels = by_scene.get(scene.scene_id)
         if not labels:
@@ -214,9 +237,17 @@ def load_store(root: Path, robot: str, split: str, progress: bool = True, limit:
     if limit is None:
         orphans = sorted(set(by_scene) - seen)
         if orphans:
-            raise DatasetError(f"{root}: {len(orphans)} labelled scenes are missing from split {split!r} (e.g. {orphans[0]})")
+            raise DatasetError(
+                f"{root}: {len(orphans)} labelled scenes are missing from split {split!r} (e.g. {orphans[0]})"
+            )
     if not graphs:
         raise DatasetError(f"{root}: split {split!r} has no labelled scenes for robot {robot!r}")
-    info = {"root": str(root), "split": split, "label_rows": n_rows, "error_rows": n_error, "unlabelled_scenes": unlabelled,
-            "planning_frame": None if transform is None else transform.tolist()}
+    info = {
+        "root": str(root),
+        "split": split,
+        "label_rows": n_rows,
+        "error_rows": n_error,
+        "unlabelled_scenes": unlabelled,
+        "planning_frame": None if transform is None else transform.tolist(),
+    }
     return GraphStore.from_graphs(graphs, robot, info)

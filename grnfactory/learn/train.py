@@ -25,9 +25,10 @@ from __future__ import annotations
 import copy
 import json
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import torch
@@ -82,7 +83,9 @@ class TrainConfig:
         allowed = GRN_STAGES if self.model.model == "grn" else BASELINE_STAGES
         bad = [s for s in self.stages if s not in allowed]
         if bad or not self.stages:
-            raise ModelError(f"stages {list(self.stages)} invalid for model {self.model.model!r}; choose from {', '.join(allowed)}")
+            raise ModelError(
+                f"stages {list(self.stages)} invalid for model {self.model.model!r}; choose from {', '.join(allowed)}"
+            )
         if list(self.stages) != [s for s in allowed if s in self.stages]:
             raise ModelError(f"stages must be in the order {', '.join(allowed)}")
 
@@ -92,9 +95,18 @@ class TrainConfig:
         d["stages"] = list(self.stages)
         return d
 
-    def with_overrides(self, epochs: int | None = None, batch_size: int | None = None, lr: float | None = None) -> "TrainConfig":
-        specs = {k: replace(v, **{n: val for n, val in (("epochs", epochs), ("batch_size", batch_size), ("lr", lr)) if val is not None})
-                 for k, v in self.specs.items()}
+    def with_overrides(
+        self, epochs: int | None = None, batch_size: int | None = None, lr: float | None = None
+    ) -> TrainConfig:
+        specs = {
+            k: replace(
+                v,
+                **{
+                    n: val for n, val in (("epochs", epochs), ("batch_size", batch_size), ("lr", lr)) if val is not None
+                },
+            )
+            for k, v in self.specs.items()
+        }
         return replace(self, specs=specs)
 
 
@@ -111,17 +123,32 @@ def augment_batch(b: GraphBatch, gen: torch.Generator) -> GraphBatch:
     """``b`` with every non-base node turned a random number of quarter turns, labels permuted."""
     k = random_turns(b.x.shape[0], b.is_base, gen)
     ke = k[b.edge_index[1]]
-    return replace(b, x=turn_nodes(b.x, k), f=turn_grasp_labels(b.f, k), f_mask=turn_grasp_labels(b.f_mask, k),
-                   ik=turn_grasp_labels(b.ik, k), ik_mask=turn_grasp_labels(b.ik_mask, k),
-                   go=turn_grasp_labels(b.go, ke), go_mask=turn_grasp_labels(b.go_mask, ke))
+    return replace(
+        b,
+        x=turn_nodes(b.x, k),
+        f=turn_grasp_labels(b.f, k),
+        f_mask=turn_grasp_labels(b.f_mask, k),
+        ik=turn_grasp_labels(b.ik, k),
+        ik_mask=turn_grasp_labels(b.ik_mask, k),
+        go=turn_grasp_labels(b.go, ke),
+        go_mask=turn_grasp_labels(b.go_mask, ke),
+    )
 
 
 class Trainer:
     """Runs the stages of a TrainConfig, writing ``<out>/<model>-<stage>.pt`` after each stage and
     ``<out>/<model>.pt`` (the final model), ``<model>-train_log.json`` and ``<model>-train_curves.png`` (per model, so several models can share one directory)."""
 
-    def __init__(self, cfg: TrainConfig, train: GraphStore, val: GraphStore | None, out: Path,
-                 progress: bool = True, init: Path | None = None, log: Callable[[str], None] = print) -> None:
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        train: GraphStore,
+        val: GraphStore | None,
+        out: Path,
+        progress: bool = True,
+        init: Path | None = None,
+        log: Callable[[str], None] = print,
+    ) -> None:
         self.cfg, self.train_store, self.val_store, self.out = cfg, train, val, Path(out)
         self.progress, self.log = progress, log
         torch.manual_seed(cfg.seed)
@@ -134,16 +161,30 @@ class Trainer:
                 raise ModelError(f"{init}: its model config differs from this run's")
             load_weights(self.model, blob["state_dict"], str(init))
             self.stages_done = list(blob.get("stages_done", []))
-        self.dataset = {"fingerprint": train.fingerprint(), "robot": train.robot, "summary": train.summary(),
-                        "val_fingerprint": val.fingerprint() if val is not None else None}
+        self.dataset = {
+            "fingerprint": train.fingerprint(),
+            "robot": train.robot,
+            "summary": train.summary(),
+            "val_fingerprint": val.fingerprint() if val is not None else None,
+        }
 
     # --- stage loops --------------------------------------------------------------------------
     def _gen(self, stage: str) -> torch.Generator:
         return torch.Generator().manual_seed(self.cfg.seed * 100_003 + hash_stage(stage))
 
-    def _row_stage(self, stage: str, params: list[nn.Parameter], inputs: list[Tensor], label: Tensor, mask: Tensor,
-                   frozen_src: Tensor | None, step: Callable[[list[Tensor]], Tensor], loss_fn: Callable[..., Tensor],
-                   validate: Callable[[], tuple[float, dict]], higher_is_better: bool) -> None:
+    def _row_stage(
+        self,
+        stage: str,
+        params: list[nn.Parameter],
+        inputs: list[Tensor],
+        label: Tensor,
+        mask: Tensor,
+        frozen_src: Tensor | None,
+        step: Callable[[list[Tensor]], Tensor],
+        loss_fn: Callable[..., Tensor],
+        validate: Callable[[], tuple[float, dict]],
+        higher_is_better: bool,
+    ) -> None:
         spec = self.cfg.specs[stage]
         opt = torch.optim.Adam(params, lr=spec.lr)
         gen = self._gen(stage)
@@ -154,10 +195,15 @@ class Trainer:
             self.model.train()
             perm = torch.randperm(n, generator=gen)
             total, steps = 0.0, 0
-            bar = tqdm(range(0, n, spec.batch_size), desc=f"{stage} {epoch + 1}/{spec.epochs}", unit="batch",
-                       disable=not self.progress, leave=False)
+            bar = tqdm(
+                range(0, n, spec.batch_size),
+                desc=f"{stage} {epoch + 1}/{spec.epochs}",
+                unit="batch",
+                disable=not self.progress,
+                leave=False,
+            )
             for s in bar:
-                idx = perm[s:s + spec.batch_size]
+                idx = perm[s : s + spec.batch_size]
                 xs = [t[idx] for t in inputs]
                 y, m = label[idx], mask[idx]
                 if self.cfg.augment:
@@ -174,11 +220,18 @@ class Trainer:
                 total += loss.item()
                 steps += 1
                 bar.set_postfix(loss=f"{total / steps:.4f}")
-            best, best_state = self._end_epoch(stage, epoch, total / max(steps, 1), validate, higher_is_better, best, best_state)
+            best, best_state = self._end_epoch(
+                stage, epoch, total / max(steps, 1), validate, higher_is_better, best, best_state
+            )
         self._finish_stage(stage, best_state)
 
-    def _scene_stage(self, stage: str, params: list[nn.Parameter], loss_of: Callable[[GraphBatch], Tensor],
-                     validate: Callable[[], tuple[float, dict]]) -> None:
+    def _scene_stage(
+        self,
+        stage: str,
+        params: list[nn.Parameter],
+        loss_of: Callable[[GraphBatch], Tensor],
+        validate: Callable[[], tuple[float, dict]],
+    ) -> None:
         spec = self.cfg.specs[stage]
         opt = torch.optim.Adam(params, lr=spec.lr)
         gen = self._gen(stage)
@@ -188,10 +241,15 @@ class Trainer:
             self.model.train()
             perm = torch.randperm(n, generator=gen).numpy()
             total, steps = 0.0, 0
-            bar = tqdm(range(0, n, spec.batch_size), desc=f"{stage} {epoch + 1}/{spec.epochs}", unit="batch",
-                       disable=not self.progress, leave=False)
+            bar = tqdm(
+                range(0, n, spec.batch_size),
+                desc=f"{stage} {epoch + 1}/{spec.epochs}",
+                unit="batch",
+                disable=not self.progress,
+                leave=False,
+            )
             for s in bar:
-                b = self.train_store.batch(perm[s:s + spec.batch_size])
+                b = self.train_store.batch(perm[s : s + spec.batch_size])
                 if self.cfg.augment:
                     b = augment_batch(b, gen)
                 loss = loss_of(b.to(self.cfg.device))
@@ -204,8 +262,16 @@ class Trainer:
             best, best_state = self._end_epoch(stage, epoch, total / max(steps, 1), validate, True, best, best_state)
         self._finish_stage(stage, best_state)
 
-    def _end_epoch(self, stage: str, epoch: int, loss: float, validate: Callable[[], tuple[float, dict]],
-                   higher: bool, best: float | None, best_state: dict | None) -> tuple[float | None, dict | None]:
+    def _end_epoch(
+        self,
+        stage: str,
+        epoch: int,
+        loss: float,
+        validate: Callable[[], tuple[float, dict]],
+        higher: bool,
+        best: float | None,
+        best_state: dict | None,
+    ) -> tuple[float | None, dict | None]:
         rec: dict[str, Any] = {"stage": stage, "epoch": epoch + 1, "train_loss": loss, "time": time.time()}
         if self.val_store is not None:
             score, metrics = validate()
@@ -229,9 +295,20 @@ class Trainer:
 
     # --- public -------------------------------------------------------------------------------
     def save(self, path: Path, stage: str) -> Path:
-        metrics = evaluate(self.model, self.val_store, self.cfg.eval_batch, device=self.cfg.device) if self.val_store else {}
-        return save_checkpoint(path, self.model, self.cfg.model, stage=stage, stages_done=self.stages_done,
-                               dataset=self.dataset, train_config=self.cfg.to_dict(), metrics=metrics, history=self.history)
+        metrics = (
+            evaluate(self.model, self.val_store, self.cfg.eval_batch, device=self.cfg.device) if self.val_store else {}
+        )
+        return save_checkpoint(
+            path,
+            self.model,
+            self.cfg.model,
+            stage=stage,
+            stages_done=self.stages_done,
+            dataset=self.dataset,
+            train_config=self.cfg.to_dict(),
+            metrics=metrics,
+            history=self.history,
+        )
 
     def run(self) -> Path:
         """Run every configured stage; return the path of the final checkpoint."""
@@ -240,8 +317,12 @@ class Trainer:
             getattr(self, f"_stage_{stage}")()
         final = self.out / f"{self.cfg.model.model}.pt"
         self.save(final, self.cfg.stages[-1])
-        (self.out / f"{self.cfg.model.model}-train_log.json").write_text(json.dumps({"config": self.cfg.to_dict(), "dataset": self.dataset,
-                                                             "history": self.history}, indent=2, default=str) + "\n")
+        (self.out / f"{self.cfg.model.model}-train_log.json").write_text(
+            json.dumps(
+                {"config": self.cfg.to_dict(), "dataset": self.dataset, "history": self.history}, indent=2, default=str
+            )
+            + "\n"
+        )
         plot_history(self.history, self.out / f"{self.cfg.model.model}-train_curves.png")
         return final
 
@@ -250,24 +331,43 @@ class Trainer:
             assert self.val_store is not None
             m = evaluate(self.model, self.val_store, self.cfg.eval_batch, mode=mode, device=self.cfg.device)
             return float(m[key]), m
+
         return run
 
     def _stage_ik(self) -> None:
         s = self.train_store
         rows = np.flatnonzero(s.ik_mask.any(axis=1))
         model: GRN = self.model  # type: ignore[assignment]
-        self._row_stage("ik", list(model.ik.parameters()), [torch.from_numpy(s.x[rows])], torch.from_numpy(s.ik[rows]),
-                        torch.from_numpy(s.ik_mask[rows]), None, lambda xs: model.ik(xs[0]), _masked_bce,
-                        self._val("predict", "ik_f1_mean"), True)
+        self._row_stage(
+            "ik",
+            list(model.ik.parameters()),
+            [torch.from_numpy(s.x[rows])],
+            torch.from_numpy(s.ik[rows]),
+            torch.from_numpy(s.ik_mask[rows]),
+            None,
+            lambda xs: model.ik(xs[0]),
+            _masked_bce,
+            self._val("predict", "ik_f1_mean"),
+            True,
+        )
 
     def _stage_go(self) -> None:
         s = self.train_store
         keep = s.blocking_pairs()
         src, tgt = s.edge_index[:, keep]
         model: GRN = self.model  # type: ignore[assignment]
-        self._row_stage("go", list(model.go.parameters()), [torch.from_numpy(s.x[tgt]), torch.from_numpy(s.x[src])],
-                        torch.from_numpy(s.go[keep]), torch.from_numpy(s.go_mask[keep]), torch.from_numpy(s.is_base[src]),
-                        lambda xs: model.go.pairs(xs[0], xs[1]), _masked_mse, self._val("predict", "go_mae_mean"), False)
+        self._row_stage(
+            "go",
+            list(model.go.parameters()),
+            [torch.from_numpy(s.x[tgt]), torch.from_numpy(s.x[src])],
+            torch.from_numpy(s.go[keep]),
+            torch.from_numpy(s.go_mask[keep]),
+            torch.from_numpy(s.is_base[src]),
+            lambda xs: model.go.pairs(xs[0], xs[1]),
+            _masked_mse,
+            self._val("predict", "go_mae_mean"),
+            False,
+        )
 
     def _stage_agf(self) -> None:
         model: GRN = self.model  # type: ignore[assignment]
@@ -287,8 +387,11 @@ class Trainer:
             out = model(b, mode="predict")
             mi = b.movable_index
             assert out.ik is not None and out.go is not None
-            return (_masked_bce(out.f, b.f[mi], b.f_mask[mi].float()) + _masked_bce(out.ik, b.ik[mi], b.ik_mask[mi].float())
-                    + eta * _masked_mse(out.go, b.go, b.go_mask.float()))
+            return (
+                _masked_bce(out.f, b.f[mi], b.f_mask[mi].float())
+                + _masked_bce(out.ik, b.ik[mi], b.ik_mask[mi].float())
+                + eta * _masked_mse(out.go, b.go, b.go_mask.float())
+            )
 
         self._scene_stage("joint", list(model.parameters()), loss_of, self._val("predict", "feasibility_f1"))
 

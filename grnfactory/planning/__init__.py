@@ -9,6 +9,18 @@ from grnfactory.planning.planner import BACKENDS, DENSE_RESOLUTION, plan
 from grnfactory.planning.result import JOINT_LIMIT_TOL, PlanResult, PlanStatus
 
 __all__ = [
-    "BACKENDS", "DENSE_RESOLUTION", "JOINT_LIMIT_TOL", "BiTRRT", "BiTRRTConfig", "CountingChecker", "PlanResult", "PlanStatus",
-    "densify", "interpolate_edge", "joint_limit_cost", "path_valid", "plan", "shortcut",
+    "BACKENDS",
+    "DENSE_RESOLUTION",
+    "JOINT_LIMIT_TOL",
+    "BiTRRT",
+    "BiTRRTConfig",
+    "CountingChecker",
+    "PlanResult",
+    "PlanStatus",
+    "densify",
+    "interpolate_edge",
+    "joint_limit_cost",
+    "path_valid",
+    "plan",
+    "shortcut",
 ]

@@ -30,8 +30,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -43,6 +43,8 @@ DistanceFn = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (q [dof], nodes [
 
 def euclidean(q: np.ndarray, nodes: np.ndarray) -> np.ndarray:
     return np.sqrt(np.sum((nodes - q) ** 2, axis=1))
+
+
 SampleFn = Callable[[np.random.Generator], np.ndarray]  # rng -> [dof]
 
 
@@ -79,7 +81,9 @@ class BiTRRTConfig:
 class _Tree:
     """Nodes [n, dof] with parent indices and costs; brute-force nearest neighbour (trees are small)."""
 
-    def __init__(self, root: np.ndarray, root_cost: float, distance: DistanceFn = euclidean, capacity: int = 256) -> None:
+    def __init__(
+        self, root: np.ndarray, root_cost: float, distance: DistanceFn = euclidean, capacity: int = 256
+    ) -> None:
         dof = len(root)
         self.distance = distance
         self.nodes = np.empty((capacity, dof))
@@ -120,9 +124,17 @@ class BiTRRT:
     is in its units) and a :class:`CountingChecker` wrapping ``check_batch`` for edges.
     Interpolation is linear in the joint box (every planning joint has finite bounds)."""
 
-    def __init__(self, lower: np.ndarray, upper: np.ndarray, checker: CountingChecker, resolution: float,
-                 config: BiTRRTConfig = BiTRRTConfig(), cost: CostFn | None = None,
-                 sample: SampleFn | None = None, distance: DistanceFn | None = None) -> None:
+    def __init__(
+        self,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        checker: CountingChecker,
+        resolution: float,
+        config: BiTRRTConfig = BiTRRTConfig(),
+        cost: CostFn | None = None,
+        sample: SampleFn | None = None,
+        distance: DistanceFn | None = None,
+    ) -> None:
         self.lower = np.asarray(lower, dtype=np.float64)
         self.upper = np.asarray(upper, dtype=np.float64)
         self.checker = checker
@@ -159,7 +171,9 @@ class BiTRRT:
         return False
 
     # --- search -------------------------------------------------------------------------------
-    def solve(self, start: np.ndarray, goal: np.ndarray, deadline: float, rng: np.random.Generator) -> np.ndarray | None:
+    def solve(
+        self, start: np.ndarray, goal: np.ndarray, deadline: float, rng: np.random.Generator
+    ) -> np.ndarray | None:
         """A path [T, dof] start -> goal whose edges are valid at ``resolution``, or None when the
         deadline (time.perf_counter value) or the iteration cap is reached first. Start and goal
         must already be known valid."""
@@ -199,4 +213,3 @@ class BiTRRT:
                     return path
             a = 1 - a
         return None
-

@@ -21,7 +21,9 @@ _SEEDED = False
 
 
 def _ompl():
-    from ompl import base as ob, geometric as og, util as ou
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
 
     return ob, og, ou
 
@@ -45,9 +47,17 @@ def seed_once(rng: np.random.Generator) -> None:
         _SEEDED = True
 
 
-def solve_rrtconnect(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                     checker: CountingChecker, resolution: float, budget_s: float, rng: np.random.Generator,
-                     range_: float | None = None) -> tuple[str, np.ndarray | None]:
+def solve_rrtconnect(
+    start: np.ndarray,
+    goal: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    checker: CountingChecker,
+    resolution: float,
+    budget_s: float,
+    rng: np.random.Generator,
+    range_: float | None = None,
+) -> tuple[str, np.ndarray | None]:
     """Run RRTConnect; returns (OMPL status name, path [T, dof] or None).
 
     The status name is the OMPL PlannerStatus member name (``EXACT_SOLUTION``, ``TIMEOUT``,
@@ -89,4 +99,3 @@ def solve_rrtconnect(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, upp
         path = np.array([[p.getState(k)[i] for i in range(dof)] for k in range(p.getStateCount())])
         return name, path
     return name, None
-

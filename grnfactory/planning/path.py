@@ -8,7 +8,7 @@ Resolution is a max per-joint step (L-infinity): an edge a -> b is checked at
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -76,8 +76,9 @@ def path_valid(path: np.ndarray, checker: CountingChecker, resolution: float) ->
     return bool(np.all(checker(densify(path, resolution))))
 
 
-def shortcut(path: np.ndarray, checker: CountingChecker, resolution: float, rng: np.random.Generator,
-             attempts: int = 30) -> np.ndarray:
+def shortcut(
+    path: np.ndarray, checker: CountingChecker, resolution: float, rng: np.random.Generator, attempts: int = 30
+) -> np.ndarray:
     """Random shortcutting: replace path[i..j] by a straight edge when it is valid at ``resolution``.
 
     Then drop waypoints that lie on straight segments (collinear within 1e-9). Returns [T', dof].

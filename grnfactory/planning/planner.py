@@ -10,7 +10,7 @@ resolution for its candidate edges and the result is re-checked densely like any
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -26,16 +26,30 @@ DENSE_RESOLUTION = 0.01
 def _as_vector(name: str, v: np.ndarray, dof: int | None = None) -> np.ndarray:
     a = np.asarray(v, dtype=np.float64)
     if a.ndim != 1 or (dof is not None and len(a) != dof):
-        raise PlanningError(f"{name} must be a vector of length {dof if dof is not None else 'dof'}, got shape {a.shape}")
+        raise PlanningError(
+            f"{name} must be a vector of length {dof if dof is not None else 'dof'}, got shape {a.shape}"
+        )
     if not np.all(np.isfinite(a)):
         raise PlanningError(f"{name} contains non-finite values")
     return a
 
 
-def plan(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-         check_batch: Callable[[np.ndarray], np.ndarray], resolution: float, budget_s: float,
-         rng: np.random.Generator, backend: str = "bitrrt", *, dense_resolution: float = DENSE_RESOLUTION,
-         config: BiTRRTConfig | None = None, cost: CostFn | None = None, shortcut_attempts: int = 30) -> PlanResult:
+def plan(
+    start: np.ndarray,
+    goal: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    check_batch: Callable[[np.ndarray], np.ndarray],
+    resolution: float,
+    budget_s: float,
+    rng: np.random.Generator,
+    backend: str = "bitrrt",
+    *,
+    dense_resolution: float = DENSE_RESOLUTION,
+    config: BiTRRTConfig | None = None,
+    cost: CostFn | None = None,
+    shortcut_attempts: int = 30,
+) -> PlanResult:
     """Plan a collision-free joint path start -> goal.
 
     Args:
@@ -63,9 +77,20 @@ def plan(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, upper: np.ndarr
     dense_resolution = min(dense_resolution, resolution)
     checker = CountingChecker(check_batch)
 
-    def result(status: PlanStatus, path: np.ndarray | None = None, iterations: int = 0, message: str = "") -> PlanResult:
-        return PlanResult(status, path, time.perf_counter() - t0, float(budget_s), checker.n_checks, backend,
-                          iterations, message, dense_resolution)
+    def result(
+        status: PlanStatus, path: np.ndarray | None = None, iterations: int = 0, message: str = ""
+    ) -> PlanResult:
+        return PlanResult(
+            status,
+            path,
+            time.perf_counter() - t0,
+            float(budget_s),
+            checker.n_checks,
+            backend,
+            iterations,
+            message,
+            dense_resolution,
+        )
 
     def in_bounds(q: np.ndarray) -> bool:
         return bool(np.all(q >= lower - JOINT_LIMIT_TOL) and np.all(q <= upper + JOINT_LIMIT_TOL))

@@ -11,7 +11,6 @@ from enum import Enum
 
 import numpy as np
 
-
 #: Joint-limit tolerance shared by every stage (rad or m): a configuration at most this far outside
 #: [lower, upper] counts as within limits and is clipped onto them (IK, Cartesian following and
 #: the planner all use it, so a rounding error can never turn into an INVALID_START/GOAL "proof").

@@ -250,7 +250,11 @@ def _tri_point_d2(T, p):
             qx, qy, qz = T[0, 0] + v * acx, T[0, 1] + v * acy, T[0, 2] + v * acz
         elif va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
             v = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-            qx, qy, qz = T[1, 0] + v * (T[2, 0] - T[1, 0]), T[1, 1] + v * (T[2, 1] - T[1, 1]), T[1, 2] + v * (T[2, 2] - T[1, 2])
+            qx, qy, qz = (
+                T[1, 0] + v * (T[2, 0] - T[1, 0]),
+                T[1, 1] + v * (T[2, 1] - T[1, 1]),
+                T[1, 2] + v * (T[2, 2] - T[1, 2]),
+            )
         else:
             den = va + vb + vc
             if den <= 0.0:  # degenerate triangle: fall back to its nearest vertex (conservative below)
@@ -334,8 +338,11 @@ def _sets_touch_r(GA, GC, GR, a0, a1, GB, HC, HR, b0, b1, E, E2, nA, nB, ax):
                 continue
             sep = False
             for a in range(3):
-                if min(GA[u, 0, a], GA[u, 1, a], GA[u, 2, a]) > max(GB[v, 0, a], GB[v, 1, a], GB[v, 2, a]) + _AABB_PAD or \
-                        max(GA[u, 0, a], GA[u, 1, a], GA[u, 2, a]) < min(GB[v, 0, a], GB[v, 1, a], GB[v, 2, a]) - _AABB_PAD:
+                if (
+                    min(GA[u, 0, a], GA[u, 1, a], GA[u, 2, a]) > max(GB[v, 0, a], GB[v, 1, a], GB[v, 2, a]) + _AABB_PAD
+                    or max(GA[u, 0, a], GA[u, 1, a], GA[u, 2, a])
+                    < min(GB[v, 0, a], GB[v, 1, a], GB[v, 2, a]) - _AABB_PAD
+                ):
                     sep = True
                     break
             if sep:
@@ -376,8 +383,34 @@ def _link_world(F, s_local, s0, ns, W):
 
 
 @njit(cache=True)
-def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, tr, tid, l_first, l_count, l_bc, l_br,
-                  l_frame, allowed, box_c, box_R, box_h, pairs, s_lo, s_hi, exact, out_obj, out_self, first_hit=False):
+def check_spheres(
+    frames,
+    s_frame,
+    s_local,
+    s_rad,
+    s_tfirst,
+    s_tcount,
+    tri,
+    tc,
+    tr,
+    tid,
+    l_first,
+    l_count,
+    l_bc,
+    l_br,
+    l_frame,
+    allowed,
+    box_c,
+    box_R,
+    box_h,
+    pairs,
+    s_lo,
+    s_hi,
+    exact,
+    out_obj,
+    out_self,
+    first_hit=False,
+):
     """Fill out_obj [B,N] (links vs boxes where allowed [L,N]) and out_self [B] (link pairs [P,2]).
     ``exact``: confirm sphere hits on the triangles (else the sphere result is returned).
     ``s_lo``, ``s_hi`` [S,3] (used with ``exact``; pass [0,3] arrays to skip): bounding box of each sphere's triangles in its moving
@@ -405,7 +438,7 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
     maxt = 1
     for s in range(S):
         maxt = max(maxt, s_tcount[s])
-    Bt = np.empty((maxt, 3, 3))
+    np.empty((maxt, 3, 3))
     ntid = 1
     for t in range(tid.shape[0]):
         ntid = max(ntid, tid[t] + 1)
@@ -485,8 +518,25 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
                 cur += 1
                 for i in range(nh):
                     s = hit_s[i]
-                    if _sphere_tris_hit_box(frames[b, s_frame[s]], tri, tc, tr, tid, stamp, cur, s_tfirst[s], s_tcount[s],
-                                            box_c[n], box_R[n], box_h[n], V, w, E, ax, Rl):
+                    if _sphere_tris_hit_box(
+                        frames[b, s_frame[s]],
+                        tri,
+                        tc,
+                        tr,
+                        tid,
+                        stamp,
+                        cur,
+                        s_tfirst[s],
+                        s_tcount[s],
+                        box_c[n],
+                        box_R[n],
+                        box_h[n],
+                        V,
+                        w,
+                        E,
+                        ax,
+                        Rl,
+                    ):
                         hit = True
                         break
                 if hit:
@@ -567,10 +617,48 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
                     k = u
             bs, bt = PS[k], PT[k]
             cur += 1
-            na = _gather(frames[b, s_frame[bs]], tri, tc, tr, tid, stamp, cur, s_tfirst[bs], s_tcount[bs],
-                         W[bt], s_rad[bt], GA, GC, GR, 0, w, wstamp, b + 1, WC)
-            nb = _gather(frames[b, s_frame[bt]], tri, tc, tr, tid, stamp, cur, s_tfirst[bt], s_tcount[bt],
-                         W[bs], s_rad[bs], GB, HC, HR, 0, w, wstamp, b + 1, WC)
+            na = _gather(
+                frames[b, s_frame[bs]],
+                tri,
+                tc,
+                tr,
+                tid,
+                stamp,
+                cur,
+                s_tfirst[bs],
+                s_tcount[bs],
+                W[bt],
+                s_rad[bt],
+                GA,
+                GC,
+                GR,
+                0,
+                w,
+                wstamp,
+                b + 1,
+                WC,
+            )
+            nb = _gather(
+                frames[b, s_frame[bt]],
+                tri,
+                tc,
+                tr,
+                tid,
+                stamp,
+                cur,
+                s_tfirst[bt],
+                s_tcount[bt],
+                W[bs],
+                s_rad[bs],
+                GB,
+                HC,
+                HR,
+                0,
+                w,
+                wstamp,
+                b + 1,
+                WC,
+            )
             if _sets_touch(GA, GC, GR, na, GB, HC, HR, nb, E, E2, nA, nB, ax):
                 coll = True
                 break
@@ -584,12 +672,51 @@ def check_spheres(frames, s_frame, s_local, s_rad, s_tfirst, s_tcount, tri, tc, 
                 if u == k:
                     continue
                 s_, t_ = PS[u], PT[u]
-                na = _gather(frames[b, s_frame[s_]], tri, tc, tr, tid, stamp, cur, s_tfirst[s_], s_tcount[s_],
-                             W[t_], s_rad[t_], GA, GC, GR, na, w, wstamp, b + 1, WC)
-                nb = _gather(frames[b, s_frame[t_]], tri, tc, tr, tid, stamp, cur, s_tfirst[t_], s_tcount[t_],
-                             W[s_], s_rad[s_], GB, HC, HR, nb, w, wstamp, b + 1, WC)
-            if _sets_touch_r(GA, GC, GR, na1, na, GB, HC, HR, 0, nb, E, E2, nA, nB, ax) or \
-                    _sets_touch_r(GA, GC, GR, 0, na1, GB, HC, HR, nb1, nb, E, E2, nA, nB, ax):
+                na = _gather(
+                    frames[b, s_frame[s_]],
+                    tri,
+                    tc,
+                    tr,
+                    tid,
+                    stamp,
+                    cur,
+                    s_tfirst[s_],
+                    s_tcount[s_],
+                    W[t_],
+                    s_rad[t_],
+                    GA,
+                    GC,
+                    GR,
+                    na,
+                    w,
+                    wstamp,
+                    b + 1,
+                    WC,
+                )
+                nb = _gather(
+                    frames[b, s_frame[t_]],
+                    tri,
+                    tc,
+                    tr,
+                    tid,
+                    stamp,
+                    cur,
+                    s_tfirst[t_],
+                    s_tcount[t_],
+                    W[s_],
+                    s_rad[s_],
+                    GB,
+                    HC,
+                    HR,
+                    nb,
+                    w,
+                    wstamp,
+                    b + 1,
+                    WC,
+                )
+            if _sets_touch_r(GA, GC, GR, na1, na, GB, HC, HR, 0, nb, E, E2, nA, nB, ax) or _sets_touch_r(
+                GA, GC, GR, 0, na1, GB, HC, HR, nb1, nb, E, E2, nA, nB, ax
+            ):
                 coll = True
                 break
         out_self[b] = coll

@@ -91,7 +91,7 @@ class SphereModel:
     s_hi: np.ndarray  # [S,3]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def sphere_model(robot: Robot) -> SphereModel:
     """Load the robot's sphere file and express spheres in the kinematic tree's moving frames."""
     path = SPHERE_DIR / robot.sphere_file
@@ -105,7 +105,18 @@ def sphere_model(robot: Robot) -> SphereModel:
     except OSError as exc:
         raise RobotError(f"cannot read collision triangles {tri_path}: {exc}") from None
     tree = robot.tree
-    links, l_first, l_count, s_frame, s_local, s_rad, l_bc, l_br, l_frame, per_link = [], [], [], [], [], [], [], [], [], []
+    links, l_first, l_count, s_frame, s_local, s_rad, l_bc, l_br, l_frame, per_link = (
+        [],
+        [],
+        [],
+        [],
+        [],
+        [],
+        [],
+        [],
+        [],
+        [],
+    )
     s_tfirst, s_tcount, tris, per_link_tris, tids = [], [], [], [], []
     n_tri = 0
     face_base = 0
@@ -138,7 +149,7 @@ def sphere_model(robot: Robot) -> SphereModel:
         Vf = V @ off[:3, :3].T + off[:3, 3]  # vertices in the moving frame
         lt = []
         for k in range(len(sp)):
-            faces = sf[ptr[k]:ptr[k + 1]]
+            faces = sf[ptr[k] : ptr[k + 1]]
             s_tfirst.append(n_tri)
             s_tcount.append(len(faces))
             n_tri += len(faces)
@@ -269,10 +280,17 @@ class CollisionWorld:
             hl_br.append(float(np.max(np.linalg.norm(c - bc, axis=1) + sp[:, 3])))
             self._hand_links.append(link)
         self._hand = (
-            np.zeros(len(hs_rad), dtype=np.int64), np.array(hs_local).reshape(-1, 3), np.array(hs_rad),
-            np.array(ht_first, dtype=np.int64), np.array(ht_count, dtype=np.int64), np.concatenate(h_tris),
-            np.array(hl_first, dtype=np.int64), np.array(hl_count, dtype=np.int64), np.array(hl_bc).reshape(-1, 3),
-            np.array(hl_br), np.zeros(len(hl_first), dtype=np.int64),
+            np.zeros(len(hs_rad), dtype=np.int64),
+            np.array(hs_local).reshape(-1, 3),
+            np.array(hs_rad),
+            np.array(ht_first, dtype=np.int64),
+            np.array(ht_count, dtype=np.int64),
+            np.concatenate(h_tris),
+            np.array(hl_first, dtype=np.int64),
+            np.array(hl_count, dtype=np.int64),
+            np.array(hl_bc).reshape(-1, 3),
+            np.array(hl_br),
+            np.zeros(len(hl_first), dtype=np.int64),
         )
         self._no_pairs = np.zeros((0, 2), dtype=np.int64)
         self._no_box = np.zeros((0, 3))
@@ -288,7 +306,9 @@ class CollisionWorld:
             self._allowed_touch[allow_touch] = a
         return self._allowed_touch[allow_touch]
 
-    def check(self, q: np.ndarray, attached: Attachment | None = None, allow_touch: str | None = None) -> CollisionReport:
+    def check(
+        self, q: np.ndarray, attached: Attachment | None = None, allow_touch: str | None = None
+    ) -> CollisionReport:
         """Check configurations q [B,dof] (see CollisionReport)."""
         q = np.atleast_2d(np.asarray(q, dtype=np.float64))
         F, out_obj, out_self = self._run_kernel(q, allow_touch, first_hit=False)
@@ -309,8 +329,9 @@ class CollisionWorld:
             hit |= a_obj.any(axis=1) | a_self
         return hit
 
-    def _run_kernel(self, q: np.ndarray, allow_touch: str | None, first_hit: bool
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _run_kernel(
+        self, q: np.ndarray, allow_touch: str | None, first_hit: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Link frames [B,F,4,4] and the kernel's verdicts for q [B,dof]: per-object collisions
         [B,N] and self-collision [B]. ``first_hit`` stops a configuration at its first collision
         (the per-object row is then incomplete; only the boolean verdict is exact)."""
@@ -318,21 +339,50 @@ class CollisionWorld:
         m = self.model
         out_obj = np.zeros((len(q), len(self.object_ids)), dtype=np.bool_)
         out_self = np.zeros(len(q), dtype=np.bool_)
-        self._k.check_spheres(F, m.s_frame, m.s_local, m.s_rad, m.s_tfirst, m.s_tcount, m.tri, m.tc, m.tr, m.tid, m.l_first, m.l_count,
-                              m.l_bc, m.l_br, m.l_frame, self._allowed_for(allow_touch), self.box_c, self.box_R,
-                              self.box_h, m.pairs, m.s_lo, m.s_hi, self.narrow_phase, out_obj, out_self, first_hit)
+        self._k.check_spheres(
+            F,
+            m.s_frame,
+            m.s_local,
+            m.s_rad,
+            m.s_tfirst,
+            m.s_tcount,
+            m.tri,
+            m.tc,
+            m.tr,
+            m.tid,
+            m.l_first,
+            m.l_count,
+            m.l_bc,
+            m.l_br,
+            m.l_frame,
+            self._allowed_for(allow_touch),
+            self.box_c,
+            self.box_R,
+            self.box_h,
+            m.pairs,
+            m.s_lo,
+            m.s_hi,
+            self.narrow_phase,
+            out_obj,
+            out_self,
+            first_hit,
+        )
         return F, out_obj, out_self
 
     def _check_attached(self, q: np.ndarray, F: np.ndarray, att: Attachment) -> tuple[np.ndarray, np.ndarray]:
         T = self.robot.tcp_pose(q) @ att.tcp_T_box  # [B,4,4]
         h = np.asarray(att.half_extents, dtype=np.float64)
-        ov = _obb_overlap(T[:, None, :3, 3], T[:, None, :3, :3], h[None, None], self.box_c[None], self.box_R[None], self.box_h[None])
+        ov = _obb_overlap(
+            T[:, None, :3, 3], T[:, None, :3, :3], h[None, None], self.box_c[None], self.box_R[None], self.box_h[None]
+        )
         for oid in att.ignore:
             if oid in self.object_ids:
                 ov[:, self.object_ids.index(oid)] = False
         # box vs arm spheres (world centres of the non-hand links)
         m = self.model
-        sel = np.concatenate([np.arange(m.l_first[i], m.l_first[i] + m.l_count[i]) for i in np.nonzero(self._arm_rows)[0]])
+        sel = np.concatenate(
+            [np.arange(m.l_first[i], m.l_first[i] + m.l_count[i]) for i in np.nonzero(self._arm_rows)[0]]
+        )
         Fs = F[:, m.s_frame[sel]]  # [B,S,4,4]
         W = np.einsum("bsij,sj->bsi", Fs[:, :, :3, :3], m.s_local[sel]) + Fs[:, :, :3, 3]
         d = np.einsum("bji,bsj->bsi", T[:, :3, :3], W - T[:, None, :3, 3])
@@ -357,6 +407,31 @@ class CollisionWorld:
         sf, sl, sr, tf, tcn, trr, lf, lc, lbc, lbr, lfr = self._hand
         tcen = trr.mean(axis=1)
         trad = np.linalg.norm(trr - tcen[:, None], axis=2).max(axis=1) + 1e-9
-        self._k.check_spheres(T[:, None], sf, sl, sr, tf, tcn, trr, tcen, trad, np.arange(len(trr)), lf, lc, lbc, lbr, lfr, allowed, self.box_c, self.box_R,
-                              self.box_h, self._no_pairs, self._no_box, self._no_box, self.narrow_phase, out_obj, out_self)
+        self._k.check_spheres(
+            T[:, None],
+            sf,
+            sl,
+            sr,
+            tf,
+            tcn,
+            trr,
+            tcen,
+            trad,
+            np.arange(len(trr)),
+            lf,
+            lc,
+            lbc,
+            lbr,
+            lfr,
+            allowed,
+            self.box_c,
+            self.box_R,
+            self.box_h,
+            self._no_pairs,
+            self._no_box,
+            self._no_box,
+            self.narrow_phase,
+            out_obj,
+            out_self,
+        )
         return out_obj

@@ -17,7 +17,7 @@ from grnfactory.robots.robot import Robot
 from grnfactory.scene import BASE_ID, Scene
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _link_meshes(robot: Robot) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """{collision link: (vertices [V,3], faces [F,3])} in the link frame."""
     from grnfactory.robots.spheres.generate import link_mesh
@@ -103,7 +103,9 @@ class ExactChecker:
                     break
         return hit
 
-    def check(self, q: np.ndarray, attached: Attachment | None = None, allow_touch: str | None = None) -> CollisionReport:
+    def check(
+        self, q: np.ndarray, attached: Attachment | None = None, allow_touch: str | None = None
+    ) -> CollisionReport:
         q = np.atleast_2d(np.asarray(q, dtype=np.float64))
         touch = self._touch_index(allow_touch)
         P = self.robot.link_poses(q, list(self.links))

@@ -44,8 +44,11 @@ def free_parameters(robot: Robot, rng: np.random.Generator | None = None, n_rand
         grid = np.linspace(robot.lower[6], robot.upper[6], PANDA_Q7_SAMPLES)[:, None]
     else:
         cols = [0, 3]  # torso, upper_arm_roll in [torso, pan, lift, roll, ...]
-        t, u = np.meshgrid(np.linspace(robot.lower[0], robot.upper[0], PR2_TORSO_SAMPLES),
-                           np.linspace(robot.lower[3], robot.upper[3], PR2_ROLL_SAMPLES), indexing="ij")
+        t, u = np.meshgrid(
+            np.linspace(robot.lower[0], robot.upper[0], PR2_TORSO_SAMPLES),
+            np.linspace(robot.lower[3], robot.upper[3], PR2_ROLL_SAMPLES),
+            indexing="ij",
+        )
         grid = np.stack([t.ravel(), u.ravel()], axis=1)
     if rng is None or n_random <= 0:
         return grid
@@ -120,7 +123,9 @@ def verify_solutions(robot: Robot, q: np.ndarray, target: np.ndarray) -> np.ndar
     return pos_ok & rot_ok & robot.in_limits(q)
 
 
-def select_distinct(q: np.ndarray, reference: np.ndarray, max_solutions: int, min_dist: float = DISTINCT_DIST) -> np.ndarray:
+def select_distinct(
+    q: np.ndarray, reference: np.ndarray, max_solutions: int, min_dist: float = DISTINCT_DIST
+) -> np.ndarray:
     """Greedy farthest-point subset of q [K,dof]: first the one nearest ``reference``, then the one
     farthest from the kept set, while that distance >= min_dist; at most max_solutions rows."""
     if len(q) == 0 or max_solutions <= 0:
@@ -149,8 +154,13 @@ def raw_solutions(robot: Robot, target: np.ndarray, free: np.ndarray | None = No
     return raw[verify_solutions(robot, raw, target)]
 
 
-def solve_ik(robot: Robot, target: np.ndarray, max_solutions: int = 8, rng: np.random.Generator | None = None,
-             n_random: int = RANDOM_FREE_SAMPLES) -> np.ndarray:
+def solve_ik(
+    robot: Robot,
+    target: np.ndarray,
+    max_solutions: int = 8,
+    rng: np.random.Generator | None = None,
+    n_random: int = RANDOM_FREE_SAMPLES,
+) -> np.ndarray:
     """Up to ``max_solutions`` distinct solutions [k, dof] of tcp_pose(q) == target [4,4].
 
     rng None (what the annotator uses): the free parameters are sampled on the fixed grid only, so

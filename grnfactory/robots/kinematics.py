@@ -150,7 +150,9 @@ class KinematicTree:
         if self.use_numba:
             from grnfactory.robots._sphere_kernels import fk_frames
 
-            fk_frames(np.ascontiguousarray(q), self._prismatic, self._axes_arr, self.joint_offset, self.joint_parent_frame, F)
+            fk_frames(
+                np.ascontiguousarray(q), self._prismatic, self._axes_arr, self.joint_offset, self.joint_parent_frame, F
+            )
             return F
         F[:, self.dof] = np.eye(4)
         eye3 = np.eye(3)

@@ -164,7 +164,15 @@ def pr2_arm_home(side: str) -> tuple[float, ...]:
     return PR2_RIGHT_ARM_HOME if side == "right" else PR2_LEFT_ARM_HOME
 
 
-PR2_ARM_JOINTS = ("shoulder_pan", "shoulder_lift", "upper_arm_roll", "elbow_flex", "forearm_roll", "wrist_flex", "wrist_roll")
+PR2_ARM_JOINTS = (
+    "shoulder_pan",
+    "shoulder_lift",
+    "upper_arm_roll",
+    "elbow_flex",
+    "forearm_roll",
+    "wrist_flex",
+    "wrist_roll",
+)
 
 
 def _build_pr2(side: str) -> Robot:
@@ -190,7 +198,11 @@ def _build_pr2(side: str) -> Robot:
             upper.append(J.upper)
     # planning frame: this arm's shoulder-pan joint origin at torso 0, axes of base_footprint
     T_sh = np.eye(4)
-    T_sh[:3, 3] = model.joints["base_footprint_joint"].origin[:3, 3] + model.joints["torso_lift_joint"].origin[:3, 3] + model.joints[f"{p}_shoulder_pan_joint"].origin[:3, 3]
+    T_sh[:3, 3] = (
+        model.joints["base_footprint_joint"].origin[:3, 3]
+        + model.joints["torso_lift_joint"].origin[:3, 3]
+        + model.joints[f"{p}_shoulder_pan_joint"].origin[:3, 3]
+    )
     tcp_offset = np.eye(4)
     tcp_offset[:3, :3] = rpy_to_matrix(0.0, math.pi / 2, 0.0)  # z_tcp = x_tool (approach), y_tcp = y_tool
     gripper = GripperParams(
@@ -201,7 +213,8 @@ def _build_pr2(side: str) -> Robot:
         tcp_link=f"{p}_gripper_tool_frame",
         tcp_offset=tcp_offset,
         finger_links=tuple(f"{p}_gripper_{s}_finger{t}_link" for s in "lr" for t in ("", "_tip")),
-        hand_links=(f"{p}_gripper_palm_link",) + tuple(f"{p}_gripper_{s}_finger{t}_link" for s in "lr" for t in ("", "_tip")),
+        hand_links=(f"{p}_gripper_palm_link",)
+        + tuple(f"{p}_gripper_{s}_finger{t}_link" for s in "lr" for t in ("", "_tip")),
     )
     home = np.array((PR2_TORSO_HOME,) + pr2_arm_home(side))
     return Robot(
@@ -224,7 +237,7 @@ def _build_pr2(side: str) -> Robot:
     )
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def get_robot(name: str) -> Robot:
     """The robot called ``name`` (cached; treat it as read-only)."""
     if name == "panda":

@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from grnfactory.robots.kinematics import KinematicTree
 from grnfactory.planning.result import JOINT_LIMIT_TOL
+from grnfactory.robots.kinematics import KinematicTree
 
 
 @dataclass(frozen=True)

@@ -11,19 +11,30 @@ from grnfactory.scene import ObjectKind, Pose, Scene, SceneObject
 
 def random_box_scene(robot: Robot, rng: np.random.Generator, n_boxes: int = 20) -> Scene:
     """A ground ``base`` plus ``n_boxes`` fixed boxes (2-30 cm sides) in the robot's workspace."""
-    objs = [SceneObject("base", ObjectKind.BASE, (3.0, 3.0, 0.1), Pose(0, 0, -0.05, 0), Pose(0, 0, -0.05, 0), "world", True, True)]
+    objs = [
+        SceneObject(
+            "base", ObjectKind.BASE, (3.0, 3.0, 0.1), Pose(0, 0, -0.05, 0), Pose(0, 0, -0.05, 0), "world", True, True
+        )
+    ]
     z0 = 0.0 if robot.base_frame == "panda_link0" else 0.5
     for k in range(n_boxes):
         d = tuple(float(v) for v in rng.uniform(0.02, 0.3, 3))
         r = rng.uniform(0.3, 0.9) if robot.name == "panda" else rng.uniform(0.5, 1.1)  # outside the PR2 base
         a = rng.uniform(-np.pi, np.pi)
-        p = Pose(float(r * np.cos(a)), float(r * np.sin(a)), float(z0 + rng.uniform(0.05, 1.0)), float(rng.uniform(-np.pi, np.pi)))
+        p = Pose(
+            float(r * np.cos(a)),
+            float(r * np.sin(a)),
+            float(z0 + rng.uniform(0.05, 1.0)),
+            float(rng.uniform(-np.pi, np.pi)),
+        )
         rel = Pose(p.x, p.y, p.z + 0.05, p.yaw)
         objs.append(SceneObject(f"obstacle{k}", ObjectKind.OBSTACLE, d, rel, p, "base", True, False))
     return Scene("scene_0", "test", robot.name, "test", 0, 0, tuple(objs))
 
 
-def near_obstacle_configurations(robot: Robot, scene: Scene, n: int, rng: np.random.Generator, margin: float = 0.05) -> np.ndarray:
+def near_obstacle_configurations(
+    robot: Robot, scene: Scene, n: int, rng: np.random.Generator, margin: float = 0.05
+) -> np.ndarray:
     """[n, dof] in-limit configurations whose robot comes within ``margin`` m of some object
     (spheres inflated by ``margin`` touch a box) -- the hard cases for a collision checker."""
     from grnfactory.robots import _sphere_kernels as k
@@ -37,7 +48,32 @@ def near_obstacle_configurations(robot: Robot, scene: Scene, n: int, rng: np.ran
         F = robot.tree.frames(q)
         oo = np.zeros((len(q), len(w.object_ids)), dtype=np.bool_)
         os_ = np.zeros(len(q), dtype=np.bool_)
-        k.check_spheres(F, m.s_frame, m.s_local, m.s_rad + margin, m.s_tfirst, m.s_tcount, m.tri, m.tc, m.tr, m.tid, m.l_first, m.l_count,
-                        m.l_bc, m.l_br + margin, m.l_frame, w._allowed, w.box_c, w.box_R, w.box_h, m.pairs[:0], m.s_lo, m.s_hi, False, oo, os_)
+        k.check_spheres(
+            F,
+            m.s_frame,
+            m.s_local,
+            m.s_rad + margin,
+            m.s_tfirst,
+            m.s_tcount,
+            m.tri,
+            m.tc,
+            m.tr,
+            m.tid,
+            m.l_first,
+            m.l_count,
+            m.l_bc,
+            m.l_br + margin,
+            m.l_frame,
+            w._allowed,
+            w.box_c,
+            w.box_R,
+            w.box_h,
+            m.pairs[:0],
+            m.s_lo,
+            m.s_hi,
+            False,
+            oo,
+            os_,
+        )
         out.append(q[oo.any(axis=1)])
     return np.concatenate(out)[:n]

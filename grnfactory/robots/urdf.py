@@ -90,10 +90,10 @@ class UrdfModel:
 
 def _resolve(uri: str, package_roots: dict[str, Path], urdf_dir: Path) -> Path:
     if uri.startswith("package://"):
-        rest = uri[len("package://"):]
+        rest = uri[len("package://") :]
         for prefix, root in package_roots.items():
             if rest.startswith(prefix):
-                return root / rest[len(prefix):].lstrip("/")
+                return root / rest[len(prefix) :].lstrip("/")
         raise RobotError(f"cannot resolve mesh URI {uri!r}")
     return (urdf_dir / uri).resolve()
 
@@ -115,7 +115,9 @@ def load_urdf(path: Path, package_roots: dict[str, Path]) -> UrdfModel:
             T = origin_matrix(col.find("origin"))
             if g.tag == "mesh":
                 scale = tuple(float(v) for v in (g.get("scale") or "1 1 1").split())
-                shapes.append(CollisionShape("mesh", T, scale, _resolve(g.get("filename", ""), package_roots, path.parent)))
+                shapes.append(
+                    CollisionShape("mesh", T, scale, _resolve(g.get("filename", ""), package_roots, path.parent))
+                )
             elif g.tag == "box":
                 shapes.append(CollisionShape("box", T, tuple(float(v) for v in g.get("size", "").split())))
             elif g.tag == "cylinder":
@@ -143,11 +145,15 @@ def load_urdf(path: Path, package_roots: dict[str, Path]) -> UrdfModel:
             axis=axis,
             lower=lower,
             upper=upper,
-            mimic=(mim.get("joint"), float(mim.get("multiplier", 1.0)), float(mim.get("offset", 0.0))) if mim is not None else None,
+            mimic=(mim.get("joint"), float(mim.get("multiplier", 1.0)), float(mim.get("offset", 0.0)))
+            if mim is not None
+            else None,
         )
         joints[joint.name] = joint
         child_joint_of[joint.child] = joint.name
     roots = [l for l in links if l not in child_joint_of]
     if len(roots) != 1:
         raise RobotError(f"URDF {path} has {len(roots)} root links")
-    return UrdfModel(name=root_el.get("name", ""), joints=joints, links=links, root=roots[0], child_joint_of=child_joint_of)
+    return UrdfModel(
+        name=root_el.get("name", ""), joints=joints, links=links, root=roots[0], child_joint_of=child_joint_of
+    )

@@ -31,11 +31,11 @@ from typing import Any
 import numpy as np
 
 from grnfactory.dataset import layout
+from grnfactory.dataset.scenes_io import scene_shard_paths
 from grnfactory.errors import DatasetError
 from grnfactory.labels import ObjectAnnotation
 from grnfactory.scene import Pose, Scene, SceneObject
 from grnfactory.toolkit.grn_format import GRN_COLUMNS, annotation_row
-from grnfactory.dataset.scenes_io import scene_shard_paths
 from grnfactory.toolkit.io import iter_label_shards, iter_scene_shards, resolve_robot, staged_output
 from grnfactory.toolkit.io import progress as progress_bar
 
@@ -59,8 +59,10 @@ def planning_frame_transform(robot: str) -> np.ndarray:
     if importlib.util.find_spec("grnfactory.robots") is None:
         if robot == "panda":
             return np.eye(4)
-        raise DatasetError(f"cannot export for robot {robot!r}: its planning frame needs grnfactory.robots, "
-                           "which is not installed in this checkout")
+        raise DatasetError(
+            f"cannot export for robot {robot!r}: its planning frame needs grnfactory.robots, "
+            "which is not installed in this checkout"
+        )
     from grnfactory.robots import get_robot
 
     return np.asarray(get_robot(robot).scene_to_planning_frame, dtype=np.float64)
@@ -94,8 +96,11 @@ def transform_scene(scene: Scene, T: np.ndarray) -> Scene:
     for o in scene.objects:
         abs_new = frame.compose(o.abs_pose)
         pose_new = abs_new if o.frame_id == "world" else o.pose
-        objs.append(SceneObject(o.id, o.kind, o.dimensions, pose_new, abs_new, o.frame_id, o.fixed, o.support,
-                                o.structure, o.placement))
+        objs.append(
+            SceneObject(
+                o.id, o.kind, o.dimensions, pose_new, abs_new, o.frame_id, o.fixed, o.support, o.structure, o.placement
+            )
+        )
     return Scene(scene.scene_id, scene.recipe, scene.robot, scene.split, scene.index, scene.seed, tuple(objs))
 
 
@@ -127,8 +132,14 @@ def rows_to_column_json(rows: list[dict[str, Any]]) -> bytes:
     return (json.dumps(cols, separators=(",", ":"), allow_nan=False) + "\n").encode()
 
 
-def export_grn(root: Path, out: Path, robot: str | None = None, undecided: str = "drop",
-               transform: np.ndarray | None = None, show_progress: bool = False) -> ExportReport:
+def export_grn(
+    root: Path,
+    out: Path,
+    robot: str | None = None,
+    undecided: str = "drop",
+    transform: np.ndarray | None = None,
+    show_progress: bool = False,
+) -> ExportReport:
     """Export dataset ``root`` (labels of ``robot``) into the published layout under ``out``.
 
     ``transform`` overrides the robot's planning-frame transform (tests). Refuses to write into a
@@ -158,8 +169,13 @@ def _export_into(root: Path, out: Path, robot: str, undecided: str, T: np.ndarra
         sdir = set_dir(out, split) / "scenes"
         sdir.mkdir(parents=True, exist_ok=True)
         seen: set[str] = set()
-        for _, scenes in progress_bar(iter_scene_shards(root, split), f"export {split}", "shard", show_progress,
-                                      total=len(scene_shard_paths(root, split))):
+        for _, scenes in progress_bar(
+            iter_scene_shards(root, split),
+            f"export {split}",
+            "shard",
+            show_progress,
+            total=len(scene_shard_paths(root, split)),
+        ):
             for scene in scenes:
                 if scene.scene_id in seen:
                     raise DatasetError(f"{root}: scene id {scene.scene_id} appears twice in split {split!r}")

@@ -26,8 +26,18 @@ from grnfactory.scene import SceneObject
 
 #: The 26 columns the published code keeps (formats.md §1.2), in this order.
 GRN_COLUMNS: tuple[str, ...] = (
-    ("scene_id", "object_id", "generation_type", "frame_id", "abs_x", "abs_y", "abs_z", "abs_yaw",
-     "feasibility", "failing_stage")
+    (
+        "scene_id",
+        "object_id",
+        "generation_type",
+        "frame_id",
+        "abs_x",
+        "abs_y",
+        "abs_z",
+        "abs_yaw",
+        "feasibility",
+        "failing_stage",
+    )
     + tuple(f"{g}_F" for g in GRASP_TYPES)
     + tuple(f"{g}_IC" for g in GRASP_TYPES)
     + tuple(f"Nb_{g}_grasps" for g in GRASP_TYPES)
@@ -66,7 +76,9 @@ def export_failing_stage(a: ObjectAnnotation) -> str:
     return a.failing_stage
 
 
-def annotation_row(a: ObjectAnnotation, obj: SceneObject, abs_pose: tuple[float, float, float, float]) -> dict[str, Any]:
+def annotation_row(
+    a: ObjectAnnotation, obj: SceneObject, abs_pose: tuple[float, float, float, float]
+) -> dict[str, Any]:
     """The 26-column row of one ok annotation; ``abs_pose`` = (x, y, z, yaw) in the export frame.
 
     An undecided type is written F = 0 (F counts only feasible candidates): callers decide whether
@@ -94,8 +106,9 @@ def annotation_row(a: ObjectAnnotation, obj: SceneObject, abs_pose: tuple[float,
     return {c: row[c] for c in GRN_COLUMNS}
 
 
-def derive_type(ic: list[list[Any]], n_grasps: int, feasible: int, failing_stage: str
-                ) -> tuple[int, list[str], list[float], str]:
+def derive_type(
+    ic: list[list[Any]], n_grasps: int, feasible: int, failing_stage: str
+) -> tuple[int, list[str], list[float], str]:
     """The published per-type derivation (formats.md §2.1): (IK, obstructors, GO ratios, cause).
 
     ``cause`` is one of :data:`CAUSES` (``"0"`` for the published integer 0 of a feasible type that

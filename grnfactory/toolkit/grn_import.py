@@ -125,8 +125,9 @@ def _check_row(path: Path, key: str, r: dict[str, Any]) -> None:
             raise bad(f"Nb_{g}_grasps", "an integer > 0")
         ic = r[f"{g}_IC"]
         if not isinstance(ic, list) or not all(
-                isinstance(p, list) and len(p) == 2 and isinstance(p[0], str) and _is_int(p[1]) and 0 < p[1] <= n
-                for p in ic):
+            isinstance(p, list) and len(p) == 2 and isinstance(p[0], str) and _is_int(p[1]) and 0 < p[1] <= n
+            for p in ic
+        ):
             raise bad(f"{g}_IC", f"a list of [cause, count] with 0 < count <= Nb_{g}_grasps")
 
 
@@ -171,12 +172,20 @@ def read_grn_scene(path: Path, split: str, recipe: str, robot: str, placements: 
         else:
             kind = ObjectKind.OBSTACLE
         placement = placements.get(oid)
-        objs.append(SceneObject(
-            oid, kind, tuple(float(v) for v in dims),  # type: ignore[arg-type]
-            Pose(float(pose[0]), float(pose[1]), float(pose[2]), float(pose[5])),
-            Pose(float(abs_pose[0]), float(abs_pose[1]), float(abs_pose[2]), float(abs_pose[5])),
-            WORLD_FRAME if frame in ROOT_FRAMES else frame, bool(fixed), bool(support), structure,
-            Placement(placement) if placement in _PLACEMENTS and not fixed else None))
+        objs.append(
+            SceneObject(
+                oid,
+                kind,
+                tuple(float(v) for v in dims),  # type: ignore[arg-type]
+                Pose(float(pose[0]), float(pose[1]), float(pose[2]), float(pose[5])),
+                Pose(float(abs_pose[0]), float(abs_pose[1]), float(abs_pose[2]), float(abs_pose[5])),
+                WORLD_FRAME if frame in ROOT_FRAMES else frame,
+                bool(fixed),
+                bool(support),
+                structure,
+                Placement(placement) if placement in _PLACEMENTS and not fixed else None,
+            )
+        )
     idx = int(SCENE_ID.match(path.stem).group(1))  # type: ignore[union-attr]
     scene = Scene(path.stem, recipe, robot, split, idx, -1, tuple(objs))
     try:
@@ -208,11 +217,22 @@ def row_to_annotation(path: Path, key: str, r: dict[str, Any], split: str, robot
         types.append(GraspTypeLabels(g, n, {k: v for k, v in outcomes.items() if v}, no_ik, tuple(obst)))
     feasible = any(t.feasible for t in types)
     if int(r["feasibility"]) != int(feasible):
-        raise DatasetError(f"{path}: row {key}: column 'feasibility' is {r['feasibility']} but "
-                           f"{'some' if feasible else 'no'} grasp type is feasible")
+        raise DatasetError(
+            f"{path}: row {key}: column 'feasibility' is {r['feasibility']} but "
+            f"{'some' if feasible else 'no'} grasp type is feasible"
+        )
     stage = "none" if feasible else r["failing_stage"] if r["failing_stage"] in _DECIDED_STAGES else "collision"
-    a = ObjectAnnotation(r["scene_id"], r["object_id"], split, robot, AnnotationStatus.OK, tuple(types), stage,
-                         planning_time_s=float(r["planning_time"]), planner=IMPORTED_PLANNER)
+    a = ObjectAnnotation(
+        r["scene_id"],
+        r["object_id"],
+        split,
+        robot,
+        AnnotationStatus.OK,
+        tuple(types),
+        stage,
+        planning_time_s=float(r["planning_time"]),
+        planner=IMPORTED_PLANNER,
+    )
     try:
         a.validate()
     except DatasetError as exc:
@@ -220,8 +240,15 @@ def row_to_annotation(path: Path, key: str, r: dict[str, Any], split: str, robot
     return a
 
 
-def import_grn(src: Path, out: Path, robot: str, recipe: str = "imported", shard_size: int = 1000,
-               transform: np.ndarray | None = None, show_progress: bool = False) -> dict[str, dict[str, int]]:
+def import_grn(
+    src: Path,
+    out: Path,
+    robot: str,
+    recipe: str = "imported",
+    shard_size: int = 1000,
+    transform: np.ndarray | None = None,
+    show_progress: bool = False,
+) -> dict[str, dict[str, int]]:
     """Import ``src`` (``{split}_set/`` folders) into a new dataset ``out``; returns counts per split.
 
     Poses are brought back from the robot's planning frame into the scene frame (inverse of the
@@ -236,8 +263,9 @@ def import_grn(src: Path, out: Path, robot: str, recipe: str = "imported", shard
         return _import_into(src, tmp, robot, recipe, shard_size, T_inv, show_progress)
 
 
-def _import_into(src: Path, out: Path, robot: str, recipe: str, shard_size: int,
-                 T_inv: np.ndarray, show_progress: bool) -> dict[str, dict[str, int]]:
+def _import_into(
+    src: Path, out: Path, robot: str, recipe: str, shard_size: int, T_inv: np.ndarray, show_progress: bool
+) -> dict[str, dict[str, int]]:
     counts: dict[str, dict[str, int]] = {}
     for split in layout.SPLITS:
         sd = set_dir(src, split)
@@ -265,13 +293,18 @@ def _import_into(src: Path, out: Path, robot: str, recipe: str, shard_size: int,
                 try:
                     o = scene.get(r["object_id"])
                 except SceneError:
-                    raise DatasetError(f"{table}: row {key}: column 'object_id': {p.name} has no object "
-                                       f"{r['object_id']!r}") from None
+                    raise DatasetError(
+                        f"{table}: row {key}: column 'object_id': {p.name} has no object {r['object_id']!r}"
+                    ) from None
                 if o.fixed:
-                    raise DatasetError(f"{table}: row {key}: column 'object_id': {r['object_id']!r} is fixed in {p.name}")
+                    raise DatasetError(
+                        f"{table}: row {key}: column 'object_id': {r['object_id']!r} is fixed in {p.name}"
+                    )
                 if r["frame_id"] != o.frame_id:
-                    raise DatasetError(f"{table}: row {key}: column 'frame_id' is {r['frame_id']!r} but "
-                                       f"{p.name} puts {o.id} on {o.frame_id!r}")
+                    raise DatasetError(
+                        f"{table}: row {key}: column 'frame_id' is {r['frame_id']!r} but "
+                        f"{p.name} puts {o.id} on {o.frame_id!r}"
+                    )
                 for col, v in zip(("abs_x", "abs_y", "abs_z", "abs_yaw"), o.abs_pose.as_tuple()):
                     if abs(float(r[col]) - v) > 1e-6:
                         raise DatasetError(f"{table}: row {key}: column {col!r} is {r[col]} but {p.name} has {v}")
@@ -279,8 +312,10 @@ def _import_into(src: Path, out: Path, robot: str, recipe: str, shard_size: int,
             labelled = {r["object_id"] for _, r in by_scene.get(p.stem, [])}
             unlabelled = [o.id for o in scene.movable if o.id not in labelled]
             if unlabelled:
-                raise DatasetError(f"{table}: no row for {p.stem}/{unlabelled[0]} (every movable object needs one; "
-                                   f"the published code raises a KeyError on it)")
+                raise DatasetError(
+                    f"{table}: no row for {p.stem}/{unlabelled[0]} (every movable object needs one; "
+                    f"the published code raises a KeyError on it)"
+                )
             scenes.append(transform_scene(scene, T_inv))
             if len(scenes) == shard_size:
                 _flush(out, split, shard, robot, scenes, anns)
@@ -291,8 +326,13 @@ def _import_into(src: Path, out: Path, robot: str, recipe: str, shard_size: int,
     if not counts:
         raise DatasetError(f"{src}: no train_set, val_set or test_set folder")
     # no generate manifest: an imported set has no recipe (see the module docstring)
-    write_dataset_manifests(out, "grnfactory import", None, {robot: (shard_size, {"params": imported_params()})},
-                            {"source": str(src), "format": "grn", "recipe": recipe})
+    write_dataset_manifests(
+        out,
+        "grnfactory import",
+        None,
+        {robot: (shard_size, {"params": imported_params()})},
+        {"source": str(src), "format": "grn", "recipe": recipe},
+    )
     return counts
 
 

@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import os
 import shutil
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterable, Iterator, TypeVar
+from typing import TypeVar
 
 import pyarrow as pa
 
@@ -144,7 +145,9 @@ def iter_scene_shards(root: Path, split: str | None = None) -> Iterator[tuple[Pa
         yield p, read_scenes_checked(p)
 
 
-def iter_label_shards(root: Path, robot: str, split: str | None = None) -> Iterator[tuple[Path, list[ObjectAnnotation]]]:
+def iter_label_shards(
+    root: Path, robot: str, split: str | None = None
+) -> Iterator[tuple[Path, list[ObjectAnnotation]]]:
     """(path, annotations) per label shard of ``robot``, in split then shard order."""
     paths = labels_io.label_shard_paths(Path(root), robot, split)
     for p in paths:

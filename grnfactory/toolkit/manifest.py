@@ -133,8 +133,9 @@ def signature(root: Path) -> Signature:
             labels.append((rd.name, name, version))
             lm = labels_manifest(root, rd.name) or {}
             params.append((rd.name, json.dumps(lm["params"], sort_keys=True) if "params" in lm else None))
-    return Signature(str(root), next(iter(schemas)), next(iter(recipes)), content, next(iter(robots)),
-                     tuple(labels), tuple(params))
+    return Signature(
+        str(root), next(iter(schemas)), next(iter(recipes)), content, next(iter(robots)), tuple(labels), tuple(params)
+    )
 
 
 def _first_difference(a: str, b: str) -> str:
@@ -158,8 +159,7 @@ def incompatibility(a: Signature, b: Signature) -> str | None:
         key = _first_difference(a.recipe_content, b.recipe_content)  # type: ignore[arg-type]
         return f"recipe {a.recipe_name!r} differs between {a.root} and {b.root} (section {key!r})"
     if a.label_robots != b.label_robots:
-        return (f"labelled robots [{', '.join(a.label_robots)}] in {a.root} vs "
-                f"[{', '.join(b.label_robots)}] in {b.root}")
+        return f"labelled robots [{', '.join(a.label_robots)}] in {a.root} vs [{', '.join(b.label_robots)}] in {b.root}"
     for (r, _, va), (_, _, vb) in zip(a.label_schemas, b.label_schemas):
         if va != vb:
             return f"label schema for {r!r} v{va} in {a.root} vs v{vb} in {b.root}"
@@ -175,9 +175,15 @@ def _scene_entry(root: Path, p: Path) -> dict[str, Any]:
     t = pq.read_table(p, columns=["index", "objects"])
     idx = t.column("index").to_pylist()
     movable = sum(sum(1 for o in objs if not o["fixed"]) for objs in t.column("objects").to_pylist())
-    return {"file": str(p.relative_to(root)), "rows": t.num_rows, "first_index": idx[0] if idx else 0,
-            "last_index": idx[-1] if idx else -1, "movable_objects": movable, "sha256": sha256_of(p),
-            "bytes": p.stat().st_size}
+    return {
+        "file": str(p.relative_to(root)),
+        "rows": t.num_rows,
+        "first_index": idx[0] if idx else 0,
+        "last_index": idx[-1] if idx else -1,
+        "movable_objects": movable,
+        "sha256": sha256_of(p),
+        "bytes": p.stat().st_size,
+    }
 
 
 def write_generate_manifest(root: Path, template: dict[str, Any]) -> None:
@@ -200,21 +206,32 @@ def write_generate_manifest(root: Path, template: dict[str, Any]) -> None:
             continue
         entries = [_scene_entry(root, p) for p in paths]
         first_seed = pq.read_table(paths[0], columns=["seed"]).column("seed")[0].as_py()
-        split_seed = (recipe.get("splits", {}).get(s) or {}).get("seed",
-                                                                  (template["splits"].get(s) or {}).get("seed", 0))
+        split_seed = (recipe.get("splits", {}).get(s) or {}).get(
+            "seed", (template["splits"].get(s) or {}).get("seed", 0)
+        )
         n = sum(e["rows"] for e in entries)
         splits[s] = {"scenes": n, "seed": int(split_seed), "first_scene_seed": int(first_seed), "shards": entries}
         total += n
         movable += sum(e["movable_objects"] for e in entries)
         shards += len(entries)
     manifest = {
-        "schema": "grnfactory.manifest", "schema_version": 1, "kind": "scenes",
-        "scene_schema": template["scene_schema"], "recipe_name": template["recipe_name"],
-        "robot": template["robot"], "recipe": recipe, "seed": template.get("seed"),
+        "schema": "grnfactory.manifest",
+        "schema_version": 1,
+        "kind": "scenes",
+        "scene_schema": template["scene_schema"],
+        "recipe_name": template["recipe_name"],
+        "robot": template["robot"],
+        "recipe": recipe,
+        "seed": template.get("seed"),
         "shard_size": int(template["shard_size"]),
-        "counts": {"scenes": total, "movable_objects": movable, "shards": shards,
-                   "per_split": {s: v["scenes"] for s, v in splits.items()}},
-        "package_versions": package_versions(), "splits": splits,
+        "counts": {
+            "scenes": total,
+            "movable_objects": movable,
+            "shards": shards,
+            "per_split": {s: v["scenes"] for s, v in splits.items()},
+        },
+        "package_versions": package_versions(),
+        "splits": splits,
     }
     write_atomic_json(layout.manifest_path(root), manifest)
 
@@ -248,21 +265,38 @@ def write_labels_manifest(root: Path, robot: str, scenes_per_shard: int, templat
         n_err = sum(v == "error" for v in t.column("status").to_pylist())
         objects += t.num_rows
         errors += n_err
-        expect_ids = order.get(split, [])[k * scenes_per_shard:(k + 1) * scenes_per_shard]
+        expect_ids = order.get(split, [])[k * scenes_per_shard : (k + 1) * scenes_per_shard]
         seen = list(dict.fromkeys(ids))
         if not expect_ids or seen != expect_ids or t.num_rows != sum(n_movable[(split, i)] for i in expect_ids):
             continue  # not a complete chunk: annotate will redo it
-        shards[f"{split}-{k:05d}"] = {"file": p.name, "rows": t.num_rows, "sha256": sha256_of(p),
-                                      "bytes": p.stat().st_size, "split": split, "shard": k,
-                                      "n_scenes": len(expect_ids), "first_scene": expect_ids[0],
-                                      "last_scene": expect_ids[-1], "errors": n_err}
+        shards[f"{split}-{k:05d}"] = {
+            "file": p.name,
+            "rows": t.num_rows,
+            "sha256": sha256_of(p),
+            "bytes": p.stat().st_size,
+            "split": split,
+            "shard": k,
+            "n_scenes": len(expect_ids),
+            "first_scene": expect_ids[0],
+            "last_scene": expect_ids[-1],
+            "errors": n_err,
+        }
     chunks = sum(-(-n // scenes_per_shard) for n in n_scenes.values())
     # a template's run statistics describe another run; its params, seeding etc. still hold
     base = {k: v for k, v in (template or {}).items() if not k.startswith("last_run")}
-    base.update({"schema": LABELS_SCHEMA_NAME, "schema_version": LABELS_SCHEMA_VERSION,
-                 "grnfactory_version": __version__, "robot": robot, "scenes_per_shard": scenes_per_shard,
-                 "shards": dict(sorted(shards.items())), "complete": len(shards) == chunks,
-                 "objects": objects, "errors": errors})
+    base.update(
+        {
+            "schema": LABELS_SCHEMA_NAME,
+            "schema_version": LABELS_SCHEMA_VERSION,
+            "grnfactory_version": __version__,
+            "robot": robot,
+            "scenes_per_shard": scenes_per_shard,
+            "shards": dict(sorted(shards.items())),
+            "complete": len(shards) == chunks,
+            "objects": objects,
+            "errors": errors,
+        }
+    )
     write_atomic_json(layout.labels_manifest_path(root, robot), base)
 
 
@@ -277,9 +311,13 @@ def scenes_per_label_shard(root: Path, robot: str) -> int:
     return int(c) if isinstance(c, int) and c > 0 else DEFAULT_SCENES_PER_LABEL_SHARD
 
 
-def write_dataset_manifests(root: Path, created_by: str, generate_template: dict[str, Any] | None,
-                            label_templates: dict[str, tuple[int, dict[str, Any] | None]],
-                            provenance: dict[str, Any]) -> None:
+def write_dataset_manifests(
+    root: Path,
+    created_by: str,
+    generate_template: dict[str, Any] | None,
+    label_templates: dict[str, tuple[int, dict[str, Any] | None]],
+    provenance: dict[str, Any],
+) -> None:
     """Every manifest of a dataset built by the toolkit (labels first, the generate manifest last)."""
     for robot, (c, tmpl) in label_templates.items():
         write_labels_manifest(root, robot, c, tmpl)

@@ -79,14 +79,19 @@ def merge_datasets(inputs: list[Path], out: Path, show_progress: bool = False) -
             raise DatasetError(f"incompatible datasets: {why}")
     with staged_output(out) as tmp:
         counts, offsets = _merge_into(inputs, tmp, sigs[0].label_robots, show_progress)
-        write_dataset_manifests(tmp, "grnfactory merge", generate_manifest(inputs[0]),
-                                _templates(inputs[0], sigs[0].label_robots),
-                                {"inputs": [{"source": str(d), "scene_offsets": o} for d, o in zip(inputs, offsets)]})
+        write_dataset_manifests(
+            tmp,
+            "grnfactory merge",
+            generate_manifest(inputs[0]),
+            _templates(inputs[0], sigs[0].label_robots),
+            {"inputs": [{"source": str(d), "scene_offsets": o} for d, o in zip(inputs, offsets)]},
+        )
     return counts
 
 
-def _merge_into(inputs: list[Path], out: Path, label_robots: tuple[str, ...],
-                show_progress: bool) -> tuple[dict[str, int], list[dict]]:
+def _merge_into(
+    inputs: list[Path], out: Path, label_robots: tuple[str, ...], show_progress: bool
+) -> tuple[dict[str, int], list[dict]]:
     seen: dict[tuple[str, int], str] = {}
     n_out = {s: 0 for s in layout.SPLITS}
     offsets: list[dict[str, int]] = [{} for _ in inputs]
@@ -103,8 +108,10 @@ def _merge_into(inputs: list[Path], out: Path, label_robots: tuple[str, ...],
                     if sc.seed >= 0:
                         key = (sc.recipe, sc.seed)
                         if key in seen:
-                            raise DatasetError(f"incompatible datasets: {d}/{split}/{sc.scene_id} repeats "
-                                               f"{seen[key]} (recipe {sc.recipe!r}, seed {sc.seed})")
+                            raise DatasetError(
+                                f"incompatible datasets: {d}/{split}/{sc.scene_id} repeats "
+                                f"{seen[key]} (recipe {sc.recipe!r}, seed {sc.seed})"
+                            )
                         seen[key] = f"{d}/{split}/{sc.scene_id}"
                     rename[sc.scene_id] = n_out[split]
                     scenes.append(_renamed(sc, split, n_out[split]))
@@ -119,7 +126,8 @@ def _merge_into(inputs: list[Path], out: Path, label_robots: tuple[str, ...],
                             raise DatasetError(f"{p}: label row for {a.scene_id}/{a.object_id} has no scene in {d}")
                         ni = rename[a.scene_id]
                         labels[robot].setdefault(ni // chunk[robot], []).append(
-                            (ni, order, replace(a, scene_id=f"scene_{ni}")))
+                            (ni, order, replace(a, scene_id=f"scene_{ni}"))
+                        )
                         order += 1
         for robot in label_robots:
             _write_label_chunks(out, robot, split, labels[robot])
@@ -148,8 +156,14 @@ def split_assignment(n: int, fractions: tuple[float, float, float], seed: int) -
     return out
 
 
-def split_dataset(root: Path, out: Path, fractions: tuple[float, float, float], seed: int,
-                  shard_size: int = 1000, show_progress: bool = False) -> dict[str, int]:
+def split_dataset(
+    root: Path,
+    out: Path,
+    fractions: tuple[float, float, float],
+    seed: int,
+    shard_size: int = 1000,
+    show_progress: bool = False,
+) -> dict[str, int]:
     """Re-split ``root`` into ``out`` (``shard_size`` scenes per scene shard); returns scenes per split."""
     root, out = Path(root), Path(out)
     _check_out(out, [root])
@@ -161,13 +175,25 @@ def split_dataset(root: Path, out: Path, fractions: tuple[float, float, float], 
         gm = generate_manifest(root)
         if gm is not None:
             gm = {**gm, "shard_size": shard_size}
-        write_dataset_manifests(tmp, "grnfactory split", gm, _templates(root, sig.label_robots),
-                                {"source": str(root), "fractions": list(fractions), "seed": seed})
+        write_dataset_manifests(
+            tmp,
+            "grnfactory split",
+            gm,
+            _templates(root, sig.label_robots),
+            {"source": str(root), "fractions": list(fractions), "seed": seed},
+        )
     return counts
 
 
-def _split_into(root: Path, out: Path, fractions: tuple[float, float, float], seed: int, shard_size: int,
-                label_robots: tuple[str, ...], show_progress: bool) -> dict[str, int]:
+def _split_into(
+    root: Path,
+    out: Path,
+    fractions: tuple[float, float, float],
+    seed: int,
+    shard_size: int,
+    label_robots: tuple[str, ...],
+    show_progress: bool,
+) -> dict[str, int]:
     paths = scene_shard_paths(root)
     n = sum(pq.read_metadata(p).num_rows for p in paths)
     assign = split_assignment(n, fractions, seed)

@@ -14,12 +14,24 @@ import numpy as np
 from grnfactory.labels import GRASP_TYPES
 from grnfactory.toolkit.stats import GO_BINS, MAP_BIN, MAP_RANGE, TIME_EDGES, VERDICTS, LabelStats
 
-COLOURS = {"feasible": "#2e9e4f", "infeasible": "#d1443a", "undecided": "#9e9e9e",
-           "IK": "#6a51a3", "Collision": "#e6862e", "Motion Planning": "#2b7bba", "None": "#bdbdbd",
-           "Unknown": "#7f7f7f"}
+COLOURS = {
+    "feasible": "#2e9e4f",
+    "infeasible": "#d1443a",
+    "undecided": "#9e9e9e",
+    "IK": "#6a51a3",
+    "Collision": "#e6862e",
+    "Motion Planning": "#2b7bba",
+    "None": "#bdbdbd",
+    "Unknown": "#7f7f7f",
+}
 CAUSE_ORDER = ("IK", "Collision", "Motion Planning", "None")
-CAUSE_LABEL = {"IK": "IK", "Collision": "Obstruction (Collision)", "Motion Planning": "Motion planning",
-               "None": "None recorded", "Unknown": "Unknown (imported)"}
+CAUSE_LABEL = {
+    "IK": "IK",
+    "Collision": "Obstruction (Collision)",
+    "Motion Planning": "Motion planning",
+    "None": "None recorded",
+    "Unknown": "Unknown (imported)",
+}
 
 
 def _pyplot():
@@ -39,8 +51,15 @@ def _stacked(ax, labels, rows: dict[str, list[int]], keys, names=None, percent=T
         vals = np.array(rows[k], dtype=float)
         frac = np.divide(vals, n, out=np.zeros_like(vals), where=n > 0) * (100 if percent else 1)
         shown = frac if percent else vals
-        ax.bar(labels, shown, bottom=bottom, color=COLOURS.get(k), label=(names or {}).get(k, k),
-               edgecolor="white", linewidth=0.5)
+        ax.bar(
+            labels,
+            shown,
+            bottom=bottom,
+            color=COLOURS.get(k),
+            label=(names or {}).get(k, k),
+            edgecolor="white",
+            linewidth=0.5,
+        )
         for i, (b, f) in enumerate(zip(bottom, shown)):
             if percent and f >= 6:
                 ax.text(i, b + f / 2, f"{f:.0f}%", ha="center", va="center", fontsize=8, color="white")
@@ -68,9 +87,14 @@ def plot_feasibility(st: LabelStats, path: Path, title: str) -> None:
 def plot_causes(st: LabelStats, path: Path, title: str) -> None:
     plt = _pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(14, 4.8), sharey=True)
-    panels = ((st.causes, CAUSE_ORDER, "published derivation of the exported rows (formats.md §2.1)"),
-              (st.stage_causes, ("IK", "Collision", "Motion Planning", "Unknown"),
-               "grnfactory outcomes: furthest stage reached"))
+    panels = (
+        (st.causes, CAUSE_ORDER, "published derivation of the exported rows (formats.md §2.1)"),
+        (
+            st.stage_causes,
+            ("IK", "Collision", "Motion Planning", "Unknown"),
+            "grnfactory outcomes: furthest stage reached",
+        ),
+    )
     for ax, (table, order, sub) in zip(axes, panels):
         rows = {c: [table[g].get(c, 0) for g in GRASP_TYPES] for c in order}
         _stacked(ax, list(GRASP_TYPES), rows, order, CAUSE_LABEL)
@@ -136,8 +160,11 @@ def plot_maps(st: LabelStats, path: Path, title: str) -> None:
             ax.plot(0, 0, marker="^", color="black", markersize=9)
             ax.annotate("robot", (0, 0), xytext=(4, -12), textcoords="offset points", fontsize=8)
             ax.set_aspect("equal")
-            ax.set_title(f"{v} picks, {'on the ground' if grp == 'ground' else 'on other supports'} "
-                         f"(n={int(st.maps[f'{grp}/{v}'].sum())})", fontsize=10)
+            ax.set_title(
+                f"{v} picks, {'on the ground' if grp == 'ground' else 'on other supports'} "
+                f"(n={int(st.maps[f'{grp}/{v}'].sum())})",
+                fontsize=10,
+            )
             ax.grid(True, alpha=0.3)
             if r == 1:
                 ax.set_xlabel("x (m, robot base frame)")
@@ -169,13 +196,18 @@ def _extent(st: LabelStats) -> float:
 def plot_planning_time(st: LabelStats, path: Path, title: str) -> None:
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    edges = np.concatenate([[TIME_EDGES[0] / 10 ** 0.1], TIME_EDGES, [TIME_EDGES[-1] * 10 ** 0.1]])
+    edges = np.concatenate([[TIME_EDGES[0] / 10**0.1], TIME_EDGES, [TIME_EDGES[-1] * 10**0.1]])
     used = [i for v in VERDICTS for i in np.nonzero(st.time_hist[v])[0]]
     for v in VERDICTS:
         h = st.time_hist[v]
         if h.sum():
-            ax.stairs(h, edges, label=f"{v} (n={int(h.sum())}, median ≤ {st.time_quantile(0.5, [v]):.3g} s)",
-                      color=COLOURS[v], linewidth=1.8)
+            ax.stairs(
+                h,
+                edges,
+                label=f"{v} (n={int(h.sum())}, median ≤ {st.time_quantile(0.5, [v]):.3g} s)",
+                color=COLOURS[v],
+                linewidth=1.8,
+            )
     if used:
         ax.set_xlim(edges[max(0, min(used) - 1)], edges[min(len(edges) - 1, max(used) + 2)])
     ax.set_xscale("log")
@@ -193,8 +225,14 @@ def write_plots(st: LabelStats, outdir: Path, title: str) -> list[Path]:
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     out = []
-    for name, fn in (("feasibility", plot_feasibility), ("causes", plot_causes), ("go_ratios", plot_go_ratios),
-                     ("breakdown", plot_breakdown), ("pick_maps", plot_maps), ("planning_time", plot_planning_time)):
+    for name, fn in (
+        ("feasibility", plot_feasibility),
+        ("causes", plot_causes),
+        ("go_ratios", plot_go_ratios),
+        ("breakdown", plot_breakdown),
+        ("pick_maps", plot_maps),
+        ("planning_time", plot_planning_time),
+    ):
         p = outdir / f"{name}.png"
         fn(st, p, title)
         out.append(p)

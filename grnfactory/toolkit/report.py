@@ -24,8 +24,12 @@ def _header(first: str, keys: tuple[str, ...]) -> str:
 
 def format_table(st: LabelStats, title: str) -> str:
     """Every section of the statistics as aligned text."""
-    lines = [title, f"  rows {st.rows}: ok {st.ok}, error {st.error}"
-             + (f", without scene {st.missing_scene}" if st.missing_scene else ""), ""]
+    lines = [
+        title,
+        f"  rows {st.rows}: ok {st.ok}, error {st.error}"
+        + (f", without scene {st.missing_scene}" if st.missing_scene else ""),
+        "",
+    ]
     lines.append("Feasibility (undecided = planner timeouts only)")
     lines.append(_header("", VERDICTS))
     lines.append(_row("action", dict(st.action), VERDICTS))
@@ -56,14 +60,20 @@ def format_table(st: LabelStats, title: str) -> str:
     for g in GRASP_TYPES:
         h = st.go_hist[g]
         n = int(h.sum())
-        med = "" if n == 0 else f", median in ({(int((h.cumsum() >= (n + 1) // 2).argmax())) / 20:.2f}, " \
-                                f"{(int((h.cumsum() >= (n + 1) // 2).argmax()) + 1) / 20:.2f}]"
+        med = (
+            ""
+            if n == 0
+            else f", median in ({(int((h.cumsum() >= (n + 1) // 2).argmax())) / 20:.2f}, "
+            f"{(int((h.cumsum() >= (n + 1) // 2).argmax()) + 1) / 20:.2f}]"
+        )
         lines.append(f"  {g:<16}{n:>6} pairs{med}, ratio 1: {int(h[-1])}")
     lines += ["", "Planning time per object (s; quantiles are upper bin edges)"]
     for v in VERDICTS:
         n = st.time_count(v)
         if n:
             mean = float(st.time_sum[v] / n)
-            lines.append(f"  {v:<16}{n:>6} objects, mean {mean:.3g}, median ≤ {st.time_quantile(0.5, [v]):.3g}, "
-                         f"p90 ≤ {st.time_quantile(0.9, [v]):.3g}, max {st.time_max[v]:.3g}")
+            lines.append(
+                f"  {v:<16}{n:>6} objects, mean {mean:.3g}, median ≤ {st.time_quantile(0.5, [v]):.3g}, "
+                f"p90 ≤ {st.time_quantile(0.9, [v]):.3g}, max {st.time_max[v]:.3g}"
+            )
     return "\n".join(lines)

@@ -31,10 +31,11 @@ from __future__ import annotations
 import math
 import re
 from collections import Counter
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -85,7 +86,8 @@ def object_infos(scenes: Iterable[Scene]) -> dict[tuple[str, str, str], ObjectIn
         for o in s.movable:
             p = o.abs_pose
             out[(s.split, s.scene_id, o.id)] = ObjectInfo(
-                o.placement.value if o.placement is not None else "unknown", support_kind(s, o.id), p.x, p.y, p.z)
+                o.placement.value if o.placement is not None else "unknown", support_kind(s, o.id), p.x, p.y, p.z
+            )
     return out
 
 
@@ -108,14 +110,19 @@ class LabelStats:
     stage_causes: dict[str, Counter] = field(default_factory=lambda: {g: Counter() for g in GRASP_TYPES})
     outcomes: dict[str, Counter] = field(default_factory=lambda: {g: Counter() for g in GRASP_TYPES})
     go_hist: dict[str, np.ndarray] = field(
-        default_factory=lambda: {g: np.zeros(GO_BINS, dtype=np.int64) for g in GRASP_TYPES})
+        default_factory=lambda: {g: np.zeros(GO_BINS, dtype=np.int64) for g in GRASP_TYPES}
+    )
     by_placement: dict[str, Counter] = field(default_factory=dict)
     by_support: dict[str, Counter] = field(default_factory=dict)
-    maps: dict[str, np.ndarray] = field(default_factory=lambda: {
-        f"{grp}/{v}": np.zeros((MAP_N, MAP_N), dtype=np.int64) for grp in MAP_GROUPS for v in VERDICTS})
+    maps: dict[str, np.ndarray] = field(
+        default_factory=lambda: {
+            f"{grp}/{v}": np.zeros((MAP_N, MAP_N), dtype=np.int64) for grp in MAP_GROUPS for v in VERDICTS
+        }
+    )
     map_outside: int = 0
     time_hist: dict[str, np.ndarray] = field(
-        default_factory=lambda: {v: np.zeros(len(TIME_EDGES) + 1, dtype=np.int64) for v in VERDICTS})
+        default_factory=lambda: {v: np.zeros(len(TIME_EDGES) + 1, dtype=np.int64) for v in VERDICTS}
+    )
     time_sum: dict[str, Fraction] = field(default_factory=lambda: {v: Fraction(0) for v in VERDICTS})
     time_min: dict[str, float] = field(default_factory=lambda: {v: math.inf for v in VERDICTS})
     time_max: dict[str, float] = field(default_factory=lambda: {v: -math.inf for v in VERDICTS})
@@ -169,7 +176,7 @@ class LabelStats:
             self.map_outside += 1
 
     # --- merging ------------------------------------------------------------------------------
-    def merge(self, other: "LabelStats") -> "LabelStats":
+    def merge(self, other: LabelStats) -> LabelStats:
         """A new accumulator holding both (exact: integer and rational additions, min/max)."""
         out = LabelStats()
         out.rows, out.ok, out.error = self.rows + other.rows, self.ok + other.ok, self.error + other.error
@@ -212,6 +219,7 @@ class LabelStats:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able form. Maps are sparse ``[ix, iy, count]`` lists; sums are exact strings."""
+
         def times(v: str) -> dict[str, Any]:
             n = self.time_count(v)
             return {
@@ -227,20 +235,28 @@ class LabelStats:
             }
 
         return {
-            "rows": self.rows, "ok": self.ok, "error": self.error, "missing_scene": self.missing_scene,
+            "rows": self.rows,
+            "ok": self.ok,
+            "error": self.error,
+            "missing_scene": self.missing_scene,
             "action": {v: int(self.action[v]) for v in VERDICTS},
             "failing_stage": _counter_dict(self.failing_stage),
-            "types": {g: {k: int(self.types[g][k]) for k in
-                          VERDICTS + ("ik_feasible", "ik_infeasible", "grasps_tried")} for g in GRASP_TYPES},
+            "types": {
+                g: {k: int(self.types[g][k]) for k in VERDICTS + ("ik_feasible", "ik_infeasible", "grasps_tried")}
+                for g in GRASP_TYPES
+            },
             "causes": {g: _counter_dict(self.causes[g]) for g in GRASP_TYPES},
             "stage_causes": {g: _counter_dict(self.stage_causes[g]) for g in GRASP_TYPES},
             "outcomes": {g: _counter_dict(self.outcomes[g]) for g in GRASP_TYPES},
             "go_ratio_hist": {"bins": GO_BINS, **{g: self.go_hist[g].tolist() for g in GRASP_TYPES}},
             "by_placement": {k: {v: int(c[v]) for v in VERDICTS} for k, c in sorted(self.by_placement.items())},
             "by_support": {k: {v: int(c[v]) for v in VERDICTS} for k, c in sorted(self.by_support.items())},
-            "maps": {"range_m": MAP_RANGE, "bin_m": MAP_BIN, "outside": self.map_outside,
-                     **{k: [[int(i), int(j), int(m[i, j])] for i, j in zip(*np.nonzero(m))]
-                        for k, m in self.maps.items()}},
+            "maps": {
+                "range_m": MAP_RANGE,
+                "bin_m": MAP_BIN,
+                "outside": self.map_outside,
+                **{k: [[int(i), int(j), int(m[i, j])] for i, j in zip(*np.nonzero(m))] for k, m in self.maps.items()},
+            },
             "planning_time": {"edges_s": TIME_EDGES.tolist(), **{v: times(v) for v in VERDICTS}},
         }
 
@@ -269,11 +285,16 @@ def stats_from_dict(d: dict[str, Any]) -> LabelStats:
     from grnfactory.errors import DatasetError
 
     try:
-        if (d["go_ratio_hist"]["bins"] != GO_BINS or d["maps"]["range_m"] != MAP_RANGE or d["maps"]["bin_m"] != MAP_BIN
-                or d["planning_time"]["edges_s"] != TIME_EDGES.tolist()):
+        if (
+            d["go_ratio_hist"]["bins"] != GO_BINS
+            or d["maps"]["range_m"] != MAP_RANGE
+            or d["maps"]["bin_m"] != MAP_BIN
+            or d["planning_time"]["edges_s"] != TIME_EDGES.tolist()
+        ):
             raise DatasetError("statistics were binned differently; they cannot be merged exactly")
-        st = LabelStats(rows=int(d["rows"]), ok=int(d["ok"]), error=int(d["error"]),
-                        missing_scene=int(d["missing_scene"]))
+        st = LabelStats(
+            rows=int(d["rows"]), ok=int(d["ok"]), error=int(d["error"]), missing_scene=int(d["missing_scene"])
+        )
         st.action = Counter(d["action"])
         st.failing_stage = Counter(d["failing_stage"])
         for g in GRASP_TYPES:
@@ -348,8 +369,9 @@ def _label_keys(path: Path) -> list[tuple[str, str, str]]:
     return list(zip(*(t.column(c).to_pylist() for c in ("split", "scene_id", "object_id"))))
 
 
-def dataset_stats(root: Path, robot: str | None = None, split: str | None = None,
-                  show_progress: bool = False, workers: int = 1) -> tuple[str, LabelStats]:
+def dataset_stats(
+    root: Path, robot: str | None = None, split: str | None = None, show_progress: bool = False, workers: int = 1
+) -> tuple[str, LabelStats]:
     """(robot, statistics) of a dataset directory, streamed one shard at a time.
 
     Scenes are read first into the small per-object :class:`ObjectInfo` index, then each label shard

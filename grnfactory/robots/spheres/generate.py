@@ -87,7 +87,7 @@ def _surface_samples(verts: np.ndarray, faces: np.ndarray, spacing: float) -> tu
 def _min_dist(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     out = np.empty(len(A))
     for i in range(0, len(A), 2048):
-        out[i:i + 2048] = np.sqrt(((A[i:i + 2048, None, :] - B[None]) ** 2).sum(-1).min(axis=1))
+        out[i : i + 2048] = np.sqrt(((A[i : i + 2048, None, :] - B[None]) ** 2).sum(-1).min(axis=1))
     return out
 
 
@@ -107,14 +107,18 @@ def spheres_for_mesh(mesh) -> tuple[np.ndarray, list[np.ndarray]]:
     extent = float(np.max(hi - lo))
     spacing = max(0.006, extent / 40.0)
     eps = max(0.006, extent / 40.0)
-    verts, faces, origin = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=max(MAX_EDGE, 2 * spacing), max_iter=20, return_index=True)
+    verts, faces, origin = trimesh.remesh.subdivide_to_size(
+        mesh.vertices, mesh.faces, max_edge=max(MAX_EDGE, 2 * spacing), max_iter=20, return_index=True
+    )
     S, Nrm = _surface_samples(np.asarray(mesh.vertices), np.asarray(mesh.faces), spacing)
     depths = np.array([0.25, 0.5, 1.0, 1.5, 2.0, 3.0]) * max(0.01, extent / 12.0)
     step = max(1, len(S) // 450)
-    cand = np.concatenate([S[::step] - d * Nrm[::step] for d in depths] + [S[::step] + d * Nrm[::step] for d in depths[:3]])
+    cand = np.concatenate(
+        [S[::step] - d * Nrm[::step] for d in depths] + [S[::step] + d * Nrm[::step] for d in depths[:3]]
+    )
     dist = np.empty((len(cand), len(S)), dtype=np.float32)
     for i in range(0, len(cand), 512):
-        dist[i:i + 512] = np.sqrt(((cand[i:i + 512, None, :] - S[None]) ** 2).sum(-1))
+        dist[i : i + 512] = np.sqrt(((cand[i : i + 512, None, :] - S[None]) ** 2).sum(-1))
     D = dist.min(axis=1).astype(np.float64)
     while True:
         R = D + eps
@@ -184,8 +188,13 @@ def generate(robot: Robot) -> tuple[dict, dict[str, np.ndarray]]:
 
 def _dump(d: dict) -> str:
     """JSON with one sphere per line (diff-friendly)."""
-    lines = ["{", f' "comment": {json.dumps(d["comment"])},', f' "urdf_model": {json.dumps(d["urdf_model"])},',
-             f' "max_edge": {d["max_edge"]},', ' "links": {']
+    lines = [
+        "{",
+        f' "comment": {json.dumps(d["comment"])},',
+        f' "urdf_model": {json.dumps(d["urdf_model"])},',
+        f' "max_edge": {d["max_edge"]},',
+        ' "links": {',
+    ]
     items = list(d["links"].items())
     for i, (k, v) in enumerate(items):
         end = "]" if i == len(items) - 1 else "],"
