@@ -21,7 +21,7 @@ demo: $(STAMP)
 	$(PY) -m grnfactory annotate $(DEMO) --robot panda --workers 2 --summary
 	$(PY) -m grnfactory verify $(DEMO) --robot panda --sample 8 --quiet
 	$(PY) -m grnfactory stats $(DEMO) --robot panda --plots $(DEMO)/stats
-	@echo "demo outputs: scenes $(DEMO)/scenes/, manifest $(DEMO)/manifest.json, picture $(DEMO)/scene_0.png,"
+	@echo "demo outputs: scenes $(DEMO)/scenes/, manifest $(DEMO)/_manifest.json, picture $(DEMO)/scene_0.png,"
 	@echo "              labels $(DEMO)/labels/panda/, label plots $(DEMO)/stats/"
 
 test: $(STAMP)

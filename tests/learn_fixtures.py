@@ -186,4 +186,7 @@ def write_dataset(root: Path, n_scenes: dict[str, int], seed: int = 0, n_fixed: 
             s.check_conventions()
         write_scene_shard(layout.scene_shard_path(root, split, 0), scenes)
         write_label_shard(layout.label_shard_path(root, "panda", split, 0), [a for s in scenes for a in label_scene(s)])
+    from toolkit_fixtures import index_dataset
+
+    index_dataset(root, chunk=max(n_scenes.values()))
     return root

@@ -43,7 +43,7 @@ def test_same_output_for_workers_0_1_2_and_manifest(tmp_path):
         _gen(tmp_path / f"w{w}", "--workers", str(w), "--scenes", "6", "--shard-size", "2")
         outs.append(tmp_path / f"w{w}")
     assert _shards(outs[0]) == _shards(outs[1]) == _shards(outs[2])
-    manifests = [json.loads((o / "manifest.json").read_text()) for o in outs]
+    manifests = [json.loads((o / "_manifest.json").read_text()) for o in outs]
     assert manifests[0] == manifests[1] == manifests[2]
     m = manifests[0]
     assert manifest_schema_problems(m) == []
@@ -60,7 +60,7 @@ def test_resume_after_simulated_interruption(tmp_path):
     _gen(ref, "--workers", "0", "--shard-size", "2")
     _gen(out, "--workers", "0", "--shard-size", "2")
     # simulate a crash: manifest not yet written, one shard truncated, one missing, a stale temporary
-    (out / "manifest.json").unlink()
+    (out / "_manifest.json").unlink()
     t = out / "scenes/train/scenes-train-00001.parquet"
     t.write_bytes(t.read_bytes()[:100])
     (out / "scenes/train/scenes-train-00003.parquet").unlink()
@@ -72,7 +72,7 @@ def test_resume_after_simulated_interruption(tmp_path):
     assert not stale.exists()
     assert (out / "scenes/train/scenes-train-00000.parquet").stat().st_mtime_ns == keep_mtime  # kept, not redone
     assert _shards(out) == _shards(ref)
-    assert json.loads((out / "manifest.json").read_text()) == json.loads((ref / "manifest.json").read_text())
+    assert json.loads((out / "_manifest.json").read_text()) == json.loads((ref / "_manifest.json").read_text())
     assert CliRunner().invoke(main, ["validate", "--quiet", str(out)]).exit_code == 0
 
 
@@ -104,7 +104,7 @@ def test_resume_after_kill_or_interrupt(tmp_path, sig, workers):
     os.kill(proc.pid, sig)
     assert proc.wait(timeout=30) != 0
     n_before = len(list(shard_dir.glob("*.parquet")))
-    assert not (out / "manifest.json").exists(), "killed before the end"
+    assert not (out / "_manifest.json").exists(), "killed before the end"
     assert 3 <= n_before < 60
     assert subprocess.run(cmd, cwd=ROOT, capture_output=True).returncode == 0
     assert (
@@ -126,7 +126,7 @@ def test_rerun_with_other_seed_or_recipe_is_refused(tmp_path):
     assert res.exit_code == 1
     assert res.output == (
         f"Error: {out}: already holds a dataset generated with a different seed, splits "
-        "(see generate.json); refusing to mix or overwrite it: use another --out directory\n"
+        "(see _generate.json); refusing to mix or overwrite it: use another --out directory\n"
     )
     res = CliRunner().invoke(main, ["generate", "--recipe", "panda-3d-4", "--out", str(out), "--scenes", "2"])
     assert res.exit_code == 1 and "different recipe" in res.output
@@ -145,10 +145,12 @@ def test_validate_reports_corrupt_shard_by_name(tmp_path):
     res = CliRunner().invoke(main, ["validate", "--quiet", str(out)])
     assert res.exit_code == 1
     lines = res.output.strip().splitlines()
-    assert lines[0] == "scenes/val/scenes-val-00001.parquet: checksum mismatch (corrupt or modified shard)"
-    assert lines[1].startswith("scenes/val/scenes-val-00001.parquet: corrupt or truncated shard")
-    assert lines[-1] == f"Error: {out}: 2 problem(s)"
-    (out / "manifest.json").write_text("{}")
+    assert lines[0] == (
+        "scenes/val/scenes-val-00001.parquet: scene shard does not match its manifest checksum "
+        "(modified, replaced or corrupt)"
+    )
+    assert lines[-1] == f"Error: {out}: 1 problem(s)"
+    (out / "_manifest.json").write_text("{}")
     res = CliRunner().invoke(main, ["validate", "--quiet", str(out)])
     assert res.exit_code == 1 and "not a 'grnfactory.manifest' file" in res.output
 
@@ -182,7 +184,7 @@ def test_library_api_generate_dataset_and_validate(tmp_path):
 
     recipe = load_recipe("demo")
     m = generate_dataset(recipe, tmp_path / "d", splits=["val"], n_scenes=3, workers=0, progress=False)
-    assert m.recipe == recipe and m.n_scenes == 3 and read_manifest(tmp_path / "d") == m
+    assert m.recipe_object() == recipe and m.n_scenes == 3 and read_manifest(tmp_path / "d") == m
     assert validate_dataset(tmp_path / "d") == []
     with pytest.raises(Exception, match=r"recipe 'panda-3d-20' has no split 'train' \(it has test\)"):
         generate_dataset(load_recipe("panda-3d-20"), tmp_path / "e", splits=["train"], progress=False)

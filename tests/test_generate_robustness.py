@@ -22,18 +22,20 @@ def test_corrupt_run_specification_on_rerun_is_a_one_line_error(tmp_path):
     out = tmp_path / "d"
     assert _gen(out).exit_code == 0
     shards = sorted(p.read_bytes() for p in (out / "scenes").rglob("*.parquet"))
-    (out / "generate.json").write_text('{"recipe": ')
+    (out / "_generate.json").write_text('{"recipe": ')
     res = _gen(out)
     assert res.exit_code == 1
     assert res.output == (
-        f"Error: {out / 'generate.json'}: corrupt run specification (not valid JSON); "
-        "refusing to resume: use another --out directory\n"
+        f"Error: {out / '_generate.json'}: run specification is not valid JSON (truncated or corrupt: "
+        "Expecting value at 11); refusing to resume: use another --out directory\n"
     )
-    (out / "generate.json").write_bytes(b"\xff\xfe[]")
-    assert _gen(out).output.startswith(f"Error: {out / 'generate.json'}: corrupt run specification (not valid JSON)")
-    (out / "generate.json").write_text("[1, 2]")
+    (out / "_generate.json").write_bytes(b"\xff\xfe[]")
+    assert _gen(out).output.startswith(
+        f"Error: {out / '_generate.json'}: run specification is not valid JSON (not UTF-8"
+    )
+    (out / "_generate.json").write_text("[1, 2]")
     assert _gen(out).output == (
-        f"Error: {out / 'generate.json'}: corrupt run specification (not a JSON object); "
+        f"Error: {out / '_generate.json'}: run specification is not a JSON object; "
         "refusing to resume: use another --out directory\n"
     )
     assert sorted(p.read_bytes() for p in (out / "scenes").rglob("*.parquet")) == shards  # nothing lost
@@ -45,17 +47,17 @@ def test_resume_refuses_shards_of_another_version_or_code(tmp_path, key, value):
 
     out = tmp_path / "d"
     assert _gen(out).exit_code == 0
-    spec = json.loads((out / "generate.json").read_text())
+    spec = json.loads((out / "_generate.json").read_text())
     assert spec["grnfactory_version"] == __version__ and len(spec["code_sha256"]) == 64
     assert len(spec["recipe_sha256"]) == 64
     spec[key] = value
-    (out / "generate.json").write_text(json.dumps(spec))
+    (out / "_generate.json").write_text(json.dumps(spec))
     res = _gen(out)
     assert res.exit_code == 1
     old = value if key == "grnfactory_version" else __version__
     assert res.output == (
         f"Error: {out}: already holds a dataset generated with a different {key} (written by "
-        f"grnfactory {old}, this is {__version__}) (see generate.json); refusing to mix or "
+        f"grnfactory {old}, this is {__version__}) (see _generate.json); refusing to mix or "
         "overwrite it: use another --out directory\n"
     )
 
@@ -68,16 +70,16 @@ def test_recipe_hash_is_part_of_the_specification(tmp_path):
     assert recipe_sha256(a) == recipe_sha256(load_recipe("demo")) != recipe_sha256(b)
     out = tmp_path / "d"
     assert _gen(out).exit_code == 0
-    assert json.loads((out / "generate.json").read_text())["recipe_sha256"] == recipe_sha256(a)
+    assert json.loads((out / "_generate.json").read_text())["recipe_sha256"] == recipe_sha256(a)
 
 
 def test_rerun_cleans_only_its_own_temporaries(tmp_path):
     out = tmp_path / "d"
     assert _gen(out).exit_code == 0
-    mine = [out / "scenes/val/scenes-val-00000.parquet.tmp-4242", out / "manifest.json.tmp-4242"]
+    mine = [out / "scenes/val/.scenes-val-00000.parquet.tmp-4242", out / "._manifest.json.tmp-4242"]
     theirs = [
-        out / "labels/panda/labels-val-00000.parquet.tmp-4242",
-        out / "labels/panda/manifest.json.tmp-4242",
+        out / "labels/panda/.labels-val-00000.parquet.tmp-4242",
+        out / "labels/panda/._manifest.json.tmp-4242",
         out / "other/notes.tmp-1",
     ]
     for p in mine + theirs:
@@ -96,11 +98,12 @@ def test_out_under_a_file_and_unreadable_manifest_are_one_line_errors(tmp_path):
     assert res.exit_code == 1 and res.output == f"Error: {f / 'd'}: cannot write (Not a directory)\n"
     out = tmp_path / "d"
     assert _gen(out).exit_code == 0
-    (out / "manifest.json").write_bytes(b'{"schema": "\xff"}')
+    (out / "_manifest.json").write_bytes(b'{"schema": "\xff"}')
     res = CliRunner().invoke(main, ["validate", "--quiet", str(out)])
     assert res.exit_code == 1
     assert res.output == (
-        f"{out / 'manifest.json'}: not valid JSON (not UTF-8 text at byte 12)\nError: {out}: 1 problem(s)\n"
+        f"{out / '_manifest.json'}: scene manifest is not valid JSON (not UTF-8 text at byte 12)\n"
+        f"Error: {out}: 1 problem(s)\n"
     )
 
 

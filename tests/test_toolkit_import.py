@@ -68,7 +68,7 @@ def test_imported_records(grn_dir, tmp_path):
             assert [x.placement for x in s.movable] == [x.placement for x in o.movable]
             assert [x.kind for x in s.objects] == [x.kind for x in o.objects] and s.seed == -1
     assert labels_schema_problems(tmp_path / "imp") == []  # "unknown" outcomes, params all None
-    man = json.loads((tmp_path / "imp" / "labels" / "panda" / "manifest.json").read_text())
+    man = json.loads((tmp_path / "imp" / "labels" / "panda" / "_manifest.json").read_text())
     assert man["params"]["planner"] == "imported" and man["params"]["plan_budget_s"] is None and man["complete"]
     _, st = dataset_stats(tmp_path / "imp")  # the toolkit runs on imported data
     assert st.ok == len(back) and st.error == 0

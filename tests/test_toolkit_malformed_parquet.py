@@ -5,17 +5,20 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
-from toolkit_fixtures import make_dataset
+from toolkit_fixtures import make_dataset, reseal
 
 from grnfactory.cli import main
 from grnfactory.dataset import layout
 
 
 def _rewrite(path, fn):
+    """Replace the shard at ``path`` with ``fn`` of it, the manifests resealed around it (so the
+    checksum passes and the column check is what must catch it)."""
     t = pq.read_table(path)
     meta = t.schema.metadata
     t = fn(t)
     pq.write_table(t.replace_schema_metadata(meta), path)
+    reseal(next(d for d in path.parents if (d / layout.SCENES_DIR).is_dir()))
 
 
 def _set(t, name, arr):
@@ -107,5 +110,12 @@ def test_malformed_scene_shard(ds, mutate, message):
 def test_truncated_shard(ds):
     p = layout.label_shard_path(ds, "panda", "train", 0)
     p.write_bytes(p.read_bytes()[:50])
+    r = CliRunner().invoke(main, ["stats", str(ds)])
+    assert r.exit_code == 1
+    assert (
+        r.output.splitlines()[-1]
+        == f"Error: {p}: label shard does not match its manifest checksum (modified, replaced or corrupt)"
+    )
+    reseal(ds)  # consistent metadata around a truncated file: the Parquet read itself must say so
     r = CliRunner().invoke(main, ["stats", str(ds)])
     assert r.exit_code == 1 and r.output.splitlines()[-1].startswith(f"Error: {p}: corrupt or truncated shard (")

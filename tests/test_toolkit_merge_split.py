@@ -87,15 +87,15 @@ def test_merge_renumbers_and_keeps_labels(tmp_path):
             o.status,
             o.planning_time_s,
         )
-    man = json.loads((tmp_path / "m" / "manifest.json").read_text())
+    man = json.loads((tmp_path / "m" / "_manifest.json").read_text())
     assert man["splits"]["train"]["scenes"] == 7 and man["recipe_name"] == "demo"
     assert man["splits"]["train"]["first_scene_seed"] == m[0].seed
     assert validate_dataset(tmp_path / "m") == []  # the generate-schema manifest, checksums, invariants
     assert labels_schema_problems(tmp_path / "m") == []
-    rec = json.loads((tmp_path / "m" / "toolkit.json").read_text())
+    rec = json.loads((tmp_path / "m" / "_toolkit.json").read_text())
     assert rec["created_by"] == "grnfactory merge" and [i["source"] for i in rec["inputs"]] == [str(a), str(b)]
     assert rec["inputs"][1]["scene_offsets"] == {"train": 4, "val": 0, "test": 2}
-    lman = json.loads((tmp_path / "m" / "labels" / "panda" / "manifest.json").read_text())
+    lman = json.loads((tmp_path / "m" / "labels" / "panda" / "_manifest.json").read_text())
     assert lman["objects"] == len(lab_m) and lman["complete"] is True and lman["params"]["plan_budget_s"] == 5.0
     assert lman["scenes_per_shard"] == 3 and sorted(lman["shards"]) == [
         "test-00000",
@@ -227,11 +227,11 @@ def test_split_fractions_determinism_and_labels(tmp_path):
     for p, anns in iter_label_shards(tmp_path / "s1", "panda"):
         k = int(p.stem.split("-")[-1])
         assert {int(a.scene_id.split("_")[1]) // 4 for a in anns} == {k}
-    lman = json.loads((tmp_path / "s1" / "labels" / "panda" / "manifest.json").read_text())
+    lman = json.loads((tmp_path / "s1" / "labels" / "panda" / "_manifest.json").read_text())
     assert lman["complete"] is True and lman["scenes_per_shard"] == 4 and lman["objects"] == len(lab)
     assert validate_dataset(tmp_path / "s1") == []
     assert labels_schema_problems(tmp_path / "s1") == []
-    man = json.loads((tmp_path / "s1" / "manifest.json").read_text())
+    man = json.loads((tmp_path / "s1" / "_manifest.json").read_text())
     assert man["shard_size"] == 3 and man["counts"]["per_split"] == {"train": 10, "val": 5, "test": 5}
 
 

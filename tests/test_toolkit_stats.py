@@ -7,7 +7,7 @@ from fractions import Fraction
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from toolkit_fixtures import make_dataset, make_scene
+from toolkit_fixtures import index_dataset, make_dataset, make_scene
 
 from grnfactory.cli import main
 from grnfactory.dataset import layout
@@ -67,6 +67,7 @@ def _hand_set(root):
     a2 = ObjectAnnotation(s.scene_id, "object2", "train", "panda", AnnotationStatus.ERROR, error="boom")
     write_scene_shard(layout.scene_shard_path(root, "train", 0), [s])
     write_label_shard(layout.label_shard_path(root, "panda", "train", 0), [a0, a1, a2])
+    index_dataset(root)
     return s
 
 
@@ -193,7 +194,9 @@ def test_cli_errors(tmp_path):
     assert r.output.endswith(f"Error: {tmp_path / 'd'}: no labels for robot 'pr2_left' (labelled: panda)\n")
     (tmp_path / "e").mkdir()
     r = CliRunner().invoke(main, ["stats", str(tmp_path / "e")])
-    assert r.output.endswith(f"Error: {tmp_path / 'e'}: no label shards (run grnfactory annotate first)\n")
+    assert r.output.endswith(
+        f"Error: {tmp_path / 'e' / '_manifest.json'}: no scene manifest (generation unfinished, or not a grnfactory dataset)\n"
+    )
     r = CliRunner().invoke(main, ["stats", str(tmp_path / "d"), "--split", "val"])
     assert r.exit_code == 1 and r.output.endswith(f"Error: {tmp_path / 'd'}: no scene shards for split 'val'\n")
 

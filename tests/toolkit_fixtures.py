@@ -231,3 +231,58 @@ def make_dataset(
         },
     )
     return out
+
+
+def index_dataset(root: Path, robot: str = "panda", chunk: int = 32) -> None:
+    """Write the manifests of a dataset whose shards a test wrote by hand (recipe None, like an
+    imported set; label chunks of ``chunk`` scenes; the robot's default annotation params)."""
+    from grnfactory.annotate.params import default_params
+    from grnfactory.toolkit.manifest import write_dataset_manifests
+
+    params = default_params(robot)
+    write_dataset_manifests(
+        root,
+        "tests",
+        None,
+        {robot: (chunk, {"params": params.to_dict(), "dense_resolution_rad": params.dense_resolution})},
+        {},
+    )
+
+
+def reseal(root: Path, robots: tuple[str, ...] = ("panda",)) -> None:
+    """Rewrite every manifest checksum (and row count) to match the files as they are now: the
+    dataset a hostile or careless tool would produce, consistent metadata around bad contents."""
+    from dataclasses import replace
+
+    import pyarrow.parquet as pq
+
+    from grnfactory.dataset.manifest import LabelsManifest, SceneManifest
+    from grnfactory.dataset.reader import Dataset
+    from grnfactory.dataset.shards import sha256_of
+
+    root = Path(root)
+
+    def fix(e, p):
+        try:
+            rows = pq.read_metadata(p).num_rows
+        except Exception:  # unreadable footer: keep the recorded count, the reader reports the file
+            rows = e.rows
+        return replace(e, sha256=sha256_of(p), bytes=p.stat().st_size, rows=rows)
+
+    m = SceneManifest.read(root)
+    splits = {s: replace(v, shards=tuple(fix(e, root / e.file) for e in v.shards)) for s, v in m.splits.items()}
+    replace(m, splits=splits).write(root)
+    ds = Dataset(root, check_files=False)
+    for robot in robots:
+        lm = LabelsManifest.read(root, robot)
+        if lm is None:
+            continue
+        c = lm.scenes_per_shard
+        shards = {
+            k: replace(
+                fix(e, layout.labels_dir(root, robot) / e.file),
+                scene_shards=ds.scene_sources(e.split, e.shard * c, e.shard * c + e.n_scenes),
+            )
+            for k, e in lm.shards.items()
+        }
+        replace(lm, shards=shards).write(root)

@@ -3,8 +3,9 @@
 Layout: ``labels/<robot>/labels-<split>-<NNNNN>.parquet``, label shard k of a split holding the
 scenes [k*C, (k+1)*C) of that split in scene-shard order (C = ``scenes_per_shard``, recorded in
 the manifest), rows in scene then object order. A shard is written (atomically, by the parent
-only) when all of its scenes are done, then ``labels/<robot>/manifest.json`` is rewritten with its
-checksum. A rerun skips every shard that the manifest lists with a matching checksum and scene
+only) when all of its scenes are done, then ``labels/<robot>/_manifest.json`` is rewritten with its
+checksum and the checksums of the scene shards it was made from (a chunk whose scene shards have
+changed since is refused, with the ``--fresh`` hint; so is a label set of an older label schema). A rerun skips every shard that the manifest lists with a matching checksum and scene
 range (or a superset of it: a later run with a smaller ``--limit`` keeps every finished shard and
 its rows, never cuts one down) and redoes the rest, so an interrupted run (SIGINT or SIGKILL) ends with exactly the rows of
 an uninterrupted one. Worker crashes (BrokenProcessPool) rebuild the pool; the scenes that were in
@@ -16,10 +17,11 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing as mp
 import os
+import shutil
 import time
 from collections import deque
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -27,9 +29,10 @@ from grnfactory import __version__
 from grnfactory.annotate.params import AnnotateParams, default_params
 from grnfactory.annotate.worker import FAULT_ENV, annotate_scene_task, init_worker
 from grnfactory.dataset import layout
-from grnfactory.dataset.labels_io import LABELS_SCHEMA_NAME, LABELS_SCHEMA_VERSION, write_label_shard
-from grnfactory.dataset.scenes_io import read_scene_shard, scene_shard_paths
-from grnfactory.dataset.shards import remove_stale_temporaries, sha256_of, write_atomic_json
+from grnfactory.dataset.labels_io import outdated_labels_hint, write_label_shard
+from grnfactory.dataset.manifest import LabelShardEntry, LabelsManifest
+from grnfactory.dataset.reader import Dataset
+from grnfactory.dataset.shards import remove_stale_temporaries, sha256_of
 from grnfactory.errors import DatasetError
 from grnfactory.labels import AnnotationStatus, ObjectAnnotation
 from grnfactory.parallel import single_threaded_children
@@ -55,14 +58,14 @@ class _Chunk:
         return sum(len(s.movable) for s in self.scenes)
 
 
-def _chunks(root: Path, limit: int | None, per_shard: int) -> Iterator[_Chunk]:
+def _chunks(ds: Dataset, limit: int | None, per_shard: int) -> Iterator[_Chunk]:
     """Fixed chunks of scenes per split, in order; ``limit`` caps the total number of scenes."""
     taken = 0
     for split in layout.SPLITS:
         buf: list[Scene] = []
         shard = 0
-        for path in scene_shard_paths(root, split):
-            for scene in read_scene_shard(path):
+        for entry in ds.scene_entries(split):
+            for scene in ds.read_scene_entry(entry):
                 if limit is not None and taken >= limit:
                     break
                 buf.append(scene)
@@ -74,41 +77,41 @@ def _chunks(root: Path, limit: int | None, per_shard: int) -> Iterator[_Chunk]:
             yield _Chunk(split, shard, buf)
 
 
-def _file_ok(entry: dict[str, Any] | None, directory: Path) -> bool:
+def _file_ok(entry: LabelShardEntry | None, directory: Path) -> bool:
     """The manifest entry's shard file exists with the recorded size and checksum."""
-    if not entry or "file" not in entry:
+    if entry is None:
         return False
-    path = directory / entry["file"]
-    return path.is_file() and path.stat().st_size == entry.get("bytes") and sha256_of(path) == entry.get("sha256")
+    path = directory / entry.file
+    return path.is_file() and path.stat().st_size == entry.bytes and sha256_of(path) == entry.sha256
 
 
-def _entry_matches(entry: dict[str, Any] | None, chunk: _Chunk, directory: Path) -> bool:
+def _entry_matches(entry: LabelShardEntry | None, chunk: _Chunk, directory: Path, ds: Dataset, robot: str) -> bool:
     """The finished shard holds this chunk's scenes: exactly them, or (a run with a larger --limit
-    made it) the full shard whose first len(chunk) scenes they are. A shard is never cut down."""
-    if not entry or entry.get("first_scene") != chunk.scenes[0].scene_id:
+    made it) the full shard whose first len(chunk) scenes they are. A shard is never cut down.
+    DatasetError if it was made from scene shards that have changed since (stale labels)."""
+    if entry is None or entry.first_scene != chunk.scenes[0].scene_id:
         return False
-    n = entry.get("n_scenes")
-    if not isinstance(n, int) or n < len(chunk.scenes):
+    if entry.n_scenes < len(chunk.scenes):
         return False
-    if n == len(chunk.scenes) and entry.get("last_scene") != chunk.scenes[-1].scene_id:
+    if entry.n_scenes == len(chunk.scenes) and entry.last_scene != chunk.scenes[-1].scene_id:
         return False
-    return _file_ok(entry, directory)
+    if not _file_ok(entry, directory):
+        return False
+    ds.check_label_sources(robot, entry)
+    return True
 
 
-def _load_manifest(path: Path, expect: dict[str, Any]) -> dict[str, Any]:
-    import json
-
-    if not path.is_file():
-        return {}
-    try:
-        m = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise DatasetError(f"{path}: unreadable labels manifest ({exc})") from None
+def _load_manifest(root: Path, expect: LabelsManifest) -> LabelsManifest | None:
+    """The existing labels manifest if it was made with ``expect``'s robot, params and chunk size."""
+    m = LabelsManifest.read(root, expect.robot)
+    if m is None:
+        return None
     for key in ("robot", "params", "scenes_per_shard"):
-        if m.get(key) != expect[key]:
+        if getattr(m, key) != getattr(expect, key):
             raise DatasetError(
-                f"{path}: existing labels were made with a different {key} ({m.get(key)!r} != {expect[key]!r}); "
-                "remove that directory or annotate into another dataset copy"
+                f"{LabelsManifest.path(root, expect.robot)}: existing labels were made with a different {key} "
+                f"({getattr(m, key)!r} != {getattr(expect, key)!r}); "
+                f"{outdated_labels_hint(expect.robot)}"
             )
     return m
 
@@ -122,11 +125,13 @@ def annotate_dataset(
     params: AnnotateParams | None = None,
     scenes_per_shard: int = DEFAULT_SCENES_PER_SHARD,
     progress: bool = True,
+    fresh: bool = False,
 ) -> dict[str, Any]:
-    """Annotate the movable objects of a dataset for ``robot_name``; returns the labels manifest.
+    """Annotate the movable objects of a dataset for ``robot_name``; returns the labels manifest (as a dict).
 
     ``workers=0`` runs inline in this process (same code, same rows). Resumable: see module doc.
-    Raises DatasetError (no scenes, incompatible existing labels) and RobotError (unknown robot).
+    ``fresh`` first deletes ``labels/<robot>`` (labels of an older schema, other params, or stale).
+    Raises DatasetError (no scenes, incompatible or stale existing labels) and RobotError (unknown robot).
     """
     from grnfactory.robots import robot_names
 
@@ -135,46 +140,56 @@ def annotate_dataset(
         from grnfactory.errors import RobotError
 
         raise RobotError(f"unknown robot {robot_name!r}; known: {', '.join(robot_names())}")
-    if not scene_shard_paths(root):
+    ds = Dataset(root)  # the checked scene manifest; refuses stray scene files
+    if not ds.scene_entries():
         raise DatasetError(f"{root}: no scene shards (run `grnfactory generate` first)")
     params = (params or default_params(robot_name)).with_planner(planner)
     directory = layout.labels_dir(root, robot_name)
-    mpath = layout.labels_manifest_path(root, robot_name)
-    base = {
-        "schema": LABELS_SCHEMA_NAME,
-        "schema_version": LABELS_SCHEMA_VERSION,
-        "grnfactory_version": __version__,
-        "robot": robot_name,
-        "params": params.to_dict(),
-        "scenes_per_shard": scenes_per_shard,
-        "dense_resolution_rad": params.dense_resolution,
-        "seeding": "numpy Generator per object from sha256(robot|split|scene_id|object_id)",
-    }
-    manifest = _load_manifest(mpath, base) or dict(base, shards={})
-    manifest.update(base)
+    if fresh and directory.exists():
+        shutil.rmtree(directory)
+    base = LabelsManifest(
+        robot=robot_name,
+        params=params.to_dict(),
+        scenes_per_shard=scenes_per_shard,
+        grnfactory_version=__version__,
+        dense_resolution_rad=params.dense_resolution,
+        seeding="numpy Generator per object from sha256(robot|split|scene_id|object_id)",
+    )
+    old = _load_manifest(root, base)
+    manifest = base if old is None else replace(base, shards=old.shards)
     directory.mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries(directory)
+    for p in directory.iterdir():
+        if not layout.is_metadata_or_temporary(p.name) and layout.parse_label_shard_name(p.name) is None:
+            raise DatasetError(f"{p}: not a label shard of this layout (stray or copied file): remove it")
 
-    chunks = list(_chunks(root, limit, scenes_per_shard))
-    todo = [c for c in chunks if not _entry_matches(manifest["shards"].get(c.key), c, directory)]
+    chunks = list(_chunks(ds, limit, scenes_per_shard))
+    todo = [c for c in chunks if not _entry_matches(manifest.shards.get(c.key), c, directory, ds, robot_name)]
     total = sum(c.n_objects for c in chunks)
     done_objects = total - sum(c.n_objects for c in todo)
 
     def finish(chunk: _Chunk) -> None:
+        nonlocal manifest
         rows = _rows_in_order(chunk)
         path = layout.label_shard_path(root, robot_name, chunk.split, chunk.shard)
-        entry = write_label_shard(path, rows)
-        entry.update(
+        start = chunk.shard * scenes_per_shard
+        sources = ds.scene_sources(chunk.split, start, start + len(chunk.scenes))
+        written = write_label_shard(path, rows, [s.to_dict() for s in sources])
+        entry = LabelShardEntry(
+            file=written["file"],
+            rows=written["rows"],
+            sha256=written["sha256"],
+            bytes=written["bytes"],
             split=chunk.split,
             shard=chunk.shard,
             n_scenes=len(chunk.scenes),
             first_scene=chunk.scenes[0].scene_id,
             last_scene=chunk.scenes[-1].scene_id,
             errors=sum(a.status is AnnotationStatus.ERROR for a in rows),
+            scene_shards=sources,
         )
-        manifest["shards"][chunk.key] = entry
-        manifest["complete"] = False
-        write_atomic_json(mpath, manifest)
+        manifest = manifest.with_shard(entry)
+        manifest.write(root)
 
     from tqdm import tqdm
 
@@ -199,14 +214,19 @@ def annotate_dataset(
     # Finished shards beyond this run's --limit are kept (never throw labels away); only entries
     # whose file is gone or damaged are dropped.
     keys = {c.key for c in chunks}
-    manifest["shards"] = {k: v for k, v in sorted(manifest["shards"].items()) if k in keys or _file_ok(v, directory)}
-    manifest["complete"] = True
-    manifest["objects"] = sum(e["rows"] for e in manifest["shards"].values())
-    manifest["errors"] = sum(e.get("errors", 0) for e in manifest["shards"].values())
-    manifest["last_run_s"] = round(time.perf_counter() - t0, 3)
-    manifest["last_run_workers"] = workers
-    write_atomic_json(mpath, manifest)
-    return manifest
+    kept: dict[str, LabelShardEntry] = {}
+    for k, e in manifest.shards.items():
+        if k in keys or _file_ok(e, directory):
+            if k not in keys:
+                ds.check_label_sources(robot_name, e)
+            kept[k] = e
+        else:  # an unlisted file is never read: remove the damaged one
+            (directory / e.file).unlink(missing_ok=True)
+    manifest = replace(
+        manifest, shards=kept, complete=True, last_run_s=round(time.perf_counter() - t0, 3), last_run_workers=workers
+    )
+    manifest.write(root)
+    return manifest.to_dict()
 
 
 def _rows_in_order(chunk: _Chunk) -> list[ObjectAnnotation]:

@@ -47,6 +47,6 @@ def summarize(rows: list[ObjectAnnotation]) -> str:
 
 
 def label_summary(root: Path, robot: str) -> str:
-    from grnfactory.dataset.labels_io import iter_annotations
+    from grnfactory.dataset.reader import Dataset
 
-    return f"labels/{robot}: " + summarize(list(iter_annotations(Path(root), robot)))
+    return f"labels/{robot}: " + summarize(list(Dataset(Path(root)).iter_annotations(robot)))

@@ -244,24 +244,19 @@ class LabelVerifier:
 
 def verify_labels(root: Path, robot_name: str, sample: int | None = None, seed: int = 0, progress: bool = True):
     """Verify (a seeded sample of) the ok rows of ``labels/<robot>``; returns (n_checked, [Disagreement])."""
-    import json
-
     from tqdm import tqdm
 
-    from grnfactory.dataset import layout
-    from grnfactory.dataset.labels_io import iter_annotations
-    from grnfactory.dataset.scenes_io import iter_scenes
+    from grnfactory.dataset.reader import Dataset
     from grnfactory.robots import get_robot
 
-    root = Path(root)
-    mpath = layout.labels_manifest_path(root, robot_name)
-    params = AnnotateParams(**json.loads(mpath.read_text())["params"]) if mpath.is_file() else AnnotateParams()
-    rows = [a for a in iter_annotations(root, robot_name) if a.status is AnnotationStatus.OK]
+    ds = Dataset(Path(root))
+    params = AnnotateParams(**ds.labels_manifest(robot_name).params)
+    rows = [a for a in ds.iter_annotations(robot_name) if a.status is AnnotationStatus.OK]
     if sample is not None and sample < len(rows):
         keep = np.sort(np.random.default_rng(seed).choice(len(rows), size=sample, replace=False))
         rows = [rows[i] for i in keep]
     wanted = {(a.split, a.scene_id) for a in rows}
-    scenes = {(s.split, s.scene_id): s for s in iter_scenes(root) if (s.split, s.scene_id) in wanted}
+    scenes = {(s.split, s.scene_id): s for s in ds.iter_scenes() if (s.split, s.scene_id) in wanted}
     robot = get_robot(robot_name)
     found: list[Disagreement] = []
     verifier = None

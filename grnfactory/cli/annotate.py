@@ -32,6 +32,11 @@ PLANNERS = ("bitrrt", "rrtconnect-ompl")
     show_default=True,
     help="Scenes per label shard (fixed for a label set; resume works per shard).",
 )
+@click.option(
+    "--fresh",
+    is_flag=True,
+    help="Delete DIRECTORY/labels/<robot> first (labels of an older label schema, other parameters, or stale).",
+)
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
 @click.option("--summary", is_flag=True, help="Print a short label table at the end.")
 @handle_errors
@@ -42,6 +47,7 @@ def command(
     limit: int | None,
     planner: str,
     scenes_per_shard: int,
+    fresh: bool,
     quiet: bool,
     summary: bool,
 ) -> None:
@@ -60,6 +66,7 @@ def command(
             planner=planner,
             scenes_per_shard=scenes_per_shard,
             progress=not quiet,
+            fresh=fresh,
         )
     except KeyboardInterrupt:
         raise click.ClickException("interrupted; finished shards are kept, rerun the same command to resume") from None

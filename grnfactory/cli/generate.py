@@ -37,7 +37,7 @@ def command(
     seed: int | None,
     quiet: bool,
 ) -> None:
-    """Generate scenes from a recipe into DIR/scenes/<split>/*.parquet; DIR/manifest.json is written last.
+    """Generate scenes from a recipe into DIR/scenes/<split>/*.parquet; DIR/_manifest.json is written last.
 
     Rerun after an interruption to resume; a different recipe or seed in the same DIR is refused.
 

@@ -27,9 +27,9 @@ def command(root: Path, scene_id: str, split: str | None, out: Path, elev: float
 
     Example: grnfactory show data/p4 --scene scene_0 --split test --out scene.png
     """
-    from grnfactory.dataset.scenes_io import find_scene
+    from grnfactory.dataset.reader import Dataset
     from grnfactory.generate.render import render_scene
 
-    scene = find_scene(root, scene_id, split)
+    scene = Dataset(root).find_scene(scene_id, split)
     render_scene(scene, out, view=(elev, azim))
     click.echo(f"wrote {out}")

@@ -1,7 +1,9 @@
 """Scene shards: the explicit Arrow schema of :class:`~grnfactory.scene.Scene` rows.
 
 Schema ``grnfactory.scenes`` version 1 (documented in ``schemas/scene.schema.json``): one row per
-scene, its objects as an ordered list of structs (base first, movable last).
+scene, its objects as an ordered list of structs (base first, movable last). Units, frames and the
+pose order are in each field's Arrow metadata (``unit``, ``frame``, ``order``). Reading a dataset's
+shards (manifest, checksums, ids) is :mod:`grnfactory.dataset.reader`'s job.
 """
 
 from __future__ import annotations
@@ -12,7 +14,6 @@ from typing import Any
 
 import pyarrow as pa
 
-from grnfactory.dataset import layout
 from grnfactory.dataset.shards import read_shard, with_version, write_shard
 from grnfactory.errors import DatasetError, SceneError
 from grnfactory.scene import Scene
@@ -20,13 +21,33 @@ from grnfactory.scene import Scene
 SCENES_SCHEMA_NAME = "grnfactory.scenes"
 SCENES_SCHEMA_VERSION = 1
 
+_POSE_ORDER = "x, y, z, yaw (box centre; rotation about +z)"
 _OBJECT = pa.struct(
     [
         pa.field("id", pa.string(), nullable=False),
         pa.field("kind", pa.string(), nullable=False),
-        pa.field("dimensions", pa.list_(pa.float64(), 3), nullable=False),
-        pa.field("pose", pa.list_(pa.float64(), 4), nullable=False),
-        pa.field("abs_pose", pa.list_(pa.float64(), 4), nullable=False),
+        pa.field(
+            "dimensions",
+            pa.list_(pa.float64(), 3),
+            nullable=False,
+            metadata={b"unit": b"m", b"order": b"full extents l, w, h along the local x, y, z axes"},
+        ),
+        pa.field(
+            "pose",
+            pa.list_(pa.float64(), 4),
+            nullable=False,
+            metadata={b"unit": b"m, m, m, rad", b"order": _POSE_ORDER.encode(), b"frame": b"frame_id's object"},
+        ),
+        pa.field(
+            "abs_pose",
+            pa.list_(pa.float64(), 4),
+            nullable=False,
+            metadata={
+                b"unit": b"m, m, m, rad",
+                b"order": _POSE_ORDER.encode(),
+                b"frame": b"robot base frame (+x forward, +z up, z = 0 on the base top)",
+            },
+        ),
         pa.field("frame_id", pa.string(), nullable=False),
         pa.field("fixed", pa.bool_(), nullable=False),
         pa.field("support", pa.bool_(), nullable=False),
@@ -75,31 +96,24 @@ def read_scene_shard(path: Path) -> list[Scene]:
     return table_to_scenes(read_shard(path, SCENES_SCHEMA_NAME, SCENES_SCHEMA_VERSION), source=str(path))
 
 
+# --- dataset-level conveniences: all go through the checked reader -------------------------------
 def scene_shard_paths(root: Path, split: str | None = None) -> list[Path]:
-    """Finished scene shards of ``split`` (or all splits), in split then shard order."""
-    splits = layout.SPLITS if split is None else (split,)
-    paths: list[Path] = []
-    for s in splits:
-        d = layout.scenes_dir(root, s)
-        if d.is_dir():
-            paths += sorted(d.glob(f"scenes-{s}-*.parquet"))
-    return paths
+    """The scene shards the scene manifest lists (of ``split``, or all), in split then shard order."""
+    from grnfactory.dataset.reader import Dataset
+
+    ds = Dataset(root)
+    return [ds.root / e.file for e in ds.scene_entries(split)]
 
 
 def iter_scenes(root: Path, split: str | None = None) -> Iterator[Scene]:
-    """Every scene of a dataset directory (one shard in memory at a time)."""
-    paths = scene_shard_paths(Path(root), split)
-    if not paths:
-        raise DatasetError(f"{root}: no scene shards{'' if split is None else f' for split {split!r}'}")
-    for p in paths:
-        yield from read_scene_shard(p)
+    """Every scene of a dataset directory, checked (one shard in memory at a time)."""
+    from grnfactory.dataset.reader import Dataset
+
+    return Dataset(root).iter_scenes(split)
 
 
 def find_scene(root: Path, scene_id: str, split: str | None = None) -> Scene:
     """The scene ``scene_id`` (of ``split``, or of the first split that has it); DatasetError if absent."""
-    for s in layout.SPLITS if split is None else (split,):
-        for p in scene_shard_paths(Path(root), s):
-            for scene in read_scene_shard(p):
-                if scene.scene_id == scene_id:
-                    return scene
-    raise DatasetError(f"{root}: no scene {scene_id!r}{'' if split is None else f' in split {split!r}'}")
+    from grnfactory.dataset.reader import Dataset
+
+    return Dataset(root).find_scene(scene_id, split)

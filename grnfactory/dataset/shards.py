@@ -1,6 +1,6 @@
 """Parquet shards: atomic writes, checksums, and reads that name the broken file.
 
-A shard is written to ``<name>.tmp-<pid>`` and renamed into place only when complete, so a reader
+A shard is written to ``.<name>.tmp-<pid>`` (hidden: dataset discovery skips it) and renamed into place only when complete, so a reader
 never sees a half-written shard and an interrupted run leaves nothing that looks finished. Every
 table carries ``grnfactory.schema`` (name) and ``grnfactory.schema_version`` in its Arrow metadata.
 """
@@ -38,10 +38,15 @@ def sha256_of(path: Path, chunk: int = 1 << 20) -> str:
     return h.hexdigest()
 
 
+def temporary_path(path: Path) -> Path:
+    """Where ``path`` is written before its atomic rename: hidden, so no reader ever lists it."""
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+
+
 def write_atomic_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` via a temporary file + fsync + rename."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
+    tmp = temporary_path(path)
     with open(tmp, "wb") as f:
         f.write(data)
         f.flush()
@@ -50,13 +55,14 @@ def write_atomic_bytes(path: Path, data: bytes) -> None:
 
 
 def write_atomic_json(path: Path, obj: Any) -> None:
-    write_atomic_bytes(path, (json.dumps(obj, indent=2, sort_keys=False) + "\n").encode())
+    """Atomic JSON write; NaN/inf are refused (ValueError) rather than written as invalid JSON."""
+    write_atomic_bytes(path, (json.dumps(obj, indent=2, sort_keys=False, allow_nan=False) + "\n").encode())
 
 
 def write_shard(path: Path, table: pa.Table) -> dict[str, Any]:
     """Write ``table`` atomically to ``path``; return ``{"file", "rows", "sha256", "bytes"}``."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
+    tmp = temporary_path(path)
     pq.write_table(table, tmp, compression="zstd")
     with open(tmp, "rb") as f:
         os.fsync(f.fileno())
@@ -64,10 +70,12 @@ def write_shard(path: Path, table: pa.Table) -> dict[str, Any]:
     return {"file": path.name, "rows": table.num_rows, "sha256": sha256_of(path), "bytes": path.stat().st_size}
 
 
-def read_shard(path: Path, schema_name: str, max_version: int) -> pa.Table:
+def read_shard(path: Path, schema_name: str, max_version: int, outdated: str = "") -> pa.Table:
     """Read a shard, checking it is a grnfactory table of ``schema_name`` we know how to read.
 
     Raises DatasetError naming the file when it is missing, truncated, corrupt or of another schema.
+    ``outdated`` (what to do about it) is appended when the shard's version is older than ``max_version``
+    and the reader reads no other (label shards: only the current version).
     """
     try:
         table = pq.read_table(path)
@@ -83,6 +91,10 @@ def read_shard(path: Path, schema_name: str, max_version: int) -> pa.Table:
         version = int(meta.get(SCHEMA_VERSION_KEY, b"0"))
     except ValueError:
         raise DatasetError(f"{path}: unreadable schema version") from None
+    if outdated and 1 <= version < max_version:
+        raise DatasetError(
+            f"{path} was written with {schema_name} schema v{version}; this grnfactory reads v{max_version}: {outdated}"
+        )
     if not 1 <= version <= max_version:
         raise DatasetError(
             f"{path}: schema version {version} is not supported (this grnfactory reads <= {max_version})"

@@ -2,7 +2,7 @@
 
 Layout: :mod:`grnfactory.dataset.layout`. The run's specification (recipe, seed, split sizes, shard
 size, grnfactory version, and hashes of the recipe and of the generation code) is written first to
-``DIR/generate.json``; a rerun with another specification is refused, so data is never overwritten and
+``DIR/_generate.json``; a rerun with another specification is refused, so data is never overwritten and
 shards made by different code are never mixed. A rerun with the same one resumes: stale temporaries are removed, every
 finished shard is read back and checked (ids and recipe) and kept, the rest are generated. Workers
 (spawn/forkserver) generate whole shards as Arrow tables; the parent alone writes them, atomically.
@@ -13,30 +13,34 @@ from __future__ import annotations
 import hashlib
 import json
 import multiprocessing
-import platform
 import sys
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 from grnfactory.dataset import layout
-from grnfactory.dataset.scenes_io import (
-    SCENES_SCHEMA_NAME,
-    SCENES_SCHEMA_VERSION,
-    read_scene_shard,
-    scenes_to_table,
+from grnfactory.dataset.manifest import (
+    MANIFEST_SCHEMA_NAME,
+    MANIFEST_SCHEMA_VERSION,
+    SceneManifest,
+    SceneShardEntry,
+    SplitInfo,
+    outdated_scenes_message,
+    package_versions,
+    read_json_object,
 )
+from grnfactory.dataset.scenes_io import read_scene_shard, scenes_to_table
 from grnfactory.dataset.shards import remove_stale_temporaries, sha256_of, write_atomic_json, write_shard
 from grnfactory.errors import DatasetError, GrnFactoryError
 from grnfactory.generate.sampler import generate_scene, scene_seed
 from grnfactory.parallel import single_threaded_children
 from grnfactory.recipes import Recipe
 
-MANIFEST_SCHEMA_NAME = "grnfactory.manifest"
-MANIFEST_SCHEMA_VERSION = 1
-SPEC_FILE = "generate.json"
+SPEC_FILE = layout.SPEC_FILE
+#: the typed scene manifest generate returns (the one class of :mod:`grnfactory.dataset.manifest`)
+Manifest = SceneManifest
+__all__ = ["MANIFEST_SCHEMA_NAME", "MANIFEST_SCHEMA_VERSION", "Manifest", "generate_dataset", "read_manifest"]
 
 
 @dataclass(frozen=True)
@@ -50,57 +54,9 @@ class ShardTask:
     seed: int | None
 
 
-@dataclass(frozen=True)
-class Manifest:
-    """The typed view of ``manifest.json`` (``data`` is the JSON object itself)."""
-
-    data: dict[str, Any]
-
-    @property
-    def recipe(self) -> Recipe:
-        return Recipe.from_dict(self.data["recipe"], source="manifest.json:recipe")
-
-    @property
-    def splits(self) -> dict[str, dict[str, Any]]:
-        return self.data["splits"]
-
-    def shard_entries(self, split: str) -> list[dict[str, Any]]:
-        return list(self.data["splits"][split]["shards"])
-
-    @property
-    def n_scenes(self) -> int:
-        return int(self.data["counts"]["scenes"])
-
-
-def read_manifest(root: Path) -> Manifest:
-    """Read ``DIR/manifest.json``; DatasetError if missing or not JSON (the schema is checked by validate)."""
-    path = layout.manifest_path(Path(root))
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: no manifest (generation unfinished, or not a grnfactory dataset)") from None
-    except json.JSONDecodeError as exc:
-        raise DatasetError(f"{path}: not valid JSON ({exc})") from None
-    except UnicodeDecodeError as exc:
-        raise DatasetError(f"{path}: not valid JSON (not UTF-8 text at byte {exc.start})") from None
-    except OSError as exc:
-        raise DatasetError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    if not isinstance(data, dict) or data.get("schema") != MANIFEST_SCHEMA_NAME:
-        raise DatasetError(f"{path}: not a {MANIFEST_SCHEMA_NAME!r} file")
-    return Manifest(data)
-
-
-def package_versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for dist in ("grnfactory", "numpy", "pyarrow", "python-fcl", "click"):
-        try:
-            out[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            if dist == "grnfactory":
-                from grnfactory import __version__
-
-                out[dist] = __version__
-    return out
+def read_manifest(root: Path) -> SceneManifest:
+    """The checked scene manifest ``DIR/_manifest.json`` (DatasetError if missing or invalid)."""
+    return SceneManifest.read(Path(root))
 
 
 # --- workers (module level: picklable under spawn/forkserver) -------------------------------------
@@ -180,18 +136,9 @@ def _check_spec(root: Path, spec: dict[str, Any]) -> None:
     path = root / SPEC_FILE
     if path.exists():
         try:
-            old = json.loads(path.read_text(encoding="utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            raise DatasetError(
-                f"{path}: corrupt run specification (not valid JSON); refusing to resume: use another --out directory"
-            ) from None
-        except OSError as exc:
-            raise DatasetError(f"{path}: cannot read ({exc.strerror or exc})") from None
-        if not isinstance(old, dict):
-            raise DatasetError(
-                f"{path}: corrupt run specification (not a JSON object); refusing to resume: "
-                "use another --out directory"
-            )
+            old = read_json_object(path, "run specification")
+        except DatasetError as exc:
+            raise DatasetError(f"{exc}; refusing to resume: use another --out directory") from None
         if old != spec:
             diff = [k for k in _SPEC_KEYS if old.get(k) != spec.get(k)]
             what = ", ".join(diff) or "specification"
@@ -204,6 +151,8 @@ def _check_spec(root: Path, spec: dict[str, Any]) -> None:
         return
     if root.exists() and not root.is_dir():
         raise DatasetError(f"{root}: exists and is not a directory")
+    if root.exists() and (root / layout.LEGACY_MANIFEST).is_file():
+        raise DatasetError(outdated_scenes_message(str(root), 1))
     if root.exists() and any(p.name != SPEC_FILE for p in root.iterdir()):
         raise DatasetError(f"{root}: directory is not empty and holds no {SPEC_FILE}; refusing to write into it")
     write_atomic_json(path, spec)
@@ -214,13 +163,13 @@ def _remove_own_temporaries(root: Path) -> list[Path]:
     writes at the top (never ``labels/`` or anything else another command owns)."""
     removed = remove_stale_temporaries(root / layout.SCENES_DIR)
     for name in (SPEC_FILE, layout.MANIFEST):
-        for p in root.glob(f"{name}.tmp-*"):
+        for p in root.glob(f".{name}.tmp-*"):
             p.unlink(missing_ok=True)
             removed.append(p)
     return removed
 
 
-def _finished_entry(path: Path, recipe: Recipe, task: ShardTask) -> dict[str, Any] | None:
+def _finished_entry(path: Path, recipe: Recipe, task: ShardTask) -> SceneShardEntry | None:
     """The manifest row of an existing shard if it is complete and is exactly ``task``, else None."""
     try:
         scenes = read_scene_shard(path)
@@ -234,16 +183,16 @@ def _finished_entry(path: Path, recipe: Recipe, task: ShardTask) -> dict[str, An
     return _entry(path, task, len(scenes), sum(len(s.movable) for s in scenes))
 
 
-def _entry(path: Path, task: ShardTask, rows: int, movable: int) -> dict[str, Any]:
-    return {
-        "file": f"{layout.SCENES_DIR}/{task.split}/{path.name}",
-        "rows": rows,
-        "first_index": task.start,
-        "last_index": task.stop - 1,
-        "movable_objects": movable,
-        "sha256": sha256_of(path),
-        "bytes": path.stat().st_size,
-    }
+def _entry(path: Path, task: ShardTask, rows: int, movable: int) -> SceneShardEntry:
+    return SceneShardEntry(
+        file=layout.scene_shard_relpath(task.split, task.shard),
+        rows=rows,
+        first_index=task.start,
+        last_index=task.stop - 1,
+        movable_objects=movable,
+        sha256=sha256_of(path),
+        bytes=path.stat().st_size,
+    )
 
 
 def generate_dataset(
@@ -279,7 +228,7 @@ def generate_dataset(
         if log:
             log(f"removed stale temporary {p}")
 
-    entries: dict[tuple[str, int], dict[str, Any]] = {}
+    entries: dict[tuple[str, int], SceneShardEntry] = {}
     todo: list[ShardTask] = []
     for s in splits:
         n = spec["splits"][s]["scenes"]
@@ -294,7 +243,7 @@ def generate_dataset(
                     log(f"regenerating incomplete shard {path}")
                 todo.append(task)
 
-    done = sum(e["rows"] for e in entries.values())
+    done = sum(e.rows for e in entries.values())
     total = sum(spec["splits"][s]["scenes"] for s in splits)
     bar = tqdm(
         total=total, initial=done, unit="scene", desc=f"generate {recipe.name}", disable=not progress, file=sys.stderr
@@ -330,35 +279,25 @@ def generate_dataset(
     finally:
         bar.close()
 
-    manifest = {
-        "schema": MANIFEST_SCHEMA_NAME,
-        "schema_version": MANIFEST_SCHEMA_VERSION,
-        "kind": "scenes",
-        "scene_schema": {"name": SCENES_SCHEMA_NAME, "version": SCENES_SCHEMA_VERSION},
-        "recipe_name": recipe.name,
-        "robot": recipe.robot,
-        "recipe": recipe.to_dict(),
-        "seed": seed,
-        "shard_size": k,
-        "counts": {
-            "scenes": total,
-            "movable_objects": sum(e["movable_objects"] for e in entries.values()),
-            "shards": len(entries),
-            "per_split": {s: spec["splits"][s]["scenes"] for s in splits},
-        },
-        "package_versions": package_versions(),
-        "splits": {
-            s: {
-                "scenes": spec["splits"][s]["scenes"],
-                "seed": spec["splits"][s]["seed"],
-                "first_scene_seed": scene_seed(recipe, s, 0, seed),
-                "shards": [entries[key] for key in sorted(entries) if key[0] == s],
-            }
+    manifest = SceneManifest(
+        recipe_name=recipe.name,
+        robot=recipe.robot,
+        recipe=recipe.to_dict(),
+        seed=seed,
+        shard_size=k,
+        splits={
+            s: SplitInfo(
+                spec["splits"][s]["scenes"],
+                spec["splits"][s]["seed"],
+                scene_seed(recipe, s, 0, seed),
+                tuple(entries[key] for key in sorted(entries) if key[0] == s),
+            )
             for s in splits
         },
-    }
+        package_versions=package_versions(),
+    )
     try:
-        write_atomic_json(layout.manifest_path(root), manifest)
+        manifest.write(root)
     except OSError as exc:
         raise DatasetError(f"{layout.manifest_path(root)}: cannot write ({exc.strerror or exc})") from None
-    return Manifest(manifest)
+    return manifest

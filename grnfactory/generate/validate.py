@@ -16,19 +16,17 @@ obstacles only.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
 from grnfactory.dataset import layout
-from grnfactory.dataset.scenes_io import read_scene_shard
-from grnfactory.dataset.shards import sha256_of
+from grnfactory.dataset.manifest import schema_problems, schema_validator  # noqa: F401 - re-exported
+from grnfactory.dataset.reader import Dataset
 from grnfactory.errors import DatasetError, GrnFactoryError, SceneError
 from grnfactory.generate.boxes import CONTACT_EPS, footprint_corners, inside_rect, interpenetrating_pairs
 from grnfactory.recipes import Recipe
-from grnfactory.resources import schemas_dir
 from grnfactory.scene import ObjectKind, Placement, Scene
 
 CONTACT_TOL = 1e-6  # m: a bottom face "on" a top face
@@ -97,29 +95,8 @@ def _is_covered(scene: Scene, o) -> bool:  # noqa: ANN001 - SceneObject
     return False
 
 
-def schema_validator(name: str):  # -> jsonschema.Draft202012Validator
-    """A validator for ``schemas/<name>.schema.json`` that resolves references to the sibling schemas."""
-    import jsonschema
-    from referencing import Registry, Resource
-
-    schemas = {}
-    for p in schemas_dir().glob("*.schema.json"):
-        try:
-            schemas[p.name] = json.loads(p.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise DatasetError(f"{p}: unreadable schema file ({exc}); reinstall grnfactory") from None
-    registry = Registry().with_resources((s["$id"], Resource.from_contents(s)) for s in schemas.values())
-    return jsonschema.Draft202012Validator(schemas[f"{name}.schema.json"], registry=registry)
-
-
-def schema_problems(name: str, data: object, where: str) -> list[str]:
-    """Violations of ``schemas/<name>.schema.json`` by ``data``, each prefixed with ``where``."""
-    v = schema_validator(name)
-    return [f"{where}: {'/'.join(map(str, e.absolute_path)) or '<top>'}: {e.message}" for e in v.iter_errors(data)]
-
-
 def manifest_schema_problems(data: dict) -> list[str]:
-    return schema_problems("manifest", data, "manifest.json")
+    return schema_problems("manifest", data, layout.MANIFEST)
 
 
 def validate_dataset(root: Path, check_scenes: bool = True, progress: bool = False) -> list[str]:
@@ -127,60 +104,38 @@ def validate_dataset(root: Path, check_scenes: bool = True, progress: bool = Fal
     readability by name), scene ids, and every scene's invariants. Empty list = valid."""
     from tqdm import tqdm
 
-    from grnfactory.generate.dataset import read_manifest
-
     root = Path(root)
     try:
-        m = read_manifest(root)
+        ds = Dataset(root, check_files=False)
     except DatasetError as exc:
         return [str(exc)]
-    problems = manifest_schema_problems(m.data)
-    if problems:
-        return problems
+    m = ds.manifest
     try:
-        recipe = m.recipe
+        recipe = m.recipe_object()
     except GrnFactoryError as exc:
-        return [f"manifest.json: recipe: {exc}"]
+        return [f"{layout.MANIFEST}: recipe: {exc}"]
+    problems: list[str] = []
     listed: set[Path] = set()
-    total = sum(len(v["shards"]) for v in m.splits.values())
-    bar = tqdm(total=total, unit="shard", desc="validate", disable=not progress)
+    bar = tqdm(total=len(m.shard_entries()), unit="shard", desc="validate", disable=not progress)
     for split, info in m.splits.items():
         expect = 0
-        for e in info["shards"]:
+        for e in info.shards:
             bar.update(1)
-            path = root / e["file"]
-            listed.add(path.resolve())
-            if not path.is_file():
-                problems.append(f"{e['file']}: listed in the manifest but missing")
-                continue
+            listed.add((root / e.file).resolve())
             try:
-                digest = sha256_of(path)
-            except OSError as exc:
-                problems.append(f"{e['file']}: cannot read ({exc.strerror or exc})")
-                expect += e["rows"]
-                continue
-            if digest != e["sha256"]:
-                problems.append(f"{e['file']}: checksum mismatch (corrupt or modified shard)")
-            try:
-                scenes = read_scene_shard(path)
+                scenes = ds.read_scene_entry(e)  # presence, checksum, schema, rows, ids, indices, numbers
             except DatasetError as exc:
-                problems.append(f"{e['file']}: {str(exc).split(': ', 1)[-1]}")
-                expect += e["rows"]  # reported once, by name; do not cascade into the count check
+                problems.append(f"{e.file}: {str(exc).split(': ', 1)[-1]}")
+                expect += e.rows  # reported once, by name; do not cascade into the count check
                 continue
-            if len(scenes) != e["rows"]:
-                problems.append(f"{e['file']}: {len(scenes)} rows, the manifest says {e['rows']}")
-            for s in scenes:
-                if s.scene_id != f"scene_{expect}" or s.index != expect or s.split != split:
-                    problems.append(f"{e['file']}: found {s.split}/{s.scene_id}, expected {split}/scene_{expect}")
-                expect += 1
-                if s.recipe != recipe.name or s.robot != recipe.robot:
-                    problems.append(f"{e['file']}: {s.scene_id} comes from recipe {s.recipe!r}/{s.robot!r}")
-                if check_scenes:
+            expect += len(scenes)
+            if check_scenes:
+                for s in scenes:
                     problems += scene_problems(s, recipe)
-        if expect != info["scenes"]:
-            problems.append(f"split {split}: {expect} scenes in shards, the manifest says {info['scenes']}")
+        if expect != info.scenes:
+            problems.append(f"split {split}: {expect} scenes in shards, the manifest says {info.scenes}")
     bar.close()
     for p in sorted((root / layout.SCENES_DIR).rglob("*")) if (root / layout.SCENES_DIR).is_dir() else []:
         if p.is_file() and p.resolve() not in listed:
-            problems.append(f"{p.relative_to(root)}: not listed in the manifest (stray or temporary file)")
+            problems.append(f"{p.relative_to(root)}: not listed in {layout.MANIFEST} (stray or temporary file)")
     return problems

@@ -205,15 +205,13 @@ def load_store(root: Path, robot: str, split: str, progress: bool = True, limit:
     differs from the scene frame (PR2 arms) the poses are re-expressed in it (graph.planning_frame).
     Raises DatasetError for a label row of another robot, or of an object or scene the split lacks.
     """
-    from grnfactory.dataset.labels_io import iter_annotations
-    from grnfactory.dataset.scenes_io import iter_scenes
+    from grnfactory.dataset.reader import Dataset
 
     root = Path(root)
-    if not root.is_dir():
-        raise DatasetError(f"{root}: not a dataset directory")
+    ds = Dataset(root)  # checked reads: listed shards, checksums, stale labels, ids, numbers
     by_scene: dict[str, dict[str, ObjectAnnotation]] = defaultdict(dict)
     n_rows = n_error = 0
-    for a in iter_annotations(root, robot, split):
+    for a in ds.iter_annotations(robot, split):
         if a.robot != robot:
             raise DatasetError(f"{root}: label row {a.scene_id}/{a.object_id} is for robot {a.robot!r}, not {robot!r}")
         by_scene[a.scene_id][a.object_id] = a
@@ -223,9 +221,7 @@ def load_store(root: Path, robot: str, split: str, progress: bool = True, limit:
     graphs: list[SceneGraph] = []
     seen: set[str] = set()
     unlabelled = 0
-    for scene in tqdm(
-        iter_scenes(root, split), desc=f"graphs {split}", unit="scene", disable=not progress, leave=False
-    ):
+    for scene in tqdm(ds.iter_scenes(split), desc=f"graphs {split}", unit="scene", disable=not progress, leave=False):
         seen.add(scene.scene_id)
         labels = by_scene.get(scene.scene_id)
         if not labels:

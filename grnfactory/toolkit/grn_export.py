@@ -31,13 +31,13 @@ from typing import Any
 import numpy as np
 
 from grnfactory.dataset import layout
-from grnfactory.dataset.scenes_io import scene_shard_paths
+from grnfactory.dataset.reader import Dataset
 from grnfactory.errors import DatasetError
 from grnfactory.labels import ObjectAnnotation
 from grnfactory.scene import Pose, Scene, SceneObject
 from grnfactory.toolkit.grn_format import GRN_COLUMNS, annotation_row
-from grnfactory.toolkit.io import iter_label_shards, iter_scene_shards, resolve_robot, staged_output
 from grnfactory.toolkit.io import progress as progress_bar
+from grnfactory.toolkit.io import resolve_robot, staged_output
 
 UNDECIDED_POLICIES = ("drop", "infeasible")
 
@@ -156,25 +156,26 @@ def export_grn(
 
 def _export_into(root: Path, out: Path, robot: str, undecided: str, T: np.ndarray, show_progress: bool) -> ExportReport:
     report = ExportReport(robot)
+    ds = Dataset(root)
     for split in layout.SPLITS:
-        if not any(layout.scenes_dir(root, split).glob("scenes-*.parquet")):
+        if not ds.scene_entries(split):
             continue
         # labels of one split in memory, without trajectories (the export never needs them)
         labels: dict[tuple[str, str], ObjectAnnotation] = {}
-        for _, anns in iter_label_shards(root, robot, split):
+        for _, anns in ds.iter_label_shards(robot, split):
             for a in anns:
                 labels[(a.scene_id, a.object_id)] = replace(a, trajectory=None)
         counts = {"scenes": 0, "rows": 0, "dropped_error": 0, "dropped_undecided": 0, "dropped_unlabelled": 0}
         rows: list[dict[str, Any]] = []
-        sdir = set_dir(out, split) / "scenes"
+        sdir = layout.inside(out, f"{split}_set", "scenes")
         sdir.mkdir(parents=True, exist_ok=True)
         seen: set[str] = set()
         for _, scenes in progress_bar(
-            iter_scene_shards(root, split),
+            ds.iter_scene_shards(split),
             f"export {split}",
             "shard",
             show_progress,
-            total=len(scene_shard_paths(root, split)),
+            total=len(ds.scene_entries(split)),
         ):
             for scene in scenes:
                 if scene.scene_id in seen:
@@ -193,13 +194,16 @@ def _export_into(root: Path, out: Path, robot: str, undecided: str, T: np.ndarra
                     counts["dropped_undecided"] += 1
                     continue
                 ts = transform_scene(scene, T)
-                # plain writes: the whole output is staged and renamed into place when complete
-                (sdir / f"{scene.scene_id}.json").write_text(json.dumps(ts.to_grn_json(), separators=(",", ":")) + "\n")
+                # plain writes: the whole output is staged and renamed into place when complete; the
+                # reader proved scene_id a safe name, and inside() proves the file stays under --out
+                target = layout.inside(sdir, f"{layout.check_component(scene.scene_id, 'scene id')}.json")
+                target.write_text(json.dumps(ts.to_grn_json(), separators=(",", ":"), allow_nan=False) + "\n")
                 for o, a in zip(ts.movable, anns):
                     rows.append(annotation_row(a, o, o.abs_pose.as_tuple()))
                 counts["scenes"] += 1
-        (set_dir(out, split) / "data").mkdir(parents=True, exist_ok=True)
-        (set_dir(out, split) / "data" / "data_annotated.json").write_bytes(rows_to_column_json(rows))
+        data = layout.inside(out, f"{split}_set", "data")
+        data.mkdir(parents=True, exist_ok=True)
+        (data / "data_annotated.json").write_bytes(rows_to_column_json(rows))
         counts["rows"] = len(rows)
         report.splits[split] = counts
     if not report.splits:

@@ -29,6 +29,7 @@ import numpy as np
 
 from grnfactory.dataset import layout
 from grnfactory.dataset.labels_io import write_label_shard
+from grnfactory.dataset.reader import MAX_COORDINATE_M, MAX_TIME_S
 from grnfactory.dataset.scenes_io import write_scene_shard
 from grnfactory.errors import DatasetError, SceneError
 from grnfactory.labels import (
@@ -59,6 +60,13 @@ def _load_json(path: Path) -> Any:
         raise DatasetError(f"{path}: file is missing") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise DatasetError(f"{path}: not valid JSON ({exc})") from None
+
+
+#: bounds of plausible values (the dataset reader enforces the same on every shard)
+MAX_GRASPS = 1_000_000
+MIN_DIMENSION_M, MAX_DIMENSION_M = 1e-6, 1e3
+_BOUNDED_POSE = f"a list of 6 numbers in [-{MAX_COORDINATE_M:g}, {MAX_COORDINATE_M:g}]"
+_BOUNDED_DIMENSIONS = f"a list of 3 numbers of metres in [{MIN_DIMENSION_M:g}, {MAX_DIMENSION_M:g}]"
 
 
 def _is_num(v: Any) -> bool:
@@ -113,16 +121,18 @@ def _check_row(path: Path, key: str, r: dict[str, Any]) -> None:
             raise bad(c, "a string")
     if not SCENE_ID.match(r["scene_id"]):
         raise bad("scene_id", "of the form scene_<int>")
-    for c in ("abs_x", "abs_y", "abs_z", "abs_yaw", "planning_time"):
-        if not _is_num(r[c]):
-            raise bad(c, "a number")
+    for c in ("abs_x", "abs_y", "abs_z", "abs_yaw"):
+        if not _is_num(r[c]) or abs(r[c]) > MAX_COORDINATE_M:
+            raise bad(c, f"a number in [-{MAX_COORDINATE_M:g}, {MAX_COORDINATE_M:g}]")
+    if not _is_num(r["planning_time"]) or not 0 <= r["planning_time"] <= MAX_TIME_S:
+        raise bad("planning_time", f"a number of seconds in [0, {MAX_TIME_S:g}]")
     for c in ["feasibility"] + [f"{g}_F" for g in GRASP_TYPES]:
         if r[c] not in (0, 1):  # also accepts true/false
             raise bad(c, "0 or 1")
     for g in GRASP_TYPES:
         n = r[f"Nb_{g}_grasps"]
-        if not _is_int(n) or n < 1:
-            raise bad(f"Nb_{g}_grasps", "an integer > 0")
+        if not _is_int(n) or not 1 <= n <= MAX_GRASPS:
+            raise bad(f"Nb_{g}_grasps", f"an integer in [1, {MAX_GRASPS}]")
         ic = r[f"{g}_IC"]
         if not isinstance(ic, list) or not all(
             isinstance(p, list) and len(p) == 2 and isinstance(p[0], str) and _is_int(p[1]) and 0 < p[1] <= n
@@ -141,8 +151,8 @@ def _obj_field(path: Path, oid: str, o: dict[str, Any], key: str, check, what: s
     return v
 
 
-def _numlist(n: int):
-    return lambda v: isinstance(v, list) and len(v) == n and all(_is_num(x) for x in v)
+def _numlist(n: int, low: float = -MAX_COORDINATE_M, high: float = MAX_COORDINATE_M):
+    return lambda v: isinstance(v, list) and len(v) == n and all(_is_num(x) and low <= x <= high for x in v)
 
 
 def read_grn_scene(path: Path, split: str, recipe: str, robot: str, placements: dict[str, str]) -> Scene:
@@ -155,9 +165,11 @@ def read_grn_scene(path: Path, split: str, recipe: str, robot: str, placements: 
         if not isinstance(o, dict):
             raise DatasetError(f"{path}: object {oid!r} is not an object")
         frame = _obj_field(path, oid, o, "frame_id", lambda v: isinstance(v, str), "a string")
-        pose = _obj_field(path, oid, o, "pose", _numlist(6), "a list of 6 numbers")
-        abs_pose = _obj_field(path, oid, o, "abs_pose", _numlist(6), "a list of 6 numbers")
-        dims = _obj_field(path, oid, o, "dimensions", _numlist(3), "a list of 3 numbers")
+        pose = _obj_field(path, oid, o, "pose", _numlist(6), _BOUNDED_POSE)
+        abs_pose = _obj_field(path, oid, o, "abs_pose", _numlist(6), _BOUNDED_POSE)
+        dims = _obj_field(
+            path, oid, o, "dimensions", _numlist(3, MIN_DIMENSION_M, MAX_DIMENSION_M), _BOUNDED_DIMENSIONS
+        )
         fixed = _obj_field(path, oid, o, "fixed", lambda v: isinstance(v, bool), "true or false")
         support = _obj_field(path, oid, o, "support", lambda v: isinstance(v, bool), "true or false")
         structure = None

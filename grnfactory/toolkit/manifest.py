@@ -1,23 +1,22 @@
-"""Dataset signatures (what must agree to merge) and the manifests the toolkit writes.
+"""Dataset signatures (what must agree to merge) and the manifests the toolkit fills.
 
-The signature of a dataset is read from its shards (Arrow schema metadata, the ``recipe`` / ``robot``
-columns) and from its manifests when present:
+The signature of a dataset comes from its checked scene manifest and labels manifests
+(:mod:`grnfactory.dataset.manifest`, read through :class:`~grnfactory.dataset.reader.Dataset`):
 
 - scene schema name and version; the scene robot;
-- the recipe family: with a generate manifest, the recipe name together with the recipe's content
-  except its ``splits`` and ``shard_size`` (the same scene distribution, any split sizes or seeds);
-  without one (an imported set), the recipe name of the scenes;
-- the labelled robots, with their label schema version and, when a labels manifest records them,
-  the annotation parameters (labels made with another planner budget are another label set).
+- the recipe family: with a recipe, its name together with its content except ``splits`` and
+  ``shard_size`` (the same scene distribution, any split sizes or seeds); an imported set (no
+  recipe) by the recipe name of its scenes;
+- the labelled robots, with their label schema version and annotation parameters (labels made with
+  another planner budget are another label set).
 
-Manifests written by merge / split / import (all written last, atomically):
+Manifests written by merge / split / import (the whole output is staged, then renamed into place):
 
-- ``DIR/manifest.json`` in the generate schema (``schemas/manifest.schema.json``), so ``grnfactory
-  validate`` checks the result, when the inputs have one (an imported set has no recipe, so none);
-- ``labels/<robot>/manifest.json`` in the annotate layout (``shards`` keyed ``<split>-<NNNNN>``, one
-  entry per complete chunk of ``scenes_per_shard`` scenes, so ``annotate`` resumes on the result
-  and redoes only the chunks that are missing labels);
-- ``DIR/toolkit.json``: which command made the set from what (provenance).
+- ``DIR/_manifest.json`` (:class:`SceneManifest`): the recipe of the inputs (None for an imported set);
+- ``labels/<robot>/_manifest.json`` (:class:`LabelsManifest`) in annotate's layout (one entry per
+  complete chunk of ``scenes_per_shard`` scenes, with the scene shards it was made from), so
+  ``annotate`` resumes on the result and redoes only the chunks that are missing labels;
+- ``DIR/_toolkit.json``: which command made the set from what (provenance).
 """
 
 from __future__ import annotations
@@ -30,49 +29,32 @@ from typing import Any
 import pyarrow.parquet as pq
 
 from grnfactory.dataset import layout
-from grnfactory.dataset.labels_io import LABELS_SCHEMA_NAME, LABELS_SCHEMA_VERSION, label_shard_paths
-from grnfactory.dataset.scenes_io import SCENES_SCHEMA_NAME, scene_shard_paths
-from grnfactory.dataset.shards import SCHEMA_NAME_KEY, SCHEMA_VERSION_KEY, sha256_of, write_atomic_json
+from grnfactory.dataset.labels_io import LABELS_SCHEMA_NAME, LABELS_SCHEMA_VERSION
+from grnfactory.dataset.manifest import (
+    LabelShardEntry,
+    LabelsManifest,
+    SceneManifest,
+    SceneShardEntry,
+    SplitInfo,
+    package_versions,
+)
+from grnfactory.dataset.reader import Dataset
+from grnfactory.dataset.scenes_io import SCENES_SCHEMA_NAME
+from grnfactory.dataset.shards import sha256_of, write_atomic_json
 from grnfactory.errors import DatasetError
 
-TOOLKIT_FILE = "toolkit.json"
 DEFAULT_SCENES_PER_LABEL_SHARD = 32  # annotate's default chunk, used when an input records none
 _NOT_FAMILY = ("splits", "shard_size")
 
 
-def _read_json(path: Path) -> dict[str, Any] | None:
-    if not path.is_file():
-        return None
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise DatasetError(f"{path}: unreadable manifest ({exc})") from None
-    if not isinstance(data, dict):
-        raise DatasetError(f"{path}: manifest is not a JSON object")
-    return data
+def generate_manifest(root: Path) -> SceneManifest:
+    """The checked scene manifest ``DIR/_manifest.json``."""
+    return SceneManifest.read(Path(root))
 
 
-def generate_manifest(root: Path) -> dict[str, Any] | None:
-    """``DIR/manifest.json`` as written by generate (None if absent)."""
-    m = _read_json(layout.manifest_path(Path(root)))
-    if m is not None and m.get("schema") != "grnfactory.manifest":
-        raise DatasetError(f"{layout.manifest_path(Path(root))}: not a 'grnfactory.manifest' file")
-    return m
-
-
-def labels_manifest(root: Path, robot: str) -> dict[str, Any] | None:
-    return _read_json(layout.labels_manifest_path(Path(root), robot))
-
-
-def _schema_of(path: Path) -> tuple[str, int]:
-    try:
-        meta = pq.read_schema(path).metadata or {}
-    except Exception as exc:  # pyarrow raises several unrelated types for a broken footer
-        raise DatasetError(f"{path}: corrupt or truncated shard ({str(exc).splitlines()[0]})") from None
-    try:
-        return meta.get(SCHEMA_NAME_KEY, b"").decode(), int(meta.get(SCHEMA_VERSION_KEY, b"0"))
-    except ValueError:
-        raise DatasetError(f"{path}: unreadable schema version") from None
+def labels_manifest(root: Path, robot: str) -> LabelsManifest | None:
+    """The checked labels manifest of ``robot`` (None if ``labels/<robot>`` has none)."""
+    return LabelsManifest.read(Path(root), robot)
 
 
 @dataclass(frozen=True)
@@ -94,47 +76,27 @@ class Signature:
 
 def signature(root: Path) -> Signature:
     """Read the signature of a dataset directory (DatasetError if it is itself inconsistent)."""
-    root = Path(root)
-    paths = scene_shard_paths(root)
-    if not paths:
+    ds = Dataset(Path(root))
+    m = ds.manifest
+    if not m.shard_entries():
         raise DatasetError(f"{root}: no scene shards")
-    schemas = {_schema_of(p) for p in paths}
-    if len(schemas) != 1 or next(iter(schemas))[0] != SCENES_SCHEMA_NAME:
-        raise DatasetError(f"{root}: scene shards of mixed or unknown schemas {sorted(schemas)}")
-    recipes: set[str] = set()
-    robots: set[str] = set()
-    for p in paths:
-        try:
-            t = pq.read_table(p, columns=["recipe", "robot"])
-        except Exception as exc:
-            raise DatasetError(f"{p}: cannot read columns recipe/robot ({str(exc).splitlines()[0]})") from None
-        recipes.update(t.column("recipe").to_pylist())
-        robots.update(t.column("robot").to_pylist())
-    if len(recipes) != 1:
-        raise DatasetError(f"{root}: scenes of several recipes {sorted(recipes)}")
-    if len(robots) != 1:
-        raise DatasetError(f"{root}: scenes for several robots {sorted(robots)}")
-    gm = generate_manifest(root)
     content = None
-    if gm is not None and isinstance(gm.get("recipe"), dict):
-        content = json.dumps({k: v for k, v in gm["recipe"].items() if k not in _NOT_FAMILY}, sort_keys=True)
+    if m.recipe is not None:
+        content = json.dumps({k: v for k, v in m.recipe.items() if k not in _NOT_FAMILY}, sort_keys=True)
     labels: list[tuple[str, str, int]] = []
     params: list[tuple[str, str | None]] = []
-    ldir = root / layout.LABELS_DIR
-    if ldir.is_dir():
-        for rd in sorted(p for p in ldir.iterdir() if p.is_dir()):
-            lpaths = label_shard_paths(root, rd.name)
-            if not lpaths:
-                continue
-            ls = {_schema_of(p) for p in lpaths}
-            if len(ls) != 1 or next(iter(ls))[0] != LABELS_SCHEMA_NAME:
-                raise DatasetError(f"{rd}: label shards of mixed or unknown schemas {sorted(ls)}")
-            name, version = next(iter(ls))
-            labels.append((rd.name, name, version))
-            lm = labels_manifest(root, rd.name) or {}
-            params.append((rd.name, json.dumps(lm["params"], sort_keys=True) if "params" in lm else None))
+    for robot in ds.label_robots():
+        lm = ds.labels_manifest(robot)
+        labels.append((robot, LABELS_SCHEMA_NAME, LABELS_SCHEMA_VERSION))
+        params.append((robot, json.dumps(lm.params, sort_keys=True)))
     return Signature(
-        str(root), next(iter(schemas)), next(iter(recipes)), content, next(iter(robots)), tuple(labels), tuple(params)
+        str(root),
+        (SCENES_SCHEMA_NAME, m.scene_schema_version),
+        m.recipe_name,
+        content,
+        m.robot,
+        tuple(labels),
+        tuple(params),
     )
 
 
@@ -171,156 +133,176 @@ def incompatibility(a: Signature, b: Signature) -> str | None:
 
 
 # --- writing -----------------------------------------------------------------------------------
-def _scene_entry(root: Path, p: Path) -> dict[str, Any]:
+def _listed_scene_shards(root: Path, split: str) -> list[Path]:
+    """The scene shards this toolkit command wrote into ``root`` for ``split``, in shard order."""
+    d = layout.scenes_dir(root, split)
+    found = [(layout.parse_scene_shard_name(p.name), p) for p in d.iterdir()] if d.is_dir() else []
+    return [p for parsed, p in sorted((k, p) for k, p in found if k is not None and k[0] == split)]
+
+
+def _scene_entry(root: Path, p: Path) -> SceneShardEntry:
     t = pq.read_table(p, columns=["index", "objects"])
     idx = t.column("index").to_pylist()
     movable = sum(sum(1 for o in objs if not o["fixed"]) for objs in t.column("objects").to_pylist())
-    return {
-        "file": str(p.relative_to(root)),
-        "rows": t.num_rows,
-        "first_index": idx[0] if idx else 0,
-        "last_index": idx[-1] if idx else -1,
-        "movable_objects": movable,
-        "sha256": sha256_of(p),
-        "bytes": p.stat().st_size,
-    }
+    return SceneShardEntry(
+        file=p.relative_to(root).as_posix(),
+        rows=t.num_rows,
+        first_index=idx[0] if idx else 0,
+        last_index=idx[-1] if idx else -1,
+        movable_objects=movable,
+        sha256=sha256_of(p),
+        bytes=p.stat().st_size,
+    )
 
 
-def write_generate_manifest(root: Path, template: dict[str, Any]) -> None:
-    """``DIR/manifest.json`` in the generate schema for the shards now in ``root``.
+def write_generate_manifest(root: Path, template: SceneManifest | None, shard_size: int | None = None) -> SceneManifest:
+    """``DIR/_manifest.json`` for the scene shards now in ``root``.
 
-    ``template`` is the first input's generate manifest: recipe, robot and versions come from it;
-    counts, shards and each split's ``first_scene_seed`` (the seed of its ``scene_0``) from the
-    shards; a split's ``seed`` is the recipe's seed for that split name (nominal after a merge or a
-    re-split, whose scenes keep their own seeds; ``toolkit.json`` says where they came from).
+    ``template`` is the first input's manifest: recipe, robot and seed come from it (None: an
+    imported set, recipe None, name and robot from the scenes); counts, shards and each split's
+    ``first_scene_seed`` (the seed of its ``scene_0``) from the shards; a split's ``seed`` is the
+    recipe's seed for that split name (nominal after a merge or a re-split, whose scenes keep their
+    own seeds; ``_toolkit.json`` says where they came from).
     """
-    from grnfactory.generate.dataset import package_versions
-
     root = Path(root)
-    recipe = template["recipe"]
-    splits: dict[str, Any] = {}
-    total = movable = shards = 0
+    recipe = template.recipe if template is not None else None
+    splits: dict[str, SplitInfo] = {}
+    names: set[tuple[str, str]] = set()
     for s in layout.SPLITS:
-        paths = scene_shard_paths(root, s)
+        paths = _listed_scene_shards(root, s)
         if not paths:
             continue
-        entries = [_scene_entry(root, p) for p in paths]
-        first_seed = pq.read_table(paths[0], columns=["seed"]).column("seed")[0].as_py()
-        split_seed = (recipe.get("splits", {}).get(s) or {}).get(
-            "seed", (template["splits"].get(s) or {}).get("seed", 0)
-        )
-        n = sum(e["rows"] for e in entries)
-        splits[s] = {"scenes": n, "seed": int(split_seed), "first_scene_seed": int(first_seed), "shards": entries}
-        total += n
-        movable += sum(e["movable_objects"] for e in entries)
-        shards += len(entries)
-    manifest = {
-        "schema": "grnfactory.manifest",
-        "schema_version": 1,
-        "kind": "scenes",
-        "scene_schema": template["scene_schema"],
-        "recipe_name": template["recipe_name"],
-        "robot": template["robot"],
-        "recipe": recipe,
-        "seed": template.get("seed"),
-        "shard_size": int(template["shard_size"]),
-        "counts": {
-            "scenes": total,
-            "movable_objects": movable,
-            "shards": shards,
-            "per_split": {s: v["scenes"] for s, v in splits.items()},
-        },
-        "package_versions": package_versions(),
-        "splits": splits,
-    }
-    write_atomic_json(layout.manifest_path(root), manifest)
+        entries = tuple(_scene_entry(root, p) for p in paths)
+        t = pq.read_table(paths[0], columns=["seed", "recipe", "robot"])
+        first_seed = t.column("seed")[0].as_py() if t.num_rows else 0
+        names.update(zip(t.column("recipe").to_pylist(), t.column("robot").to_pylist()))
+        split_seed = ((recipe or {}).get("splits", {}).get(s) or {}).get("seed")
+        if split_seed is None and template is not None and s in template.splits:
+            split_seed = template.splits[s].seed
+        splits[s] = SplitInfo(sum(e.rows for e in entries), int(split_seed or 0), max(0, int(first_seed)), entries)
+    if template is not None:
+        recipe_name, robot = template.recipe_name, template.robot
+        size = int(template.shard_size if shard_size is None else shard_size)
+    else:
+        if len(names) != 1:
+            raise DatasetError(f"{root}: scenes of several recipes or robots {sorted(names)}")
+        recipe_name, robot = next(iter(names))
+        size = int(shard_size or max((e.rows for v in splits.values() for e in v.shards), default=1) or 1)
+    m = SceneManifest(
+        recipe_name=recipe_name,
+        robot=robot,
+        recipe=recipe,
+        seed=template.seed if template is not None else None,
+        shard_size=size,
+        splits=splits,
+        package_versions=package_versions(),
+    )
+    m.write(root)
+    return m
 
 
-def write_labels_manifest(root: Path, robot: str, scenes_per_shard: int, template: dict[str, Any] | None) -> None:
-    """``labels/<robot>/manifest.json`` in annotate's layout for the label shards now in ``root``.
+def write_labels_manifest(
+    root: Path, robot: str, scenes_per_shard: int, template: LabelsManifest | dict[str, Any] | None
+) -> LabelsManifest:
+    """``labels/<robot>/_manifest.json`` in annotate's layout for the label shards now in ``root``.
 
-    Label shard k of a split must hold the scenes at positions [k*C, (k+1)*C) of that split (C =
-    ``scenes_per_shard``) with a row for every movable object; only such shards get an entry, and
-    ``complete`` is true only if every chunk of every split has one.
+    Needs the scene manifest (written first). Label shard k of a split must hold the scenes at
+    positions [k*C, (k+1)*C) of that split (C = ``scenes_per_shard``) with a row for every movable
+    object; only such shards get an entry, and ``complete`` is true only if every chunk of every
+    split has one. ``template`` (a manifest or a dict with ``params``, ``dense_resolution_rad``,
+    ``seeding``) gives the annotation parameters.
     """
     from grnfactory import __version__
 
     root = Path(root)
+    ds = Dataset(root)
+    if isinstance(template, LabelsManifest):
+        tmpl: dict[str, Any] = {
+            "params": template.params,
+            "dense_resolution_rad": template.dense_resolution_rad,
+            "seeding": template.seeding,
+        }
+    else:
+        tmpl = dict(template or {})
     # annotate's chunks are positional: chunk k = the scenes at positions [k*C, (k+1)*C) of a split
     order: dict[str, list[str]] = {}
     n_movable: dict[tuple[str, str], int] = {}
-    for s in layout.SPLITS:
-        for p in scene_shard_paths(root, s):
-            t = pq.read_table(p, columns=["scene_id", "objects"])
+    for s in ds.splits:
+        for e in ds.scene_entries(s):
+            t = pq.read_table(root / e.file, columns=["scene_id", "objects"])
             for sid, objs in zip(t.column("scene_id").to_pylist(), t.column("objects").to_pylist()):
                 order.setdefault(s, []).append(sid)
                 n_movable[(s, sid)] = sum(1 for o in objs if not o["fixed"])
-    n_scenes = {s: len(v) for s, v in order.items()}
-    shards: dict[str, Any] = {}
-    objects = errors = 0
-    for p in label_shard_paths(root, robot):
-        split, k = p.stem.split("-")[1], int(p.stem.split("-")[2])
+    shards: dict[str, LabelShardEntry] = {}
+    d = layout.labels_dir(root, robot)
+    for p in sorted(d.iterdir()) if d.is_dir() else []:
+        parsed = layout.parse_label_shard_name(p.name)
+        if parsed is None:
+            continue
+        split, k = parsed
         t = pq.read_table(p, columns=["scene_id", "status"])
         ids = t.column("scene_id").to_pylist()
-        n_err = sum(v == "error" for v in t.column("status").to_pylist())
-        objects += t.num_rows
-        errors += n_err
         expect_ids = order.get(split, [])[k * scenes_per_shard : (k + 1) * scenes_per_shard]
         seen = list(dict.fromkeys(ids))
-        if not expect_ids or seen != expect_ids or t.num_rows != sum(n_movable[(split, i)] for i in expect_ids):
-            continue  # not a complete chunk: annotate will redo it
-        shards[f"{split}-{k:05d}"] = {
-            "file": p.name,
-            "rows": t.num_rows,
-            "sha256": sha256_of(p),
-            "bytes": p.stat().st_size,
-            "split": split,
-            "shard": k,
-            "n_scenes": len(expect_ids),
-            "first_scene": expect_ids[0],
-            "last_scene": expect_ids[-1],
-            "errors": n_err,
-        }
-    chunks = sum(-(-n // scenes_per_shard) for n in n_scenes.values())
-    # a template's run statistics describe another run; its params, seeding etc. still hold
-    base = {k: v for k, v in (template or {}).items() if not k.startswith("last_run")}
-    base.update(
-        {
-            "schema": LABELS_SCHEMA_NAME,
-            "schema_version": LABELS_SCHEMA_VERSION,
-            "grnfactory_version": __version__,
-            "robot": robot,
-            "scenes_per_shard": scenes_per_shard,
-            "shards": dict(sorted(shards.items())),
-            "complete": len(shards) == chunks,
-            "objects": objects,
-            "errors": errors,
-        }
+        # a chunk's first scenes only (annotate --limit) is kept: annotate extends such a shard
+        if not seen or seen != expect_ids[: len(seen)] or t.num_rows != sum(n_movable[(split, i)] for i in seen):
+            p.unlink()  # not a chunk annotate could have written: it redoes it (an unlisted shard is never read)
+            continue
+        expect_ids = seen
+        start = k * scenes_per_shard
+        entry = LabelShardEntry(
+            file=p.name,
+            rows=t.num_rows,
+            sha256=sha256_of(p),
+            bytes=p.stat().st_size,
+            split=split,
+            shard=k,
+            n_scenes=len(expect_ids),
+            first_scene=expect_ids[0],
+            last_scene=expect_ids[-1],
+            errors=sum(v == "error" for v in t.column("status").to_pylist()),
+            scene_shards=ds.scene_sources(split, start, start + len(expect_ids)),
+        )
+        shards[entry.key] = entry
+    chunks = sum(-(-len(v) // scenes_per_shard) for v in order.values())
+    full = all(
+        e.n_scenes == min(scenes_per_shard, len(order[e.split]) - e.shard * scenes_per_shard) for e in shards.values()
     )
-    write_atomic_json(layout.labels_manifest_path(root, robot), base)
+    m = LabelsManifest(
+        robot=robot,
+        params=tmpl.get("params") or {},
+        scenes_per_shard=scenes_per_shard,
+        shards=dict(sorted(shards.items())),
+        complete=len(shards) == chunks and full,
+        grnfactory_version=__version__,
+        dense_resolution_rad=tmpl.get("dense_resolution_rad"),
+        seeding=tmpl.get("seeding"),
+    )
+    m.write(root)
+    return m
 
 
 def write_toolkit_record(root: Path, record: dict[str, Any]) -> None:
-    write_atomic_json(Path(root) / TOOLKIT_FILE, record)
+    write_atomic_json(layout.toolkit_path(Path(root)), record)
 
 
 def scenes_per_label_shard(root: Path, robot: str) -> int:
     """The chunk size C recorded by a dataset's labels manifest (annotate's default if none)."""
-    lm = labels_manifest(root, robot) or {}
-    c = lm.get("scenes_per_shard")
-    return int(c) if isinstance(c, int) and c > 0 else DEFAULT_SCENES_PER_LABEL_SHARD
+    lm = labels_manifest(root, robot)
+    return lm.scenes_per_shard if lm is not None else DEFAULT_SCENES_PER_LABEL_SHARD
 
 
 def write_dataset_manifests(
     root: Path,
     created_by: str,
-    generate_template: dict[str, Any] | None,
-    label_templates: dict[str, tuple[int, dict[str, Any] | None]],
+    generate_template: SceneManifest | None,
+    label_templates: dict[str, tuple[int, LabelsManifest | dict[str, Any] | None]],
     provenance: dict[str, Any],
+    shard_size: int | None = None,
 ) -> None:
-    """Every manifest of a dataset built by the toolkit (labels first, the generate manifest last)."""
+    """Every manifest of a dataset built by the toolkit: the scene manifest first (the labels
+    manifests record its checksums), then the labels manifests and the provenance record."""
+    write_generate_manifest(root, generate_template, shard_size)
     for robot, (c, tmpl) in label_templates.items():
         write_labels_manifest(root, robot, c, tmpl)
     write_toolkit_record(root, {"created_by": created_by, **provenance})
-    if generate_template is not None:
-        write_generate_manifest(root, generate_template)

@@ -23,15 +23,16 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 
 from grnfactory.dataset import layout
-from grnfactory.dataset.labels_io import label_shard_paths, write_label_shard
-from grnfactory.dataset.scenes_io import scene_shard_paths, write_scene_shard
+from grnfactory.dataset.labels_io import write_label_shard
+from grnfactory.dataset.manifest import LabelsManifest
+from grnfactory.dataset.reader import Dataset
+from grnfactory.dataset.scenes_io import write_scene_shard
 from grnfactory.errors import DatasetError
 from grnfactory.labels import ObjectAnnotation
 from grnfactory.scene import Scene
-from grnfactory.toolkit.io import progress, read_labels_checked, read_scenes_checked, staged_output
+from grnfactory.toolkit.io import progress, staged_output
 from grnfactory.toolkit.manifest import (
     generate_manifest,
     incompatibility,
@@ -61,7 +62,7 @@ def _write_label_chunks(out: Path, robot: str, split: str, chunks: dict[int, lis
         write_label_shard(layout.label_shard_path(out, robot, split, k), [a for _, _, a in items])
 
 
-def _templates(root: Path, robots: tuple[str, ...]) -> dict[str, tuple[int, dict | None]]:
+def _templates(root: Path, robots: tuple[str, ...]) -> dict[str, tuple[int, LabelsManifest | None]]:
     return {r: (scenes_per_label_shard(root, r), labels_manifest(root, r)) for r in robots}
 
 
@@ -102,9 +103,10 @@ def _merge_into(
         for j, d in enumerate(inputs):
             offsets[j][split] = n_out[split]
             rename: dict[str, int] = {}
-            for p in progress(scene_shard_paths(d, split), f"merge {d.name}/{split}", "shard", show_progress):
+            ds = Dataset(d)
+            for e in progress(ds.scene_entries(split), f"merge {d.name}/{split}", "shard", show_progress):
                 scenes = []
-                for sc in read_scenes_checked(p):
+                for sc in ds.read_scene_entry(e):
                     if sc.seed >= 0:
                         key = (sc.recipe, sc.seed)
                         if key in seen:
@@ -120,8 +122,8 @@ def _merge_into(
                 shard_out += 1
             for robot in label_robots:
                 order = sum(len(v) for v in labels[robot].values())
-                for p in label_shard_paths(d, robot, split):
-                    for a in read_labels_checked(p):
+                for p, anns in ds.iter_label_shards(robot, split):
+                    for a in anns:
                         if a.scene_id not in rename:
                             raise DatasetError(f"{p}: label row for {a.scene_id}/{a.object_id} has no scene in {d}")
                         ni = rename[a.scene_id]
@@ -172,15 +174,13 @@ def split_dataset(
     sig = signature(root)
     with staged_output(out) as tmp:
         counts = _split_into(root, tmp, fractions, seed, shard_size, sig.label_robots, show_progress)
-        gm = generate_manifest(root)
-        if gm is not None:
-            gm = {**gm, "shard_size": shard_size}
         write_dataset_manifests(
             tmp,
             "grnfactory split",
-            gm,
+            generate_manifest(root),
             _templates(root, sig.label_robots),
             {"source": str(root), "fractions": list(fractions), "seed": seed},
+            shard_size=shard_size,
         )
     return counts
 
@@ -194,16 +194,18 @@ def _split_into(
     label_robots: tuple[str, ...],
     show_progress: bool,
 ) -> dict[str, int]:
-    paths = scene_shard_paths(root)
-    n = sum(pq.read_metadata(p).num_rows for p in paths)
+    ds = Dataset(root)
+    entries = ds.scene_entries()
+    n = sum(e.rows for e in entries)
     assign = split_assignment(n, fractions, seed)
     mapping: dict[tuple[str, str], tuple[str, int]] = {}
     buf: dict[str, list[Scene]] = {s: [] for s in layout.SPLITS}
     count = {s: 0 for s in layout.SPLITS}
     shard = {s: 0 for s in layout.SPLITS}
     i = 0
-    for p in progress(paths, "split scenes", "shard", show_progress):
-        for sc in read_scenes_checked(p):
+    for e in progress(entries, "split scenes", "shard", show_progress):
+        p = root / e.file
+        for sc in ds.read_scene_entry(e):
             new_split = assign[i]
             i += 1
             if (sc.split, sc.scene_id) in mapping:
@@ -222,8 +224,8 @@ def _split_into(
         c = scenes_per_label_shard(root, robot)
         rows: dict[str, dict[int, list[_Row]]] = {s: {} for s in layout.SPLITS}
         order = 0
-        for p in progress(label_shard_paths(root, robot), f"split labels {robot}", "shard", show_progress):
-            for a in read_labels_checked(p):
+        for p, anns in progress(ds.iter_label_shards(robot), f"split labels {robot}", "shard", show_progress):
+            for a in anns:
                 key = (a.split, a.scene_id)
                 if key not in mapping:
                     raise DatasetError(f"{p}: label row for {a.split}/{a.scene_id}/{a.object_id} has no scene")

@@ -342,31 +342,30 @@ def stats_of(annotations: Iterable[ObjectAnnotation], infos: dict[tuple[str, str
     return st
 
 
-def _shard_infos(path: Path) -> dict[tuple[str, str, str], ObjectInfo]:
-    """Worker: the ObjectInfo index of one scene shard."""
-    from grnfactory.toolkit.io import read_scenes_checked
+def _shard_infos(task: tuple[Path, str]) -> dict[tuple[str, str, str], ObjectInfo]:
+    """Worker: the ObjectInfo index of one listed scene shard (checked read)."""
+    from grnfactory.dataset.reader import Dataset
 
-    return object_infos(read_scenes_checked(path))
-
-
-def _shard_stats(task: tuple[Path, dict[tuple[str, str, str], ObjectInfo]]) -> LabelStats:
-    """Worker: the accumulator of one label shard, given the infos of the objects it names."""
-    from grnfactory.toolkit.io import read_labels_checked
-
-    path, infos = task
-    return stats_of(read_labels_checked(path), infos)
+    root, file = task
+    ds = Dataset(root)
+    entry = next(e for e in ds.scene_entries() if e.file == file)
+    return object_infos(ds.read_scene_entry(entry))
 
 
-def _label_keys(path: Path) -> list[tuple[str, str, str]]:
-    import pyarrow.parquet as pq
+def _shard_stats(task: tuple[Path, str, str, dict[tuple[str, str, str], ObjectInfo]]) -> LabelStats:
+    """Worker: the accumulator of one listed label shard (checked read), given the infos of its objects."""
+    from grnfactory.dataset.reader import Dataset
 
-    from grnfactory.errors import DatasetError
+    root, robot, key, infos = task
+    ds = Dataset(root)
+    return stats_of(ds.read_label_entry(robot, ds.labels_manifest(robot).shards[key]), infos)
 
-    try:
-        t = pq.read_table(path, columns=["split", "scene_id", "object_id"])
-    except Exception as exc:  # the worker's checked read then names the exact problem
-        raise DatasetError(f"{path}: corrupt or truncated shard ({str(exc).splitlines()[0]})") from None
-    return list(zip(*(t.column(c).to_pylist() for c in ("split", "scene_id", "object_id"))))
+
+def _label_keys(ds, robot: str, entry) -> list[tuple[str, str, str]]:  # noqa: ANN001 - Dataset, LabelShardEntry
+    """(split, scene_id, object_id) of the movable objects of a label shard's chunk of scenes."""
+    c = ds.labels_manifest(robot).scenes_per_shard
+    rows = ds.chunk_index(entry.split, entry.shard * c, entry.shard * c + entry.n_scenes)
+    return [(entry.split, sid, oid) for sid, movable in rows for oid in movable]
 
 
 def dataset_stats(
@@ -382,18 +381,18 @@ def dataset_stats(
 
     from tqdm import tqdm
 
-    from grnfactory.dataset import labels_io
-    from grnfactory.dataset.scenes_io import scene_shard_paths
+    from grnfactory.dataset.reader import Dataset
     from grnfactory.errors import DatasetError
     from grnfactory.toolkit.io import resolve_robot
 
     root = Path(root)
+    ds = Dataset(root)
     robot = resolve_robot(root, robot)
-    scene_paths = scene_shard_paths(root, split)
-    if not scene_paths:
+    scene_entries = ds.scene_entries(split)
+    if not scene_entries:
         raise DatasetError(f"{root}: no scene shards{'' if split is None else f' for split {split!r}'}")
-    paths = labels_io.label_shard_paths(root, robot, split)
-    if not paths:
+    label_entries = ds.label_entries(robot, split)
+    if not label_entries:
         raise DatasetError(f"{root}: no label shards for robot {robot!r} and split {split!r}")
     pool = None
     if workers > 1:
@@ -403,12 +402,17 @@ def dataset_stats(
     total = LabelStats()
     try:
         # the bar is a context manager so that an error line never lands on a half-drawn bar
-        with tqdm(total=len(scene_paths) + len(paths), desc="stats", unit="shard", disable=not show_progress) as bar:
+        with tqdm(
+            total=len(scene_entries) + len(label_entries), desc="stats", unit="shard", disable=not show_progress
+        ) as bar:
             infos: dict[tuple[str, str, str], ObjectInfo] = {}
-            for part in mapper(_shard_infos, scene_paths):
+            for part in mapper(_shard_infos, [(root, e.file) for e in scene_entries]):
                 infos.update(part)
                 bar.update()
-            tasks = ((p, {k: infos[k] for k in _label_keys(p) if k in infos}) for p in paths)
+            tasks = (
+                (root, robot, e.key, {k: infos[k] for k in _label_keys(ds, robot, e) if k in infos})
+                for e in label_entries
+            )
             for st in mapper(_shard_stats, tasks):
                 total = total.merge(st)
                 bar.update()
