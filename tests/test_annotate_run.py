@@ -12,11 +12,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
 
 from grnfactory.cli import main
-from grnfactory.dataset import layout
+from grnfactory.dataset import labels_io, layout
 from grnfactory.dataset.labels_io import LABELS_SCHEMA, iter_annotations, read_label_shard, write_label_shard
 from grnfactory.labels import AnnotationStatus, annotation_to_dict
 
@@ -73,7 +74,9 @@ def reference(scenes, tmp_path_factory) -> Path:
 def test_annotate_rejects_a_directory_without_scenes(tmp_path):
     r = CliRunner().invoke(main, ["annotate", str(tmp_path), "--robot", "panda"])
     assert r.exit_code == 1
-    assert r.output.strip() == f"Error: {tmp_path}: no scene shards (run `grnfactory generate` first)"
+    assert r.output.strip() == (
+        f"Error: {tmp_path / '_manifest.json'}: no scene manifest (generation unfinished, or not a grnfactory dataset)"
+    )
     r = CliRunner().invoke(main, ["annotate", str(tmp_path), "--robot", "ur5"])
     assert r.exit_code == 2 and "'ur5' is not one of 'panda', 'pr2_right', 'pr2_left'" in r.output
 
@@ -238,15 +241,13 @@ def test_written_rows_and_manifest_match_the_json_schema(reference):
     schema = json.loads((ROOT / "schemas" / "labels.schema.json").read_text())
     row_schema = dict(schema["$defs"]["row"], **{"$defs": schema["$defs"]})
     assert set(row_schema["properties"]) == set(LABELS_SCHEMA.names)
-    import pyarrow.parquet as pq
-
     for path in layout.labels_dir(reference, "panda").glob("labels-*.parquet"):
         for row in pq.read_table(path).to_pylist():
             jsonschema.validate(json.loads(json.dumps(row)), row_schema)
     manifest = json.loads(layout.labels_manifest_path(reference, "panda").read_text())
     jsonschema.validate(manifest, dict(schema["$defs"]["manifest"]))
     with pytest.raises(jsonschema.ValidationError):
-        jsonschema.validate(dict(manifest, schema_version=2), dict(schema["$defs"]["manifest"]))
+        jsonschema.validate(dict(manifest, schema_version=1), dict(schema["$defs"]["manifest"]))
 
 
 def test_verify_accepts_the_labels_and_reports_a_tampered_one(reference, tmp_path):
@@ -275,7 +276,10 @@ def test_verify_accepts_the_labels_and_reports_a_tampered_one(reference, tmp_pat
     i, j, ceiling = found
     a, t = rows[i], rows[i].types[j]
     rows[i] = replace(a, types=a.types[:j] + (replace(t, no_ik_count=ceiling),) + a.types[j + 1 :])
-    write_label_shard(shard, rows)
+    write_label_shard(shard, rows, labels_io.scene_sources_of(pq.read_schema(shard)))
+    from toolkit_fixtures import reseal
+
+    reseal(root)  # a label set consistent in its metadata, wrong in one count: verify must find it
     r = CliRunner().invoke(main, ["verify", str(root), "--robot", "panda", "-q"])
     assert r.exit_code == 1
     assert f"{a.scene_id}/{a.object_id} [ik] {t.grasp_type}: no_ik_count {ceiling} stored" in r.output

@@ -80,7 +80,7 @@ def test_round_trip(tmp_path):
     assert back[0].types == rows[0].types
     np.testing.assert_array_equal(back[0].trajectory, rows[0].trajectory)
     assert back[2].status is AnnotationStatus.ERROR and back[2].error == "boom"
-    assert pq.read_schema(tmp_path / "l.parquet").metadata[b"grnfactory.schema_version"] == b"1"
+    assert pq.read_schema(tmp_path / "l.parquet").metadata[b"grnfactory.schema_version"] == b"2"
 
 
 def test_counts_must_sum():

@@ -120,10 +120,13 @@ def _import_error(g, tmp_path):
     "mutate, message",
     [
         (lambda d: d.pop("Rear_IC"), "column 'Rear_IC' is missing"),
-        (lambda d: d["abs_y"].__setitem__("1", None), "row 1: column 'abs_y' must be a number, got null"),
+        (
+            lambda d: d["abs_y"].__setitem__("1", None),
+            "row 1: column 'abs_y' must be a number in [-10000, 10000], got null",
+        ),
         (
             lambda d: d["Nb_Top_grasps"].__setitem__("0", "5"),
-            "row 0: column 'Nb_Top_grasps' must be an integer > 0, got \"5\"",
+            "row 0: column 'Nb_Top_grasps' must be an integer in [1, 1000000], got \"5\"",
         ),
         (lambda d: d["Left_F"].__setitem__("2", 2), "row 2: column 'Left_F' must be 0 or 1, got 2"),
         (
@@ -166,7 +169,7 @@ def test_malformed_records_layout(grn_copy, tmp_path):
     p.write_text(json.dumps(rows))
     assert (
         _import_error(grn_copy, tmp_path)
-        == f"Error: {p}: row 3: column 'planning_time' must be a number, got \"fast\"\n"
+        == f"Error: {p}: row 3: column 'planning_time' must be a number of seconds in [0, 1e+09], got \"fast\"\n"
     )
     del rows[1]["frame_id"]
     p.write_text(json.dumps(rows))
@@ -182,7 +185,7 @@ def test_malformed_scene_files(grn_copy, tmp_path):
     d["objects"]["object0"]["abs_pose"] = [0, 0, "x", 0, 0, 0]
     p.write_text(json.dumps(d))
     assert _import_error(grn_copy, tmp_path) == (
-        f"Error: {p}: object 'object0': field 'abs_pose' must be a list of 6 numbers, got [0, 0, \"x\", 0, 0, 0]\n"
+        f"Error: {p}: object 'object0': field 'abs_pose' must be a list of 6 numbers in [-10000, 10000], got [0, 0, \"x\", 0, 0, 0]\n"
     )
     p.write_text("{not json")
     assert _import_error(grn_copy, tmp_path).startswith(f"Error: {p}: not valid JSON (")

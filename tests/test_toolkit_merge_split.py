@@ -7,7 +7,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
-from toolkit_fixtures import make_dataset
+from toolkit_fixtures import make_dataset, reseal
 
 from grnfactory.cli import main
 from grnfactory.dataset import layout
@@ -160,8 +160,11 @@ def test_merge_refusals(tmp_path):
     pq.write_table(t.replace_schema_metadata({**t.schema.metadata, SCHEMA_VERSION_KEY: b"2"}), p)
     r = _run("merge", a, tmp_path / "v2", "--out", tmp_path / "o")
     assert r.output.endswith(
-        f"Error: incompatible datasets: scene schema grnfactory.scenes v1 in {a} vs v2 in {tmp_path / 'v2'}\n"
+        f"Error: {p}: scene shard does not match its manifest checksum (modified, replaced or corrupt)\n"
     )
+    reseal(tmp_path / "v2")
+    r = _run("merge", a, tmp_path / "v2", "--out", tmp_path / "o")
+    assert r.output.endswith(f"Error: {p}: schema version 2 is not supported (this grnfactory reads <= 1)\n")
     # the same dataset twice: the same scenes twice
     r = _run("merge", a, a, "--out", tmp_path / "o")
     assert r.output.endswith(
