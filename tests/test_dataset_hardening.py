@@ -345,3 +345,20 @@ def test_truncated_labels_manifest_is_one_line(ds, tmp_path):
     mp.write_text(mp.read_text()[:100])
     _one_line_error(_cli("verify", ds, "--robot", "panda", "-q"), f"{mp}: labels manifest is not valid JSON")
     _stats_and_export_refuse(ds, tmp_path, "labels manifest is not valid JSON")
+
+
+def test_annotate_fresh_replaces_an_older_label_set(ds):
+    """`annotate` in place never mixes versions: it refuses (above), and --fresh starts over."""
+    ldir = layout.labels_dir(ds, "panda")
+    m = json.loads((ldir / "_manifest.json").read_text())
+    (ldir / "_manifest.json").unlink()
+    (ldir / "manifest.json").write_text(json.dumps(dict(m, schema_version=1)))
+    args = ["annotate", ds, "--robot", "panda", "-q", "--workers", "0", "--limit", "1", "--scenes-per-shard", "2"]
+    code, out = _cli(*args, "--fresh")
+    assert code == 0, out
+    assert sorted(p.name for p in ldir.iterdir()) == ["_manifest.json", "labels-train-00000.parquet"]
+    lm = Dataset(ds).labels_manifest("panda")
+    assert list(lm.shards) == ["train-00000"] and lm.shards["train-00000"].n_scenes == 1
+    rows = list(Dataset(ds).iter_annotations("panda"))
+    assert {a.scene_id for a in rows} == {"scene_0"} and all(a.planner == "bitrrt" for a in rows)
+    assert _cli("stats", ds)[0] == 0

@@ -162,8 +162,8 @@ def _export_into(root: Path, out: Path, robot: str, undecided: str, T: np.ndarra
             continue
         # labels of one split in memory, without trajectories (the export never needs them)
         labels: dict[tuple[str, str], ObjectAnnotation] = {}
-        for _, anns in ds.iter_label_shards(robot, split):
-            for a in anns:
+        for _, shard_rows in ds.iter_label_shards(robot, split):
+            for a in shard_rows:
                 labels[(a.scene_id, a.object_id)] = replace(a, trajectory=None)
         counts = {"scenes": 0, "rows": 0, "dropped_error": 0, "dropped_undecided": 0, "dropped_unlabelled": 0}
         rows: list[dict[str, Any]] = []
@@ -181,10 +181,11 @@ def _export_into(root: Path, out: Path, robot: str, undecided: str, T: np.ndarra
                 if scene.scene_id in seen:
                     raise DatasetError(f"{root}: scene id {scene.scene_id} appears twice in split {split!r}")
                 seen.add(scene.scene_id)
-                anns = [labels.get((scene.scene_id, o.id)) for o in scene.movable]
-                if not anns:
+                found = [labels.get((scene.scene_id, o.id)) for o in scene.movable]
+                if not found:
                     continue
-                if any(a is None for a in anns):
+                anns = [a for a in found if a is not None]
+                if len(anns) < len(found):
                     counts["dropped_unlabelled"] += 1
                     continue
                 if any(a.status.value != "ok" for a in anns):
@@ -198,8 +199,8 @@ def _export_into(root: Path, out: Path, robot: str, undecided: str, T: np.ndarra
                 # reader proved scene_id a safe name, and inside() proves the file stays under --out
                 target = layout.inside(sdir, f"{layout.check_component(scene.scene_id, 'scene id')}.json")
                 target.write_text(json.dumps(ts.to_grn_json(), separators=(",", ":"), allow_nan=False) + "\n")
-                for o, a in zip(ts.movable, anns):
-                    rows.append(annotation_row(a, o, o.abs_pose.as_tuple()))
+                for o, ann in zip(ts.movable, anns):
+                    rows.append(annotation_row(ann, o, o.abs_pose.as_tuple()))
                 counts["scenes"] += 1
         data = layout.inside(out, f"{split}_set", "data")
         data.mkdir(parents=True, exist_ok=True)
