@@ -124,7 +124,7 @@ def test_malformed_checkpoints_are_rejected(tmp_path):
 
 def test_malformed_datasets_are_rejected(tmp_path):
     root = write_dataset(tmp_path / "ds", {"train": 2}, seed=0)
-    with pytest.raises(DatasetError, match="no label shards for robot 'pr2_right' and split 'train'"):
+    with pytest.raises(DatasetError, match=r"labels/pr2_right: no labels manifest \(run `grnfactory annotate` first\)"):
         load_store(root, "pr2_right", "train", progress=False)
     with pytest.raises(
         DatasetError, match="no scene shards for split 'val'|no label shards for robot 'panda' and split 'val'"
@@ -132,7 +132,7 @@ def test_malformed_datasets_are_rejected(tmp_path):
         load_store(root, "panda", "val", progress=False)
     shard = layout.label_shard_path(root, "panda", "train", 0)
     shard.write_bytes(shard.read_bytes()[:100])
-    with pytest.raises(DatasetError, match="labels-train-00000.parquet: corrupt or truncated shard"):
+    with pytest.raises(DatasetError, match="labels-train-00000.parquet: label shard does not match its manifest"):
         load_store(root, "panda", "train", progress=False)
     with pytest.raises(DatasetError, match="not a dataset directory"):
         load_store(tmp_path / "nothing", "panda", "train", progress=False)

@@ -207,6 +207,7 @@ class Dataset:
             raise DatasetError(f"{src}: {table.num_rows} rows, the manifest says {entry.rows}")
         _check_scene_numbers(table, src)
         scenes = scenes_io.table_to_scenes(table, source=src)
+        self._index.setdefault(entry.file, [(sc.scene_id, tuple(o.id for o in sc.movable)) for sc in scenes])
         split = entry.split
         for k, s in enumerate(scenes):
             layout.check_component(s.scene_id, "scene id", src)
@@ -256,13 +257,29 @@ class Dataset:
         for e in self.scene_entries(split):
             if pos < stop and start < pos + e.rows:
                 if e.file not in self._index:
-                    self._index[e.file] = [
-                        (s.scene_id, tuple(o.id for o in s.movable)) for s in self.read_scene_entry(e)
-                    ]
+                    self._index[e.file] = self._read_index(e)
                 rows = self._index[e.file]
                 out += rows[max(0, start - pos) : max(0, stop - pos)]
             pos += e.rows
         return out
+
+    def _read_index(self, entry: SceneShardEntry) -> list[tuple[str, tuple[str, ...]]]:
+        """(scene id, movable ids) of a listed shard from its verified columns, without decoding the
+        scenes (their full checks run when the scenes themselves are read)."""
+        path = self.root / entry.file
+        self._verified_file(path, entry.bytes, entry.sha256, "scene shard")
+        table = read_shard(path, scenes_io.SCENES_SCHEMA_NAME, scenes_io.SCENES_SCHEMA_VERSION)
+        check_table(table, scenes_io.SCENES_SCHEMA, str(path))
+        if table.num_rows != entry.rows:
+            raise DatasetError(f"{path}: {table.num_rows} rows, the manifest says {entry.rows}")
+        objs = table.column("objects").combine_chunks()
+        flat = objs.flatten()
+        ids, fixed = flat.field("id").to_pylist(), flat.field("fixed").to_pylist()
+        offsets = objs.offsets.to_pylist()
+        return [
+            (sid, tuple(ids[j] for j in range(offsets[i], offsets[i + 1]) if not fixed[j]))
+            for i, sid in enumerate(table.column("scene_id").to_pylist())
+        ]
 
     def scene_sources(self, split: str, start: int, stop: int) -> tuple[SceneSource, ...]:
         """The listed scene shards holding positions [start, stop) of ``split``, with their sha256."""
