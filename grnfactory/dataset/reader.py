@@ -276,9 +276,14 @@ class Dataset:
         flat = objs.flatten()
         ids, fixed = flat.field("id").to_pylist(), flat.field("fixed").to_pylist()
         offsets = objs.offsets.to_pylist()
+        sids = table.column("scene_id").to_pylist()
+        for i, sid in enumerate(sids):
+            layout.check_component(sid, "scene id", str(path))
+            for j in range(offsets[i], offsets[i + 1]):
+                layout.check_component(ids[j], "object id", f"{path}: {sid}")
         return [
             (sid, tuple(ids[j] for j in range(offsets[i], offsets[i + 1]) if not fixed[j]))
-            for i, sid in enumerate(table.column("scene_id").to_pylist())
+            for i, sid in enumerate(sids)
         ]
 
     def scene_sources(self, split: str, start: int, stop: int) -> tuple[SceneSource, ...]:
