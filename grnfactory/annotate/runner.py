@@ -5,7 +5,8 @@ scenes [k*C, (k+1)*C) of that split in scene-shard order (C = ``scenes_per_shard
 the manifest), rows in scene then object order. A shard is written (atomically, by the parent
 only) when all of its scenes are done, then ``labels/<robot>/_manifest.json`` is rewritten with its
 checksum and the checksums of the scene shards it was made from (a chunk whose scene shards have
-changed since is refused, with the ``--fresh`` hint; so is a label set of an older label schema). A rerun skips every shard that the manifest lists with a matching checksum and scene
+changed since is refused, with the ``--fresh`` hint; so is a label set of an older label schema).
+A rerun skips every shard that the manifest lists with a matching checksum and scene
 range (or a superset of it: a later run with a smaller ``--limit`` keeps every finished shard and
 its rows, never cuts one down) and redoes the rest, so an interrupted run (SIGINT or SIGKILL) ends with exactly the rows of
 an uninterrupted one. Worker crashes (BrokenProcessPool) rebuild the pool; the scenes that were in
