@@ -22,6 +22,7 @@ Manifests written by merge / split / import (the whole output is staged, then re
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -296,7 +297,7 @@ def write_dataset_manifests(
     root: Path,
     created_by: str,
     generate_template: SceneManifest | None,
-    label_templates: dict[str, tuple[int, LabelsManifest | dict[str, Any] | None]],
+    label_templates: Mapping[str, tuple[int, LabelsManifest | dict[str, Any] | None]],
     provenance: dict[str, Any],
     shard_size: int | None = None,
 ) -> None:
