@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import reprlib
 import tomllib
 import typing
 from dataclasses import dataclass, field
@@ -22,15 +23,19 @@ from typing import Any
 
 from grnfactory.errors import RecipeError
 from grnfactory.resources import recipes_dir
+from grnfactory.robot_names import ROBOT_NAMES
 
-#: the robots a recipe may name; kept equal to grnfactory.robots.robot_names() by a test (a constant
-#: here so that loading a recipe never imports the robot backends: pybullet, fcl, URDF parsing)
-KNOWN_ROBOTS: tuple[str, ...] = ("panda", "pr2_left", "pr2_right")
+#: the robots a recipe may name: the registry's list (grnfactory.robot_names, importable without the
+#: robot backends: pybullet, fcl, URDF parsing)
+KNOWN_ROBOTS: tuple[str, ...] = ROBOT_NAMES
 #: what ``placement.fallback`` may say (see PlacementSpec)
 FALLBACKS: tuple[str, ...] = ("renormalise", "restart")
 STRUCTURE_TYPES: tuple[str, ...] = ("rack", "bar", "basket", "counter")
 RACK_HOLDERS: tuple[str, ...] = ("sides", "corners")
 SPLIT_NAMES: tuple[str, ...] = ("train", "val", "test")
+
+_SHORT = reprlib.Repr()  # short reprs in error messages (a hostile recipe nests or repeats values)
+_SHORT.maxlevel, _SHORT.maxlist, _SHORT.maxstring, _SHORT.maxother, _SHORT.maxlong = 3, 6, 60, 60, 40
 
 
 class Range(tuple):
@@ -52,16 +57,33 @@ class IntRange(Range):
 Vec3 = tuple[float, float, float]
 
 
-def _pos(**kw: Any) -> Any:
-    """Field metadata: values must be > 0 (dimensions, counts of tries)."""
-    return field(metadata={"min": 0.0, "strict": True, **kw})
+#: upper bounds, stated once per kind of field (the loader and the JSON schema both read them): every
+#: length in metres, every count, every weight; far above any real scene, low enough that a typo
+#: (``shelves = [2, 1000000]``, ``half_extent_xy = 1e300``) is refused instead of running for ever
+MAX_LENGTH = 100.0  # m: dimensions, radii, extents, gaps, headroom
+MAX_WEIGHT = 1e6  # relative placement weights
+MAX_SCENES = 100_000_000  # scenes per split
+MAX_SEED = 2**63 - 1  # seeds are stored as int64
+MAX_SHARD = 1_000_000  # scenes per shard
+MAX_TRIES = 100_000  # max_tries, max_scene_tries
+MAX_MOVABLE = 100  # movable boxes per scene
+MAX_STRUCTURES = 20  # structures per scene
+MAX_OBSTACLES = 100  # obstacles per scene
+MAX_SHELVES = 20  # shelves per rack
 
 
-def _nonneg(**kw: Any) -> Any:
-    return field(metadata={"min": 0.0, "strict": False, **kw})
+def _pos(max: float = MAX_LENGTH, **kw: Any) -> Any:
+    """Field metadata: values must be > 0 and <= ``max`` (dimensions, counts of tries)."""
+    return field(metadata={"min": 0.0, "strict": True, "max": max, **kw})
+
+
+def _nonneg(max: float = MAX_LENGTH, **kw: Any) -> Any:
+    """Field metadata: values must be >= 0 and <= ``max``."""
+    return field(metadata={"min": 0.0, "strict": False, "max": max, **kw})
 
 
 def _any(**kw: Any) -> Any:
+    """Field metadata: only what ``kw`` states (``choices``, ``min``/``strict``/``max``, ``min_items``)."""
     return field(metadata=kw)
 
 
@@ -72,8 +94,8 @@ def _any(**kw: Any) -> Any:
 class SplitSpec:
     """One split: how many scenes and the seed they derive from; unpacks as ``(scenes, seed)``."""
 
-    scenes: int = _nonneg()
-    seed: int = _nonneg()
+    scenes: int = _nonneg(max=MAX_SCENES)
+    seed: int = _nonneg(max=MAX_SEED)
 
     def __iter__(self):  # noqa: ANN204 - so that ``n, seed = recipe.splits["train"]`` works
         return iter((self.scenes, self.seed))
@@ -100,22 +122,22 @@ class WorkspaceSpec:
     z_max: float = _pos()
     structure_radius: Range = _nonneg()
     movable_radius: Range = _nonneg()
-    angle: Range = _any()
+    angle: Range = _any(min=-2 * math.pi, strict=False, max=2 * math.pi)
 
 
 @dataclass(frozen=True)
 class KeepOutSpec:
     """The axis-aligned volume the robot base/column occupies: no object may intrude on it."""
 
-    min: Vec3 = _any()
-    max: Vec3 = _any()
+    min: Vec3 = _any(min=-MAX_LENGTH, strict=False, max=MAX_LENGTH)
+    max: Vec3 = _any(min=-MAX_LENGTH, strict=False, max=MAX_LENGTH)
 
 
 @dataclass(frozen=True)
 class MovableSpec:
     """The movable boxes: exactly ``count`` per scene, full extents sampled per axis."""
 
-    count: int = _nonneg()
+    count: int = _pos(max=MAX_MOVABLE)
     length: Range = _pos()
     width: Range = _pos()
     height: Range = _pos()
@@ -125,8 +147,8 @@ class MovableSpec:
 class ObstacleSpec:
     """Free-standing fixed boxes ``obstacle<k>`` resting on a support surface."""
 
-    min: int = _nonneg()
-    max: int = _nonneg()
+    min: int = _nonneg(max=MAX_OBSTACLES)
+    max: int = _nonneg(max=MAX_OBSTACLES)
     length: Range = _pos()
     width: Range = _pos()
     height: Range = _pos()
@@ -142,12 +164,12 @@ class RackSpec:
 
     depth: Range = _pos()
     width: Range = _pos()
-    shelves: IntRange = _pos()
+    shelves: IntRange = _pos(max=MAX_SHELVES)
     gap: Range = _pos()
     thickness: Range = _pos()
     bottom: Range = _nonneg()
     holder_thickness: Range = _pos()
-    holders: tuple[str, ...] = _any(choices=RACK_HOLDERS)
+    holders: tuple[str, ...] = _any(choices=RACK_HOLDERS, min_items=1)
 
 
 @dataclass(frozen=True)
@@ -189,10 +211,10 @@ class StructuresSpec:
     error drawn uniformly from [-yaw_jitter, +yaw_jitter].
     """
 
-    min: int = _nonneg()
-    max: int = _nonneg()
+    min: int = _nonneg(max=MAX_STRUCTURES)
+    max: int = _nonneg(max=MAX_STRUCTURES)
     types: tuple[str, ...] = _any(choices=STRUCTURE_TYPES)
-    yaw_jitter: float = _nonneg()
+    yaw_jitter: float = _nonneg(max=math.pi)
     rack: RackSpec | None = None
     bar: BarSpec | None = None
     basket: BasketSpec | None = None
@@ -216,11 +238,11 @@ class PlacementSpec:
     used (``SceneObject.placement``).
     """
 
-    random: float = _nonneg()
-    proximity: float = _nonneg()
-    underneath: float = _nonneg()
+    random: float = _nonneg(max=MAX_WEIGHT)
+    proximity: float = _nonneg(max=MAX_WEIGHT)
+    underneath: float = _nonneg(max=MAX_WEIGHT)
     proximity_gap: Range = _nonneg()
-    base_weight: float = _nonneg()
+    base_weight: float = _nonneg(max=MAX_WEIGHT)
     underneath_headroom: float = _nonneg()
     fallback: str = _any(choices=FALLBACKS)
 
@@ -232,9 +254,9 @@ class Recipe:
     name: str
     description: str
     robot: str = _any(choices=KNOWN_ROBOTS)
-    shard_size: int = _pos()
-    max_tries: int = _pos()
-    max_scene_tries: int = _pos()
+    shard_size: int = _pos(max=MAX_SHARD)
+    max_tries: int = _pos(max=MAX_TRIES)
+    max_scene_tries: int = _pos(max=MAX_TRIES)
     splits: dict[str, SplitSpec] = _any()
     base: BaseSpec = _any()
     workspace: WorkspaceSpec = _any()
@@ -280,24 +302,43 @@ def _type_name(v: Any) -> str:
 
 def _number(v: Any, source: str, key: str) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise _err(source, key, f"expected a number, got {_type_name(v)} ({v!r})")
-    if not math.isfinite(v):
-        raise _err(source, key, f"expected a finite number, got {v!r}")
-    return float(v)
+        raise _err(source, key, f"expected a number, got {_type_name(v)} ({_show(v)})")
+    try:
+        out = float(v)
+    except OverflowError:  # an integer literal beyond float range
+        raise _err(source, key, f"must be <= {MAX_LENGTH:g}, got {_show(v)}") from None
+    if not math.isfinite(out):
+        raise _err(source, key, f"expected a finite number, got {_show(v)}")
+    return out
 
 
 def _integer(v: Any, source: str, key: str) -> int:
+    """An int; a float with no fractional part (``2.0``) counts as one, as JSON Schema's "integer" does."""
+    if isinstance(v, float) and math.isfinite(v) and v.is_integer():
+        return int(v)
     if isinstance(v, bool) or not isinstance(v, int):
-        raise _err(source, key, f"expected an integer, got {_type_name(v)} ({v!r})")
+        raise _err(source, key, f"expected an integer, got {_type_name(v)} ({_show(v)})")
     return int(v)
 
 
+def _show(v: Any) -> str:
+    """A short repr for error messages: deep or long values (a hostile recipe) are elided, never recursed."""
+    return _SHORT.repr(v)
+
+
 def _check_min(value: float, meta: Any, source: str, key: str) -> None:
-    if "min" not in meta:
-        return
-    lo, strict = meta["min"], meta["strict"]
-    if (strict and value <= lo) or (not strict and value < lo):
-        raise _err(source, key, f"must be {'>' if strict else '>='} {lo:g}, got {value:g}")
+    """The field's bounds (``min`` exclusive when ``strict``, ``max`` inclusive), when it states them."""
+    if "min" in meta:
+        lo, strict = meta["min"], meta["strict"]
+        if (strict and value <= lo) or (not strict and value < lo):
+            raise _err(source, key, f"must be {'>' if strict else '>='} {lo:g}, got {_num(value)}")
+    if "max" in meta and value > meta["max"]:
+        raise _err(source, key, f"must be <= {meta['max']:g}, got {_num(value)}")
+
+
+def _num(value: float) -> str:
+    """A number for a message: floats as ``%g``, integers (possibly huge) elided by :func:`_show`."""
+    return f"{value:g}" if isinstance(value, float) else _show(value)
 
 
 def _convert(tp: Any, v: Any, meta: Any, source: str, key: str) -> Any:
@@ -312,7 +353,7 @@ def _convert(tp: Any, v: Any, meta: Any, source: str, key: str) -> Any:
         return out
     if tp is str:
         if not isinstance(v, str):
-            raise _err(source, key, f"expected a string, got {_type_name(v)} ({v!r})")
+            raise _err(source, key, f"expected a string, got {_type_name(v)} ({_show(v)})")
         choices = meta.get("choices")
         if choices is not None and v not in choices:
             raise _err(source, key, f"unknown value {v!r}; known: {', '.join(choices)}")
@@ -320,22 +361,25 @@ def _convert(tp: Any, v: Any, meta: Any, source: str, key: str) -> Any:
     if tp in (Range, IntRange):
         conv = _integer if tp is IntRange else _number
         if not isinstance(v, list) or len(v) != 2:
-            raise _err(source, key, f"expected a range [min, max], got {v!r}")
+            raise _err(source, key, f"expected a range [min, max], got {_show(v)}")
         lo, hi = conv(v[0], source, key), conv(v[1], source, key)
         if lo > hi:
             raise _err(source, key, f"impossible range [{v[0]}, {v[1]}] (min > max)")
         _check_min(lo, meta, source, key)
+        _check_min(hi, meta, source, key)
         return tp((lo, hi))
     if tp == Vec3:
         if not isinstance(v, list) or len(v) != 3:
-            raise _err(source, key, f"expected a list of 3 numbers, got {v!r}")
+            raise _err(source, key, f"expected a list of 3 numbers, got {_show(v)}")
         out3 = tuple(_number(x, source, key) for x in v)
         for x in out3:
             _check_min(x, meta, source, key)
         return out3
     if origin is tuple:  # tuple[str, ...] of choices
         if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
-            raise _err(source, key, f"expected a list of strings, got {v!r}")
+            raise _err(source, key, f"expected a list of strings, got {_show(v)}")
+        if len(v) < meta.get("min_items", 0):
+            raise _err(source, key, f"needs at least {meta['min_items']} value(s)")
         choices = meta.get("choices", ())
         for x in v:
             if x not in choices:
@@ -387,6 +431,8 @@ def _build(cls: Any, table: Any, source: str, prefix: str, extra: dict[str, Any]
 def _check_recipe(r: Recipe) -> None:
     """Cross-field checks: counts within ranges, listed structure types have a section, etc."""
     src = r.source
+    if not any(spec.scenes > 0 for spec in r.splits.values()):
+        raise _err(src, "splits", "every split has scenes = 0: nothing to generate")
     if not r.name or any(c.isspace() for c in r.name):
         raise _err(src, "name", f"must be a non-empty word, got {r.name!r}")
     if r.structures.min > r.structures.max:
@@ -407,8 +453,6 @@ def _check_recipe(r: Recipe) -> None:
     covering = r.structures.max > 0 and any(t in r.structures.types for t in ("rack", "bar"))
     if p.underneath > 0 and not covering:
         raise _err(src, "placement.underneath", "needs structures of type 'rack' or 'bar' (nothing to be underneath)")
-    if r.structures.rack is not None and not r.structures.rack.holders:
-        raise _err(src, "structures.rack.holders", "needs at least one of sides, corners")
     ws = r.workspace
     if ws.angle.lo < -math.pi - 1e-9 or ws.angle.hi > math.pi + 1e-9:
         raise _err(src, "workspace.angle", f"must lie within [-pi, pi], got [{ws.angle.lo}, {ws.angle.hi}]")
@@ -551,6 +595,10 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
         raise RecipeError(f"{source}: not UTF-8 text (byte {exc.start}); save the recipe as UTF-8") from None
     except OSError as exc:
         raise RecipeError(f"{source}: cannot read ({exc.strerror or exc})") from None
+    except RecursionError:
+        raise RecipeError(f"{source}: not a usable recipe (arrays or tables nested too deeply)") from None
+    except ValueError as exc:  # e.g. Python's limit on the digits of an integer literal (4300)
+        raise RecipeError(f"{source}: not a usable recipe ({exc})") from None
     return Recipe.from_dict(data, source=source)
 
 

@@ -176,7 +176,7 @@ def annotate_dataset(
         manifest["complete"] = False
         write_atomic_json(mpath, manifest)
 
-    from tqdm import tqdm
+    from grnfactory.progress import tqdm
 
     bar = tqdm(
         total=total,

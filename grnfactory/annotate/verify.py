@@ -246,11 +246,10 @@ def verify_labels(root: Path, robot_name: str, sample: int | None = None, seed: 
     """Verify (a seeded sample of) the ok rows of ``labels/<robot>``; returns (n_checked, [Disagreement])."""
     import json
 
-    from tqdm import tqdm
-
     from grnfactory.dataset import layout
     from grnfactory.dataset.labels_io import iter_annotations
     from grnfactory.dataset.scenes_io import iter_scenes
+    from grnfactory.progress import tqdm
     from grnfactory.robots import get_robot
 
     root = Path(root)

@@ -6,15 +6,14 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors, workers_option
+from grnfactory.cli.common import emit, handle_errors, json_option, quiet_option, robot_option, workers_option
 
-ROBOTS = ("panda", "pr2_right", "pr2_left")
 PLANNERS = ("bitrrt", "rrtconnect-ompl")
 
 
 @click.command("annotate")
 @click.argument("directory", type=click.Path(exists=True, file_okay=False, path_type=Path))
-@click.option("--robot", "-r", type=click.Choice(ROBOTS), required=True, help="Robot (arm) to label for.")
+@robot_option(help="Robot (arm) to label for.")
 @workers_option
 @click.option(
     "--limit",
@@ -32,7 +31,8 @@ PLANNERS = ("bitrrt", "rrtconnect-ompl")
     show_default=True,
     help="Scenes per label shard (fixed for a label set; resume works per shard).",
 )
-@click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
+@quiet_option
+@json_option
 @click.option("--summary", is_flag=True, help="Print a short label table at the end.")
 @handle_errors
 def command(
@@ -44,6 +44,7 @@ def command(
     scenes_per_shard: int,
     quiet: bool,
     summary: bool,
+    as_json: bool,
 ) -> None:
     """Annotate DIRECTORY's scenes for ROBOT into DIRECTORY/labels/<robot>/ (resumable: rerun to continue).
 
@@ -63,11 +64,17 @@ def command(
         )
     except KeyboardInterrupt:
         raise click.ClickException("interrupted; finished shards are kept, rerun the same command to resume") from None
-    click.echo(
-        f"annotated {manifest['objects']} objects for {robot} into {directory / 'labels' / robot} "
-        f"({len(manifest['shards'])} shards, {manifest['errors']} error rows)"
-    )
-    if summary:
+    labels = directory / "labels" / robot
+    result = {
+        "robot": robot,
+        "labels": str(labels),
+        "objects": manifest["objects"],
+        "shards": len(manifest["shards"]),
+        "errors": manifest["errors"],
+    }
+    text = f"annotated {result['objects']} objects for {robot} into {labels} ({result['shards']} shards, {result['errors']} error rows)"
+    emit(result, text, as_json)
+    if summary and not as_json:
         from grnfactory.annotate.summary import label_summary
 
         click.echo(label_summary(directory, robot))

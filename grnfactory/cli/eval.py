@@ -6,34 +6,32 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors
+from grnfactory.cli.common import handle_errors, quiet_option, robot_option, write_text_or_stdout
 
 
 @click.command("eval")
 @click.argument("paths", nargs=-1, required=True, type=click.Path(exists=True, path_type=Path))
 @click.option("--split", default="test", show_default=True, help="Split to evaluate (any split or OOD set directory).")
-@click.option(
-    "--robot", default=None, help="Labels to score against (default: the robot the checkpoints were trained for)."
-)
+@robot_option(required=False, help="Labels to score against (default: the robot the checkpoints were trained for).")
 @click.option(
     "--markdown",
     "markdown",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
     default=None,
-    help="Also write the table as Markdown.",
+    help="Also write the table as Markdown ('-': stdout, the text table then goes to stderr).",
 )
 @click.option(
     "--json",
     "json_out",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
     default=None,
-    help="Also write all metrics as JSON.",
+    help="Also write all metrics as JSON ('-': stdout, the text table then goes to stderr).",
 )
 @click.option(
     "--batch-size", type=click.IntRange(min=1), default=256, show_default=True, help="Scenes per forward pass."
 )
 @click.option("--device", default="cpu", show_default=True)
-@click.option("--quiet", is_flag=True, help="No progress bars.")
+@quiet_option
 @handle_errors
 def command(
     paths: tuple[Path, ...],
@@ -46,19 +44,31 @@ def command(
     quiet: bool,
 ) -> None:
     """Evaluate CKPT... on DATASET: grnfactory eval CKPT [CKPT...] DATASET."""
+    import tempfile
+
     from grnfactory.learn.runner import eval_command
 
     if len(paths) < 2:
         raise click.UsageError("give at least one checkpoint and then the dataset directory")
-    table = eval_command(
-        list(paths[:-1]),
-        paths[-1],
-        split=split,
-        robot=robot,
-        markdown=markdown,
-        json_out=json_out,
-        batch_size=batch_size,
-        device=device,
-        progress=not quiet,
-    )
-    click.echo(table, nl=False)
+    to_stdout = [p for p in (markdown, json_out) if p is not None and str(p) == "-"]
+    if len(to_stdout) > 1:
+        raise click.UsageError("only one of --markdown and --json can be '-' (stdout)")
+    with tempfile.TemporaryDirectory(prefix="grnfactory-eval-") as tmp:
+        # eval_command writes files; a '-' is written to a private temporary file, then copied to stdout
+        md = Path(tmp) / "table.md" if markdown is not None and str(markdown) == "-" else markdown
+        js = Path(tmp) / "metrics.json" if json_out is not None and str(json_out) == "-" else json_out
+        table = eval_command(
+            list(paths[:-1]),
+            paths[-1],
+            split=split,
+            robot=robot,
+            markdown=md,
+            json_out=js,
+            batch_size=batch_size,
+            device=device,
+            progress=not quiet,
+        )
+        click.echo(table, nl=False, err=bool(to_stdout))
+        for given, written in ((markdown, md), (json_out, js)):
+            if given is not None and str(given) == "-" and written is not None:
+                write_text_or_stdout("-", written.read_text(encoding="utf-8"))

@@ -6,7 +6,16 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors, out_option, seed_option, workers_option
+from grnfactory.cli.common import (
+    emit,
+    handle_errors,
+    json_option,
+    out_option,
+    quiet_option,
+    seed_option,
+    stderr_log,
+    workers_option,
+)
 
 
 @click.command("generate")
@@ -25,7 +34,8 @@ from grnfactory.cli.common import handle_errors, out_option, seed_option, worker
 )
 @workers_option
 @seed_option
-@click.option("--quiet", is_flag=True, help="No progress bar.")
+@quiet_option
+@json_option
 @handle_errors
 def command(
     recipe_name: str,
@@ -36,6 +46,7 @@ def command(
     workers: int,
     seed: int | None,
     quiet: bool,
+    as_json: bool,
 ) -> None:
     """Generate scenes from a recipe into DIR/scenes/<split>/*.parquet; DIR/manifest.json is written last.
 
@@ -57,7 +68,9 @@ def command(
         seed=seed,
         shard_size=shard_size,
         progress=not quiet,
-        log=lambda msg: click.echo(msg, err=True),
+        log=stderr_log(quiet),
     )
-    counts = ", ".join(f"{s} {n}" for s, n in m.data["counts"]["per_split"].items())
-    click.echo(f"wrote {m.n_scenes} scenes ({counts}) in {m.data['counts']['shards']} shards to {out}")
+    per_split = m.data["counts"]["per_split"]
+    counts = ", ".join(f"{s} {n}" for s, n in per_split.items())
+    summary = {"out": str(out), "scenes": m.n_scenes, "per_split": per_split, "shards": m.data["counts"]["shards"]}
+    emit(summary, f"wrote {m.n_scenes} scenes ({counts}) in {summary['shards']} shards to {out}", as_json)

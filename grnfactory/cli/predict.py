@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors
+from grnfactory.cli.common import handle_errors, quiet_option
 
 
 @click.command("predict")
@@ -29,9 +29,10 @@ from grnfactory.cli.common import handle_errors
     help="Predicted ratio from which a neighbour is named as the cause of an infeasible grasp type.",
 )
 @click.option("--device", default="cpu", show_default=True)
+@quiet_option
 @handle_errors
 def command(
-    checkpoint: Path, scene: Path, out: Path, png: Path | None, obstruction_threshold: float, device: str
+    checkpoint: Path, scene: Path, out: Path, png: Path | None, obstruction_threshold: float, device: str, quiet: bool
 ) -> None:
     """Predict with CHECKPOINT on SCENE (grnfactory Scene JSON or published GRN scene JSON)."""
     from grnfactory.learn.runner import predict_command

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import click
 
-from grnfactory.cli.common import handle_errors
+from grnfactory.cli.common import handle_errors, quiet_option
 
 
 @click.command("recipes")
+@quiet_option
 @handle_errors
-def command() -> None:
+def command(quiet: bool) -> None:
     """List the built-in recipes, one line each: name, robot, counts, split sizes.
 
     Example: grnfactory recipes

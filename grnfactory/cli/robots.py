@@ -6,14 +6,15 @@ import json
 
 import click
 
-from grnfactory.cli.common import handle_errors
+from grnfactory.cli.common import handle_errors, quiet_option
 
 
 @click.command("robots")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a table.")
 @click.argument("names", nargs=-1)
+@quiet_option
 @handle_errors
-def command(as_json: bool, names: tuple[str, ...]) -> None:
+def command(as_json: bool, names: tuple[str, ...], quiet: bool) -> None:
     """List the robots (all, or NAMES): joints, limits, base frame, home configuration."""
     from grnfactory.robots import get_robot, robot_names
 

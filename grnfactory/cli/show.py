@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors, out_option
+from grnfactory.cli.common import FiniteFloat, handle_errors, out_option, quiet_option
 
 
 @click.command("show")
@@ -19,10 +19,11 @@ from grnfactory.cli.common import handle_errors, out_option
     help="Split to look in (default: the first split holding the id).",
 )
 @out_option("PNG file to write.", directory=False)
-@click.option("--elev", type=float, default=28.0, show_default=True, help="View elevation (deg).")
-@click.option("--azim", type=float, default=-62.0, show_default=True, help="View azimuth (deg).")
+@click.option("--elev", type=FiniteFloat(-90, 90), default=28.0, show_default=True, help="View elevation (deg).")
+@click.option("--azim", type=FiniteFloat(-360, 360), default=-62.0, show_default=True, help="View azimuth (deg).")
+@quiet_option
 @handle_errors
-def command(root: Path, scene_id: str, split: str | None, out: Path, elev: float, azim: float) -> None:
+def command(root: Path, scene_id: str, split: str | None, out: Path, elev: float, azim: float, quiet: bool) -> None:
     """Draw scene ID of dataset ROOT to a PNG: fixed and movable boxes in different colours, robot base marked.
 
     Example: grnfactory show data/p4 --scene scene_0 --split test --out scene.png

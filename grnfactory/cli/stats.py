@@ -7,13 +7,13 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors, workers_option
+from grnfactory.cli.common import handle_errors, quiet_option, robot_option, workers_option
 from grnfactory.dataset.layout import SPLITS
 
 
 @click.command("stats")
 @click.argument("directory", type=click.Path(exists=True, file_okay=False, path_type=Path))
-@click.option("--robot", default=None, help="Robot whose labels to read (default: the only one labelled).")
+@robot_option(required=False, help="Robot whose labels to read (default: the only one labelled).")
 @click.option("--split", type=click.Choice(SPLITS), default=None, help="Only this split (default: all).")
 @click.option("--json", "as_json", is_flag=True, help="Print the statistics as JSON instead of a table.")
 @click.option(
@@ -23,9 +23,16 @@ from grnfactory.dataset.layout import SPLITS
     help="Write PNG figures into this directory.",
 )
 @workers_option
+@quiet_option
 @handle_errors
 def command(
-    directory: Path, robot: str | None, split: str | None, as_json: bool, plots: Path | None, workers: int
+    directory: Path,
+    robot: str | None,
+    split: str | None,
+    as_json: bool,
+    plots: Path | None,
+    workers: int,
+    quiet: bool,
 ) -> None:
     """Label statistics of DIRECTORY (paper Figs. 5-6 and more), streamed shard by shard.
 
@@ -34,7 +41,7 @@ def command(
     from grnfactory.toolkit.report import format_table
     from grnfactory.toolkit.stats import dataset_stats
 
-    robot, st = dataset_stats(directory, robot, split, show_progress=not as_json, workers=workers)
+    robot, st = dataset_stats(directory, robot, split, show_progress=not (as_json or quiet), workers=workers)
     d = {"dataset": str(directory), "robot": robot, "split": split or "all", **st.to_dict()}
     if as_json:
         click.echo(json.dumps(d))
@@ -44,4 +51,5 @@ def command(
         from grnfactory.toolkit.plots import write_plots
 
         paths = write_plots(st, plots, title=f"{directory.name} / {robot}")
-        click.echo(f"wrote {len(paths)} plots to {plots}", err=as_json)
+        if not quiet:
+            click.echo(f"wrote {len(paths)} plots to {plots}", err=as_json)

@@ -6,12 +6,21 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors
+from grnfactory.cli.common import (
+    FiniteFloat,
+    emit,
+    handle_errors,
+    json_option,
+    quiet_option,
+    robot_option,
+    seed_param,
+    stderr_log,
+)
 
 
 @click.command("train")
 @click.argument("dataset", type=click.Path(exists=True, file_okay=False, path_type=Path))
-@click.option("--robot", required=True, help="Robot whose labels to learn (labels/<robot>/).")
+@robot_option(help="Robot whose labels to learn (labels/<robot>/).")
 @click.option(
     "--out",
     "out",
@@ -37,9 +46,7 @@ from grnfactory.cli.common import handle_errors
     default=None,
     help="Batch size of every stage (rows for ik/go, scenes otherwise).",
 )
-@click.option(
-    "--lr", type=click.FloatRange(min=0, min_open=True), default=None, help="Adam learning rate of every stage."
-)
+@click.option("--lr", type=FiniteFloat(min=0, min_open=True), default=None, help="Adam learning rate of every stage.")
 @click.option(
     "--val-split", default="val", show_default=True, help="Split that picks the best epoch; 'none' to keep the last."
 )
@@ -66,10 +73,9 @@ from grnfactory.cli.common import handle_errors
 @click.option(
     "--threads", type=click.IntRange(min=1), default=None, help="torch CPU threads (default: torch's choice)."
 )
-@click.option(
-    "--seed", type=int, default=0, show_default=True, help="Seed of the initial weights, shuffling and augmentation."
-)
-@click.option("--quiet", is_flag=True, help="No progress bars or per-epoch lines.")
+@seed_param(default=0, help="Seed of the initial weights, shuffling and augmentation.")
+@quiet_option
+@json_option
 @handle_errors
 def command(
     dataset: Path,
@@ -90,8 +96,12 @@ def command(
     threads: int | None,
     seed: int,
     quiet: bool,
+    as_json: bool,
 ) -> None:
-    """Train on the --train-split labels of --robot in DATASET; write checkpoints to --out."""
+    """Train on the --train-split labels of --robot in DATASET; write checkpoints to --out.
+
+    Per-epoch lines go to stderr; stdout gets the final checkpoint path (or the --json summary).
+    """
     from grnfactory.learn.runner import train_command
 
     final = train_command(
@@ -113,6 +123,6 @@ def command(
         threads=threads,
         seed=seed,
         progress=not quiet,
-        log=(lambda m: None) if quiet else click.echo,
+        log=stderr_log(quiet),
     )
-    click.echo(f"wrote {final}")
+    emit({"checkpoint": str(final), "out": str(out), "model": model, "robot": robot}, f"wrote {final}", as_json)

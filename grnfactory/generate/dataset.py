@@ -262,7 +262,7 @@ def generate_dataset(
     ``splits`` defaults to all of the recipe's; ``n_scenes`` overrides each split's size; ``seed``
     overrides the splits' seeds; ``workers=0`` runs inline. Output does not depend on ``workers``.
     """
-    from tqdm import tqdm
+    from grnfactory.progress import tqdm
 
     root = Path(out)
     splits = list(recipe.splits) if splits is None else list(splits)

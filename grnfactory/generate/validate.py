@@ -125,9 +125,8 @@ def manifest_schema_problems(data: dict) -> list[str]:
 def validate_dataset(root: Path, check_scenes: bool = True, progress: bool = False) -> list[str]:
     """Problems of dataset ``root``: manifest (schema), shard files (presence, checksums, row counts,
     readability by name), scene ids, and every scene's invariants. Empty list = valid."""
-    from tqdm import tqdm
-
     from grnfactory.generate.dataset import read_manifest
+    from grnfactory.progress import tqdm
 
     root = Path(root)
     try:

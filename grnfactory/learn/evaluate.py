@@ -7,12 +7,12 @@ from typing import Any
 import numpy as np
 import torch
 from torch import nn
-from tqdm import tqdm
 
 from grnfactory.learn.graph import EDGE_SELF
 from grnfactory.learn.metrics import compute_metrics
 from grnfactory.learn.models import GRN
 from grnfactory.learn.store import GraphStore
+from grnfactory.progress import tqdm
 
 
 @torch.no_grad()

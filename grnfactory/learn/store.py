@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from grnfactory.errors import DatasetError
 from grnfactory.labels import ObjectAnnotation
 from grnfactory.learn.graph import EDGE_SELF, SceneGraph, build_graph, planning_frame
+from grnfactory.progress import tqdm
 
 
 @dataclass

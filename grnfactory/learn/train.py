@@ -34,7 +34,6 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
-from tqdm import tqdm
 
 from grnfactory.errors import ModelError
 from grnfactory.learn.augment import random_turns, turn_grasp_labels, turn_nodes
@@ -42,6 +41,7 @@ from grnfactory.learn.checkpoint import load_weights, read_checkpoint, save_chec
 from grnfactory.learn.evaluate import evaluate
 from grnfactory.learn.models import GRN, ModelConfig, build_model
 from grnfactory.learn.store import GraphBatch, GraphStore
+from grnfactory.progress import tqdm
 
 GRN_STAGES: tuple[str, ...] = ("ik", "go", "agf", "joint")
 BASELINE_STAGES: tuple[str, ...] = ("f",)

@@ -21,11 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from grnfactory.errors import RobotError
+from grnfactory.robot_names import ROBOT_NAMES
 from grnfactory.robots.kinematics import KinematicTree
 from grnfactory.robots.robot import GraspParams, GripperParams, Robot
 from grnfactory.robots.urdf import load_urdf, rpy_to_matrix
-
-ROBOT_NAMES: tuple[str, ...] = ("panda", "pr2_left", "pr2_right")
 
 #: Panda home: arm folded over its base; every arm/hand mesh point is within 0.28 m (horizontal)
 #: of the base axis and between z 0.40 and 0.84 m (objects are placed at radius >= 0.25 m and

@@ -59,6 +59,28 @@ def _load_json(path: Path) -> Any:
         raise DatasetError(f"{path}: file is missing") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise DatasetError(f"{path}: not valid JSON ({exc})") from None
+    except RecursionError:
+        raise DatasetError(f"{path}: not usable JSON (nested too deeply)") from None
+    except IsADirectoryError:
+        raise DatasetError(f"{path}: is a directory, expected a JSON file") from None
+    except OSError as exc:
+        raise DatasetError(f"{path}: cannot read ({exc.strerror or exc})") from None
+
+
+def _scene_files(scenes: Path) -> list[Path]:
+    """The ``scene_<int>.json`` files of ``scenes/`` in id order.
+
+    Rule: every ``scene_*.json`` there must be named exactly ``scene_<int>.json`` (no sign, no leading
+    zero); any other such name (``scene_x.json``, ``scene_1.bak.json``, ``scene_.json``, ``scene_01.json``)
+    is refused with an error naming it, since it may be a misnamed scene. Other files are ignored.
+    """
+    files = []
+    for f in scenes.glob("scene_*.json"):
+        m = SCENE_ID.match(f.stem)
+        if m is None or f.stem != f"scene_{int(m.group(1))}" or not f.is_file():
+            raise DatasetError(f"{f}: not a scene file name (expected scene_<int>.json); move it out of {scenes}")
+        files.append((int(m.group(1)), f))
+    return [f for _, f in sorted(files)]
 
 
 def _is_num(v: Any) -> bool:
@@ -280,7 +302,7 @@ def _import_into(
                 raise DatasetError(f"{table}: row {i}: a second row for {r['scene_id']}/{r['object_id']}")
             placements.setdefault(r["scene_id"], {})[r["object_id"]] = r["generation_type"]
             by_scene.setdefault(r["scene_id"], []).append((str(i), r))
-        files = sorted((sd / "scenes").glob("scene_*.json"), key=lambda p: int(p.stem.split("_")[1]))
+        files = _scene_files(sd / "scenes")
         names = {p.stem for p in files}
         for sid, rs in by_scene.items():
             if sid not in names:

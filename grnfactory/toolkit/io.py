@@ -180,7 +180,7 @@ def staged_output(out: Path) -> Iterator[Path]:
 
 def progress(items: Iterable[T], desc: str, unit: str, enabled: bool, total: int | None = None) -> Iterator[T]:
     """``items`` with a tqdm bar on stderr, closed whatever happens (an error line then starts clean)."""
-    from tqdm import tqdm
+    from grnfactory.progress import tqdm
 
     if total is None and hasattr(items, "__len__"):
         total = len(items)  # type: ignore[arg-type]

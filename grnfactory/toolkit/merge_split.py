@@ -19,6 +19,7 @@ for split; trajectories included) are held until written.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -140,7 +141,7 @@ def parse_fractions(text: str) -> tuple[float, float, float]:
         vals = tuple(float(v) for v in text.split(","))
     except ValueError:
         raise DatasetError(f"--fractions {text!r}: expected three numbers like 0.7,0.1,0.2") from None
-    if len(vals) != 3 or any(v < 0 for v in vals) or abs(sum(vals) - 1.0) > 1e-9:
+    if len(vals) != 3 or not all(math.isfinite(v) and v >= 0 for v in vals) or abs(sum(vals) - 1.0) > 1e-9:
         raise DatasetError(f"--fractions {text!r}: need three non-negative fractions summing to 1")
     return vals  # type: ignore[return-value]
 

@@ -380,11 +380,10 @@ def dataset_stats(
     """
     import multiprocessing
 
-    from tqdm import tqdm
-
     from grnfactory.dataset import labels_io
     from grnfactory.dataset.scenes_io import scene_shard_paths
     from grnfactory.errors import DatasetError
+    from grnfactory.progress import tqdm
     from grnfactory.toolkit.io import resolve_robot
 
     root = Path(root)
