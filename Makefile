@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 DEMO   ?= out/demo
 
-.PHONY: install demo test bench clean
+.PHONY: install demo test bench schemas clean
 
 $(STAMP): pyproject.toml constraints.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -32,6 +32,9 @@ bench: $(STAMP)
 	$(PY) bench/geometry.py
 	$(PY) bench/annotate.py
 	$(PY) bench/inference.py
+
+schemas: $(STAMP)
+	$(PY) -m grnfactory.recipe_schema --write
 
 clean:
 	rm -rf out .pytest_cache

@@ -20,6 +20,15 @@ def _tracked_files() -> list[str]:
     return [f for f in out if (ROOT / f).is_file()]
 
 
+def _installed_state() -> tuple[str, bool, bytes]:
+    """What the test environment has installed: `pip show grnfactory`, and its console script's bytes."""
+    show = subprocess.run(
+        [sys.executable, "-m", "pip", "show", "-f", "grnfactory"], capture_output=True, text=True, cwd=ROOT
+    ).stdout
+    script = Path(sysconfig.get_path("scripts")) / "grnfactory"
+    return show, script.is_file(), script.read_bytes() if script.is_file() else b""
+
+
 @pytest.mark.slow
 def test_built_wheel_installs_and_runs_outside_the_source_tree(tmp_path):
     src = tmp_path / "src"  # build from a copy, so that build/ and *.egg-info never land in the checkout
@@ -39,14 +48,30 @@ def test_built_wheel_installs_and_runs_outside_the_source_tree(tmp_path):
     assert any(n.endswith(".data/data/share/grnfactory/schemas/recipe.schema.json") for n in names)
     assert "grnfactory/robots/spheres/panda.json" in names and "grnfactory/robots/spheres/pr2.json" in names
 
-    # install it into a fresh prefix (the wheel unpacked by pip's installer, offline, no dependencies)
+    # install it into a fresh prefix (the wheel unpacked by pip's installer, offline, no dependencies).
+    # --ignore-installed: without it pip first uninstalls the grnfactory of the environment running the
+    # tests (the editable install of `make install`), and `.venv/bin/grnfactory` is gone after `make test`
+    before = _installed_state()
     prefix = tmp_path / "prefix"
     subprocess.run(
-        [sys.executable, "-m", "pip", "install", "--no-deps", "--no-index", "-q", "--prefix", str(prefix), str(wheel)],
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--no-deps",
+            "--no-index",
+            "--ignore-installed",
+            "-q",
+            "--prefix",
+            str(prefix),
+            str(wheel),
+        ],
         check=True,
         capture_output=True,
         cwd=tmp_path,
     )
+    assert _installed_state() == before, "installing the wheel changed the environment running the tests"
     rel = Path(sysconfig.get_path("purelib")).relative_to(sysconfig.get_path("data"))
     site = prefix / rel
     assert (prefix / "share/grnfactory/recipes/demo.toml").is_file()

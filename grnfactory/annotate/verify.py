@@ -242,10 +242,27 @@ class LabelVerifier:
         return out
 
 
-def verify_labels(root: Path, robot_name: str, sample: int | None = None, seed: int = 0, progress: bool = True):
-    """Verify (a seeded sample of) the ok rows of ``labels/<robot>``; returns (n_checked, [Disagreement])."""
+def _manifest_params(path: Path) -> AnnotateParams:
+    """The annotate parameters recorded in a labels manifest (defaults when there is none).
+
+    A truncated or malformed manifest is a DatasetError naming the file, never a traceback.
+    """
     import json
 
+    from grnfactory.errors import DatasetError
+
+    if not path.is_file():
+        return AnnotateParams()
+    try:
+        return AnnotateParams(**json.loads(path.read_text(encoding="utf-8"))["params"])
+    except (OSError, ValueError, RecursionError) as exc:
+        raise DatasetError(f"{path}: unreadable labels manifest ({exc})") from None
+    except (KeyError, TypeError) as exc:
+        raise DatasetError(f"{path}: labels manifest has no valid 'params' table ({exc!r})") from None
+
+
+def verify_labels(root: Path, robot_name: str, sample: int | None = None, seed: int = 0, progress: bool = True):
+    """Verify (a seeded sample of) the ok rows of ``labels/<robot>``; returns (n_checked, [Disagreement])."""
     from grnfactory.dataset import layout
     from grnfactory.dataset.labels_io import iter_annotations
     from grnfactory.dataset.scenes_io import iter_scenes
@@ -254,7 +271,7 @@ def verify_labels(root: Path, robot_name: str, sample: int | None = None, seed: 
 
     root = Path(root)
     mpath = layout.labels_manifest_path(root, robot_name)
-    params = AnnotateParams(**json.loads(mpath.read_text())["params"]) if mpath.is_file() else AnnotateParams()
+    params = _manifest_params(mpath)
     rows = [a for a in iter_annotations(root, robot_name) if a.status is AnnotationStatus.OK]
     if sample is not None and sample < len(rows):
         keep = np.sort(np.random.default_rng(seed).choice(len(rows), size=sample, replace=False))

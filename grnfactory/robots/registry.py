@@ -241,8 +241,8 @@ def get_robot(name: str) -> Robot:
     """The robot called ``name`` (cached; treat it as read-only)."""
     if name == "panda":
         return _build_panda()
-    if name in ("pr2_right", "pr2_left"):
-        return _build_pr2(name.split("_")[1])
+    if name in ROBOT_NAMES and name.startswith("pr2_"):
+        return _build_pr2(name.removeprefix("pr2_"))
     raise RobotError(f"unknown robot {name!r}; known: {', '.join(ROBOT_NAMES)}")
 
 
