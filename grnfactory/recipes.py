@@ -390,14 +390,14 @@ def _convert(tp: Any, v: Any, meta: Any, source: str, key: str) -> Any:
     if origin is dict:  # the splits table
         if not isinstance(v, dict):
             raise _err(source, key, f"expected a table, got {_type_name(v)}")
-        out: dict[str, SplitSpec] = {}
+        splits: dict[str, SplitSpec] = {}
         for name, sub in v.items():
             if name not in SPLIT_NAMES:
                 raise _err(source, f"{key}.{name}", f"unknown split; known: {', '.join(SPLIT_NAMES)}")
-            out[name] = _build(SplitSpec, sub, source, f"{key}.{name}")
-        if not out:
+            splits[name] = _build(SplitSpec, sub, source, f"{key}.{name}")
+        if not splits:
             raise _err(source, key, "at least one split is required")
-        return {s: out[s] for s in SPLIT_NAMES if s in out}
+        return {s: splits[s] for s in SPLIT_NAMES if s in splits}
     if dataclasses.is_dataclass(tp):
         return _build(tp, v, source, key)
     if origin in (typing.Union, __import__("types").UnionType):

@@ -167,7 +167,7 @@ class Scene:
     index: int
     seed: int
     objects: tuple[SceneObject, ...]
-    _by_id: dict[str, int] = field(default=None, init=False, repr=False, compare=False)  # type: ignore[assignment]
+    _by_id: dict[str, int] = field(default=None, init=False, repr=False, compare=False)  # type: ignore[arg-type]
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_by_id", {o.id: i for i, o in enumerate(self.objects)})

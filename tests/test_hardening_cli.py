@@ -377,7 +377,9 @@ def test_json_outputs_parse(tmp_path):
     from toolkit_fixtures import make_dataset
 
     d = tmp_path / "gen"
-    g = _json(cli("generate", "--recipe", "demo", "--out", str(d), "--split", "val", "--scenes", "1", "-j", "0", "--json"))
+    g = _json(
+        cli("generate", "--recipe", "demo", "--out", str(d), "--split", "val", "--scenes", "1", "-j", "0", "--json")
+    )
     assert g["scenes"] == 1 and g["per_split"] == {"val": 1} and g["out"] == str(d)
     v = _json(cli("validate", str(d), "--json", "-q"))
     assert v == {"root": str(d), "valid": True, "problems": []}
@@ -412,10 +414,10 @@ def test_train_and_eval_json_and_epoch_lines_on_stderr(tmp_path):
     assert r.stdout.strip() == f"wrote {out / 'mlp.pt'}"  # per-epoch lines are on stderr only
     assert "epoch" in r.stderr
     t = _json(cli("train", str(root), "--robot", "panda", "--out", str(out), *small, "--json", "-q"))
-    assert t["checkpoint"] == str(out / "mlp.pt") and r.stderr.strip()
+    assert t == {"checkpoint": str(out / "mlp.pt"), "out": str(out), "model": "mlp", "robot": "panda"}
     ev = cli("eval", str(out / "mlp.pt"), str(root), "--json", "-", "-q")
     doc = _json(ev)
-    assert doc["split"] == "test" and "mlp" in doc["results"]
+    assert doc["split"] == "test" and list(doc["results"]) == ["MLP"]
     assert "Action" in ev.stderr or "F1" in ev.stderr  # the table moved to stderr
 
 

@@ -52,7 +52,7 @@ def _u(rng: np.random.Generator, r: Range) -> float:
 def make_rack(spec: RackSpec, rng: np.random.Generator, min_clear: float) -> StructureShape:
     """Shelves of depth x width, ``gap`` apart, held by two side panels or four corner posts."""
     d, w = _u(rng, spec.depth), _u(rng, spec.width)
-    n = int(rng.integers(spec.shelves.lo, spec.shelves.hi + 1))
+    n = int(rng.integers(int(spec.shelves.lo), int(spec.shelves.hi) + 1))
     gap, t, bottom, ht = (
         _u(rng, spec.gap),
         _u(rng, spec.thickness),

@@ -68,9 +68,9 @@ class KinematicTree:
     def __init__(self, model: UrdfModel, planning_joints: tuple[str, ...], frozen: dict[str, float]) -> None:
         self.model = model
         self.planning_joints = tuple(planning_joints)
-        for j in planning_joints:
-            if j not in model.joints or model.joints[j].type == "fixed":
-                raise RobotError(f"{model.name}: no movable joint {j!r}")
+        for pj in planning_joints:
+            if pj not in model.joints or model.joints[pj].type == "fixed":
+                raise RobotError(f"{model.name}: no movable joint {pj!r}")
         pidx = {j: i for i, j in enumerate(planning_joints)}
         values: dict[str, float] = {}
         for name, j in model.joints.items():

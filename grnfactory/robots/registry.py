@@ -123,7 +123,7 @@ def _soft_limits(urdf: Path, joints: tuple[str, ...]) -> tuple[np.ndarray, np.nd
     for j in root.findall("joint"):
         sc = j.find("safety_controller")
         if sc is not None:
-            lim[j.get("name")] = (float(sc.get("soft_lower_limit")), float(sc.get("soft_upper_limit")))
+            lim[j.get("name")] = (float(sc.get("soft_lower_limit", "nan")), float(sc.get("soft_upper_limit", "nan")))
     try:
         return np.array([lim[j][0] for j in joints]), np.array([lim[j][1] for j in joints])
     except KeyError as exc:
@@ -153,7 +153,7 @@ PR2_EXTRA_DISABLED = (("r_shoulder_pan_link", "l_shoulder_pan_link"),)
 
 def _pr2_disabled_pairs(srdf: Path) -> frozenset[frozenset[str]]:
     root = ET.parse(srdf).getroot()
-    pairs = {frozenset((d.get("link1"), d.get("link2"))) for d in root.findall("disable_collisions")}
+    pairs = {frozenset((d.get("link1", ""), d.get("link2", ""))) for d in root.findall("disable_collisions")}
     pairs |= {frozenset(p) for p in PR2_EXTRA_DISABLED}
     return frozenset(pairs)
 
@@ -193,8 +193,8 @@ def _build_pr2(side: str) -> Robot:
             lower.append(PR2_CONTINUOUS_BOUNDS[0])
             upper.append(PR2_CONTINUOUS_BOUNDS[1])
         else:
-            lower.append(J.lower)
-            upper.append(J.upper)
+            lower.append(math.nan if J.lower is None else J.lower)
+            upper.append(math.nan if J.upper is None else J.upper)
     # planning frame: this arm's shoulder-pan joint origin at torso 0, axes of base_footprint
     T_sh = np.eye(4)
     T_sh[:3, 3] = (

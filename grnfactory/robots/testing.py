@@ -18,7 +18,7 @@ def random_box_scene(robot: Robot, rng: np.random.Generator, n_boxes: int = 20) 
     ]
     z0 = 0.0 if robot.base_frame == "panda_link0" else 0.5
     for k in range(n_boxes):
-        d = tuple(float(v) for v in rng.uniform(0.02, 0.3, 3))
+        d = (float(rng.uniform(0.02, 0.3)), float(rng.uniform(0.02, 0.3)), float(rng.uniform(0.02, 0.3)))
         r = rng.uniform(0.3, 0.9) if robot.name == "panda" else rng.uniform(0.5, 1.1)  # outside the PR2 base
         a = rng.uniform(-np.pi, np.pi)
         p = Pose(
@@ -42,7 +42,7 @@ def near_obstacle_configurations(
 
     w = CollisionWorld(robot, scene)
     m = w.model
-    out = []
+    out: list[np.ndarray] = []
     while sum(len(o) for o in out) < n:
         q = robot.sample_configurations(4 * n, rng)
         F = robot.tree.frames(q)

@@ -17,6 +17,14 @@ import numpy as np
 from grnfactory.errors import RobotError
 
 
+def _attr(el: ET.Element | None, name: str) -> str:
+    """Attribute ``name`` of URDF element ``el``; a RobotError when the element or attribute is missing."""
+    v = None if el is None else el.get(name)
+    if v is None:
+        raise RobotError(f"URDF: <{getattr(el, 'tag', '?')}> lacks the attribute {name!r}")
+    return v
+
+
 def rpy_to_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """URDF fixed-axis roll-pitch-yaw -> 3x3 rotation, R = Rz(yaw) Ry(pitch) Rx(roll)."""
     cr, sr = math.cos(roll), math.sin(roll)
@@ -121,31 +129,31 @@ def load_urdf(path: Path, package_roots: dict[str, Path]) -> UrdfModel:
             elif g.tag == "box":
                 shapes.append(CollisionShape("box", T, tuple(float(v) for v in g.get("size", "").split())))
             elif g.tag == "cylinder":
-                shapes.append(CollisionShape("cylinder", T, (float(g.get("radius")), float(g.get("length")))))
+                shapes.append(CollisionShape("cylinder", T, (float(_attr(g, "radius")), float(_attr(g, "length")))))
             elif g.tag == "sphere":
-                shapes.append(CollisionShape("sphere", T, (float(g.get("radius")),)))
-        links[link.get("name")] = shapes
+                shapes.append(CollisionShape("sphere", T, (float(_attr(g, "radius")),)))
+        links[_attr(link, "name")] = shapes
     joints: dict[str, UrdfJoint] = {}
     child_joint_of: dict[str, str] = {}
     for j in root_el.findall("joint"):
         lim = j.find("limit")
         mim = j.find("mimic")
         ax = j.find("axis")
-        axis = np.array([float(v) for v in (ax.get("xyz") if ax is not None else "1 0 0").split()])
+        axis = np.array([float(v) for v in (_attr(ax, "xyz") if ax is not None else "1 0 0").split()])
         n = np.linalg.norm(axis)
         axis = axis / n if n > 0 else np.array([1.0, 0.0, 0.0])
-        lower = float(lim.get("lower")) if lim is not None and lim.get("lower") is not None else None
-        upper = float(lim.get("upper")) if lim is not None and lim.get("upper") is not None else None
+        lower = float(_attr(lim, "lower")) if lim is not None and lim.get("lower") is not None else None
+        upper = float(_attr(lim, "upper")) if lim is not None and lim.get("upper") is not None else None
         joint = UrdfJoint(
-            name=j.get("name"),
-            type=j.get("type"),
-            parent=j.find("parent").get("link"),
-            child=j.find("child").get("link"),
+            name=_attr(j, "name"),
+            type=_attr(j, "type"),
+            parent=_attr(j.find("parent"), "link"),
+            child=_attr(j.find("child"), "link"),
             origin=origin_matrix(j.find("origin")),
             axis=axis,
             lower=lower,
             upper=upper,
-            mimic=(mim.get("joint"), float(mim.get("multiplier", 1.0)), float(mim.get("offset", 0.0)))
+            mimic=(_attr(mim, "joint"), float(mim.get("multiplier", 1.0)), float(mim.get("offset", 0.0)))
             if mim is not None
             else None,
         )

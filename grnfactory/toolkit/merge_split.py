@@ -143,7 +143,7 @@ def parse_fractions(text: str) -> tuple[float, float, float]:
         raise DatasetError(f"--fractions {text!r}: expected three numbers like 0.7,0.1,0.2") from None
     if len(vals) != 3 or not all(math.isfinite(v) and v >= 0 for v in vals) or abs(sum(vals) - 1.0) > 1e-9:
         raise DatasetError(f"--fractions {text!r}: need three non-negative fractions summing to 1")
-    return vals  # type: ignore[return-value]
+    return vals
 
 
 def split_assignment(n: int, fractions: tuple[float, float, float], seed: int) -> list[str]:

@@ -197,7 +197,7 @@ def plot_planning_time(st: LabelStats, path: Path, title: str) -> None:
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.5))
     edges = np.concatenate([[TIME_EDGES[0] / 10**0.1], TIME_EDGES, [TIME_EDGES[-1] * 10**0.1]])
-    used = [i for v in VERDICTS for i in np.nonzero(st.time_hist[v])[0]]
+    used = [int(i) for v in VERDICTS for i in np.nonzero(st.time_hist[v])[0]]
     for v in VERDICTS:
         h = st.time_hist[v]
         if h.sum():

@@ -124,7 +124,7 @@ def spheres_for_mesh(mesh) -> tuple[np.ndarray, list[np.ndarray]]:
         R = D + eps
         cover = dist <= R[:, None].astype(np.float32)
         uncovered = np.ones(len(S), dtype=bool)
-        chosen = []
+        chosen: list[int] = []
         while uncovered.any() and len(chosen) < MAX_SPHERES:
             gain = cover[:, uncovered].sum(axis=1)
             k = int(np.argmax(gain))
@@ -151,7 +151,9 @@ def generate(robot: Robot) -> tuple[dict, dict[str, np.ndarray]]:
     """(sphere JSON data, triangle arrays for the exact narrow phase) of every collision link."""
     links = {}
     arrays: dict[str, np.ndarray] = {}
-    done: dict[tuple, list] = {}  # identical shape lists (left/right arm links) are computed once
+    done: dict[
+        tuple, tuple[list, dict[str, np.ndarray]]
+    ] = {}  # identical shape lists (left/right arm links) are computed once
     for link in robot.link_names:
         shapes = robot.tree.model.links.get(link, [])
         key = tuple((sh.kind, str(sh.mesh_path), sh.params, sh.origin.round(9).tobytes()) for sh in shapes)
@@ -212,7 +214,7 @@ def main() -> None:
             continue
         data, arrays = generate(get_robot(robot_name))
         (HERE / name).write_text(_dump(data))
-        np.savez_compressed(HERE / name.replace(".json", "_triangles.npz"), **arrays)
+        np.savez_compressed(HERE / name.replace(".json", "_triangles.npz"), **arrays)  # type: ignore[arg-type]
         n = sum(len(v) for v in data["links"].values())
         print(f"{name}: {len(data['links'])} links, {n} spheres")
 
