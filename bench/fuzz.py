@@ -503,6 +503,10 @@ def _child(case: Case, work: Path, err_path: Path) -> None:
         os.dup2(fd_in, 0)
         os.dup2(fd_out, 1)
         os.dup2(fd_err, 2)
+        # the parent's sys.std* may be wrappers of other files (pytest's capture): use fds 0-2 themselves
+        sys.stdin = open(0, closefd=False)  # noqa: SIM115 - lives until os._exit
+        sys.stdout = open(1, "w", closefd=False)  # noqa: SIM115
+        sys.stderr = open(2, "w", closefd=False, buffering=1)  # noqa: SIM115
         os.environ.update(ENV)
         from grnfactory.cli import main
 
