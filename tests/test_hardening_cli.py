@@ -419,6 +419,14 @@ def test_train_and_eval_json_and_epoch_lines_on_stderr(tmp_path):
     doc = _json(ev)
     assert doc["split"] == "test" and list(doc["results"]) == ["MLP"]
     assert "Action" in ev.stderr or "F1" in ev.stderr  # the table moved to stderr
+    scene = tmp_path / "scene.json"
+    import numpy as np
+    from learn_fixtures import make_scene
+
+    scene.write_text(json.dumps(make_scene(np.random.default_rng(0), 0, 4, 3, "test").to_dict()))
+    pr = cli("predict", str(out / "mlp.pt"), str(scene), "--out", "-")
+    pdoc = _json(pr)
+    assert pdoc["scene_id"] == "scene_0" and "objects" in pdoc and "wrote -" in pr.stderr
 
 
 def test_help_of_every_command_does_not_import_heavy_backends():
