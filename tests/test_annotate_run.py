@@ -75,7 +75,7 @@ def test_annotate_rejects_a_directory_without_scenes(tmp_path):
     assert r.exit_code == 1
     assert r.output.strip() == f"Error: {tmp_path}: no scene shards (run `grnfactory generate` first)"
     r = CliRunner().invoke(main, ["annotate", str(tmp_path), "--robot", "ur5"])
-    assert r.exit_code == 2 and "'ur5' is not one of 'panda', 'pr2_right', 'pr2_left'" in r.output
+    assert r.exit_code == 2 and "'ur5' is not one of 'panda', 'pr2_left', 'pr2_right'" in r.output
 
 
 def test_reference_rows_are_complete_and_valid(reference):
