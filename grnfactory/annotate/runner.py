@@ -192,7 +192,7 @@ def annotate_dataset(
         manifest = manifest.with_shard(entry)
         manifest.write(root)
 
-    from tqdm import tqdm
+    from grnfactory.progress import tqdm
 
     bar = tqdm(
         total=total,

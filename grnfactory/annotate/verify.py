@@ -244,9 +244,8 @@ class LabelVerifier:
 
 def verify_labels(root: Path, robot_name: str, sample: int | None = None, seed: int = 0, progress: bool = True):
     """Verify (a seeded sample of) the ok rows of ``labels/<robot>``; returns (n_checked, [Disagreement])."""
-    from tqdm import tqdm
-
     from grnfactory.dataset.reader import Dataset
+    from grnfactory.progress import tqdm
     from grnfactory.robots import get_robot
 
     ds = Dataset(Path(root))

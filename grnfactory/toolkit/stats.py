@@ -379,10 +379,9 @@ def dataset_stats(
     """
     import multiprocessing
 
-    from tqdm import tqdm
-
     from grnfactory.dataset.reader import Dataset
     from grnfactory.errors import DatasetError
+    from grnfactory.progress import tqdm
     from grnfactory.toolkit.io import resolve_robot
 
     root = Path(root)
