@@ -19,6 +19,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "recipes": ("recipes", "List the built-in recipes, one line each."),
     "generate": ("generate", "Generate scenes from a recipe into Parquet shards."),
     "show": ("show", "Draw one scene to a PNG."),
+    "view": ("view", "One self-contained interactive HTML page: scene, robot, labels, predictions, plans."),
     "validate": ("validate", "Check a dataset: schema, manifest, checksums, scene invariants."),
     # robots and labels
     "robots": ("robots", "List the robots: joints, limits, base frame, home configuration."),

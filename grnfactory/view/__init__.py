@@ -1,0 +1,1 @@
+"""The interactive viewer (`grnfactory view`) and the prediction picture (`predict --png`)."""
