@@ -13,7 +13,6 @@ their ratios), else ``other`` (e.g. motion planning). Baselines predict F only, 
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +25,7 @@ from grnfactory.labels import GRASP_TYPES
 from grnfactory.learn.graph import EDGE_SELF, build_graph, planning_frame
 from grnfactory.learn.models import GRN
 from grnfactory.learn.store import GraphStore
-from grnfactory.scene import Scene, SceneObject
+from grnfactory.scene import Scene
 
 
 @torch.no_grad()
@@ -89,78 +88,8 @@ def predict_scene(
     }
 
 
-def _corners(o: SceneObject) -> np.ndarray:
-    l, w = o.dimensions[0] / 2, o.dimensions[1] / 2
-    c, s = math.cos(o.abs_pose.yaw), math.sin(o.abs_pose.yaw)
-    local = np.array([[l, w], [-l, w], [-l, -w], [l, -w]])
-    return local @ np.array([[c, s], [-s, c]]) + [o.abs_pose.x, o.abs_pose.y]
-
-
 def draw_prediction(scene: Scene, pred: dict[str, Any], path: Path, title: str | None = None) -> Path:
-    """Top view: fixed boxes grey, movable boxes filled by P(action); each side face drawn in the colour
-    of its grasp type's P(feasible) (Top as the centre dot); arrows from obstructors of infeasible
-    types, labelled with the type and ratio. Robot base at the origin (black triangle, facing +x)."""
-    import matplotlib
+    """The ``--png`` picture (GRN Fig. 1 style, 3D with the robot): see :mod:`grnfactory.view.figure`."""
+    from grnfactory.view.figure import draw_prediction as draw
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Polygon
-
-    cmap = plt.get_cmap("RdYlGn")
-    by_id = {o["id"]: o for o in pred["objects"]}
-    fig, ax = plt.subplots(figsize=(7.5, 7))
-    for o in sorted(scene.objects[1:], key=lambda o: o.abs_pose.z + o.dimensions[2] / 2):
-        corners = _corners(o)
-        if o.fixed:
-            ax.add_patch(Polygon(corners, closed=True, fc="0.85", ec="0.5", lw=0.8, zorder=1))
-            continue
-        p = by_id[o.id]
-        ax.add_patch(Polygon(corners, closed=True, fc=cmap(p["p_action"]), ec="k", lw=0.6, alpha=0.6, zorder=3))
-        # faces in local order: Front (+x) = corners 3→0, Left (+y) 0→1, Rear (−x) 1→2, Right (−y) 2→3
-        for gt, (a, b) in {"Front": (3, 0), "Left": (0, 1), "Rear": (1, 2), "Right": (2, 3)}.items():
-            ax.plot(
-                *zip(corners[a], corners[b]),
-                color=cmap(p["grasps"][gt]["p_feasible"]),
-                lw=3.5,
-                zorder=4,
-                solid_capstyle="butt",
-            )
-        ax.scatter([o.abs_pose.x], [o.abs_pose.y], s=40, color=cmap(p["grasps"]["Top"]["p_feasible"]), ec="k", zorder=5)
-        ax.annotate(o.id, (o.abs_pose.x, o.abs_pose.y), textcoords="offset points", xytext=(6, 6), fontsize=7, zorder=6)
-        for gt, e in p["grasps"].items():
-            if e.get("cause") != "obstructed":
-                continue
-            for ob in e["obstructors"][:2]:
-                q = scene.get(ob["id"]).abs_pose
-                ax.annotate(
-                    "",
-                    xy=(o.abs_pose.x, o.abs_pose.y),
-                    xytext=(q.x, q.y),
-                    zorder=5,
-                    arrowprops={"arrowstyle": "->", "color": "tab:red", "lw": 1.0, "alpha": 0.7},
-                )
-                ax.text(
-                    (q.x + o.abs_pose.x) / 2,
-                    (q.y + o.abs_pose.y) / 2,
-                    f"{gt} {ob['ratio']:.2f}",
-                    fontsize=6,
-                    color="tab:red",
-                    zorder=6,
-                )
-    ax.scatter([0], [0], marker=">", s=160, color="k", zorder=6)
-    pts = np.concatenate([_corners(o) for o in scene.objects[1:]] + [np.zeros((1, 2))])
-    lo, hi = pts.min(axis=0) - 0.1, pts.max(axis=0) + 0.1
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m, robot frame)")
-    ax.set_ylabel("y (m)")
-    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, 1))
-    fig.colorbar(sm, ax=ax, shrink=0.7, label="predicted feasibility (box: action; sides/dot: grasp type)")
-    ax.set_title(title or f"{scene.scene_id}: predicted pick feasibility")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return draw(scene, pred, path, title)

@@ -98,7 +98,7 @@ def robot_link_meshes(robot_name: str) -> tuple[LinkMesh, ...]:
         for s in shapes:
             if s.kind == "mesh":
                 try:
-                    m = trimesh.load(s.mesh_path, force="mesh")
+                    m: Any = trimesh.load(s.mesh_path, force="mesh")
                 except (OSError, ValueError) as exc:
                     raise RobotError(f"cannot load mesh {s.mesh_path}: {exc}") from None
                 # OBJ files repeat a vertex per face corner; merging them keeps the page small
