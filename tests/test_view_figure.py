@@ -77,7 +77,7 @@ def test_prediction_picture_on_a_crowded_scene(crowded, tmp_path):
         # arrows: exactly one per movable object and grasp type, each starting next to its own object,
         # so no arrow ever starts at a support (the base sits at the robot's origin)
         assert len(info["arrows"]) == 5 * len(scene.movable)
-        for oid, g, tail in info["arrows"]:
+        for oid, _g, tail in info["arrows"]:
             o = scene.get(oid)
             centre = np.array([o.abs_pose.x, o.abs_pose.y, o.abs_pose.z])
             assert np.linalg.norm(tail - centre) <= arrow_length(o) + np.linalg.norm(o.dimensions) / 2 + 1e-9
