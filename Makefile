@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 DEMO   ?= out/demo
 
-.PHONY: install demo test bench clean
+.PHONY: install browser demo test bench clean
 
 $(STAMP): pyproject.toml constraints.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -13,6 +13,18 @@ $(STAMP): pyproject.toml constraints.txt
 	@touch $(STAMP)
 
 install: $(STAMP)
+
+# Headless Chromium (the OS package) for the viewer tests: installed with apt-get when missing (as
+# root, or through password-less sudo); without apt-get those tests skip and say why.
+browser:
+	@if command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1; then :; \
+	elif command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
+	  echo "installing chromium (apt-get) for the viewer tests"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
+	elif command -v apt-get >/dev/null 2>&1 && sudo -n true 2>/dev/null; then \
+	  echo "installing chromium (sudo apt-get) for the viewer tests"; \
+	  sudo apt-get update -qq && sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
+	else echo "make: no chromium and no apt-get as root: the headless-browser viewer tests will be skipped"; fi
 
 demo: $(STAMP)
 	$(PY) -m grnfactory generate --recipe demo --out $(DEMO) --workers 2
@@ -24,7 +36,7 @@ demo: $(STAMP)
 	@echo "demo outputs: scenes $(DEMO)/scenes/, manifest $(DEMO)/manifest.json, picture $(DEMO)/scene_0.png,"
 	@echo "              labels $(DEMO)/labels/panda/, label plots $(DEMO)/stats/"
 
-test: $(STAMP)
+test: $(STAMP) browser
 	$(PY) -m pytest -q
 
 bench: $(STAMP)
@@ -32,6 +44,7 @@ bench: $(STAMP)
 	$(PY) bench/geometry.py
 	$(PY) bench/annotate.py
 	$(PY) bench/inference.py
+	$(PY) bench/view.py
 
 clean:
 	rm -rf out .pytest_cache

@@ -244,7 +244,7 @@ def prediction_figure(
     if robot:
         from grnfactory.view.meshes import robot_joint_values, robot_mesh_at
 
-        v, f = robot_mesh_at(robot, robot_joint_values(robot))
+        v, tri = robot_mesh_at(robot, robot_joint_values(robot))
         rc = vm.ROBOT_COLOUR
         if (
             focus is not None
@@ -257,7 +257,7 @@ def prediction_figure(
         ):
             rc = vm.NO_IK_ROBOT_COLOUR  # Fig. 1: the robot in red where no IK exists
         ax.add_collection3d(
-            Poly3DCollection(v[f], facecolors=rc, edgecolors=rc, linewidths=0.0, alpha=1.0, shade=True, zorder=2)
+            Poly3DCollection(v[tri], facecolors=rc, edgecolors=rc, linewidths=0.0, alpha=1.0, shade=True, zorder=2)
         )
     arrows = []
     for o in scene.movable:
@@ -267,11 +267,17 @@ def prediction_figure(
         for g in GRASP_TYPES:
             e = p["grasps"][g]
             c, d = vm.face_centre_and_approach(o, g)
-            L = vm.arrow_length(o)
-            s0 = c - d * L
+            length = vm.arrow_length(o)
+            s0 = c - d * length
             style = "--" if e.get("cause") == "no_ik" else "-"
             ax.quiver(
-                *s0, *(d * L), color=cmap(e["p_feasible"]), linewidth=2.2, arrow_length_ratio=0.35, linestyles=style
+                *s0,
+                *(d * length),
+                color=cmap(e["p_feasible"]),
+                linewidth=2.6,
+                arrow_length_ratio=0.35,
+                linestyles=style,
+                zorder=4,
             )
             arrows.append((o.id, g, s0))
     lo, hi = vm.drawn_extent(scene, 0.1)

@@ -47,6 +47,26 @@ def _edges(objs: list[Any]) -> tuple[list[Any], list[Any], list[Any]]:
     return xs, ys, zs
 
 
+def _arrow_heads(
+    heads: list[tuple[np.ndarray, np.ndarray, str]], length: float = 0.03, radius: float = 0.012
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Square pyramids with their tip at each point, pointing along each unit direction (one mesh:
+    vertices [5n,3], triangles [6n,3], a colour per triangle); cheaper to draw than cone traces."""
+    verts, faces, colours = [], [], []
+    for k, (tip, d, colour) in enumerate(heads):
+        a = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        u = np.cross(d, a)
+        u /= np.linalg.norm(u)
+        w = np.cross(d, u)
+        base = tip - d * length
+        verts += [tip] + [base + radius * (cu * u + cw * w) for cu, cw in ((1, 0), (0, 1), (-1, 0), (0, -1))]
+        b = 5 * k
+        faces += [[b, b + 1, b + 2], [b, b + 2, b + 3], [b, b + 3, b + 4], [b, b + 4, b + 1]]
+        faces += [[b + 1, b + 3, b + 2], [b + 1, b + 4, b + 3]]
+        colours += [colour] * 6
+    return np.array(verts), np.array(faces), colours
+
+
 def build_figure(inp: ViewInputs, pans: list[dict[str, Any]], robots: list[dict[str, Any]]) -> tuple[Any, dict]:
     """The Plotly figure and, per panel, the indices of the traces the page updates."""
     import plotly.graph_objects as go
@@ -172,7 +192,8 @@ def build_figure(inp: ViewInputs, pans: list[dict[str, Any]], robots: list[dict[
             ),
             col,
         )
-        # approach arrows, one trace per colour class
+        # approach arrows: shafts one trace per colour class (legend entries), heads one mesh
+        heads: list[tuple[np.ndarray, np.ndarray, str]] = []
         for cls in vm.CLASS_COLOURS:
             xs: list[Any] = []
             ys: list[Any] = []
@@ -212,22 +233,20 @@ def build_figure(inp: ViewInputs, pans: list[dict[str, Any]], robots: list[dict[
                 ),
                 col,
             )
-            T, D = np.array(tips), np.array(dirs)
+            heads += [(t, d_, colour) for t, d_ in zip(tips, dirs)]
+        if heads:
+            hv, hf, hc = _arrow_heads(heads)
             add(
-                go.Cone(
-                    x=T[:, 0],
-                    y=T[:, 1],
-                    z=T[:, 2],
-                    u=D[:, 0],
-                    v=D[:, 1],
-                    w=D[:, 2],
-                    anchor="tip",
-                    sizemode="absolute",
-                    sizeref=0.03,
-                    colorscale=[[0, colour], [1, colour]],
-                    showscale=False,
+                go.Mesh3d(
+                    x=hv[:, 0],
+                    y=hv[:, 1],
+                    z=hv[:, 2],
+                    i=hf[:, 0],
+                    j=hf[:, 1],
+                    k=hf[:, 2],
+                    facecolor=hc,
+                    flatshading=True,
                     hoverinfo="skip",
-                    legendgroup=cls,
                     showlegend=False,
                 ),
                 col,

@@ -202,9 +202,9 @@
   document.getElementById("grn-type").addEventListener("change", function (e) { sel.type = e.target.value; recolour(); });
 
   function fromHash() {
-    var h = {};
+    var h = {}, any = false;
     (location.hash || "").replace(/^#/, "").split("&").forEach(function (kv) {
-      var p = kv.split("="); if (p[0]) h[p[0]] = decodeURIComponent(p[1] || "");
+      var p = kv.split("="); if (p[0]) { h[p[0]] = decodeURIComponent(p[1] || ""); any = true; }
     });
     if (h.object !== undefined) { sel.object = h.object; document.getElementById("grn-object").value = h.object; }
     if (h.type !== undefined) { sel.type = h.type; document.getElementById("grn-type").value = h.type; }
@@ -212,6 +212,7 @@
       document.getElementById("grn-traj").value = h.traj; setTimeline(+h.traj);
       if (h.t !== undefined) { slider.value = h.t === "end" ? slider.max : +h.t; state.t = +slider.value; }
     }
+    return any;
   }
 
   var syncing = false;
@@ -234,11 +235,12 @@
     });
   }
 
+  status.dataset.scriptMs = String(Math.round(performance.now()));  // page parsed, bundle and data loaded
   Plotly.newPlot(div, FIG.data, FIG.layout, { displaylogo: false, responsive: true }).then(function () {
     wire();
-    fromHash();
-    draw();
-    recolour();
+    // the figure already shows the robot at home and every box in its label colour: restyle (a full
+    // WebGL redraw of every panel) only when the address asks for another state
+    if (fromHash()) { draw(); recolour(); }
     requestAnimationFrame(function () {
       requestAnimationFrame(function () {
         status.dataset.renderMs = String(Math.round(performance.now()));
