@@ -67,6 +67,16 @@ def _arrow_heads(
     return np.array(verts), np.array(faces), colours
 
 
+def default_eye(scene: Any) -> dict[str, float]:
+    """Camera eye on the side of the movable objects, 35 degrees off their bearing from the robot, so
+    that the objects stand between the camera and the robot instead of behind it."""
+    xy = np.array([[o.abs_pose.x, o.abs_pose.y] for o in scene.movable]).reshape(-1, 2)
+    c = xy.mean(axis=0) if len(xy) else np.zeros(2)
+    bearing = float(np.arctan2(c[1], c[0])) if np.linalg.norm(c) > 0.05 else float(np.pi + 0.83)
+    a = bearing + np.radians(35.0)
+    return {"x": round(1.75 * float(np.cos(a)), 3), "y": round(1.75 * float(np.sin(a)), 3), "z": 0.95}
+
+
 def build_figure(inp: ViewInputs, pans: list[dict[str, Any]], robots: list[dict[str, Any]]) -> tuple[Any, dict]:
     """The Plotly figure and, per panel, the indices of the traces the page updates."""
     import plotly.graph_objects as go
@@ -276,6 +286,7 @@ def build_figure(inp: ViewInputs, pans: list[dict[str, Any]], robots: list[dict[
                 )
             )
         indices["robots"].append(row)
+    eye = default_eye(scene)
     axis = {"showbackground": False, "gridcolor": "#e5e5e5", "zerolinecolor": "#ccc"}
     for k in range(n):
         key = "scene" if k == 0 else f"scene{k + 1}"
@@ -284,7 +295,7 @@ def build_figure(inp: ViewInputs, pans: list[dict[str, Any]], robots: list[dict[
             xaxis={**axis, "title": "x (m)"},
             yaxis={**axis, "title": "y (m)"},
             zaxis={**axis, "title": "z (m)"},
-            camera={"eye": {"x": -1.25, "y": -1.35, "z": 0.95}, "up": {"x": 0, "y": 0, "z": 1}},
+            camera={"eye": eye, "up": {"x": 0, "y": 0, "z": 1}},
         )
     fig.update_layout(
         margin={"l": 0, "r": 0, "t": 30, "b": 0},
