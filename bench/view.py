@@ -5,7 +5,7 @@ with `grnfactory view`, and opened headless; the page reports performance.now() 
 start) once Plotly has drawn and the robot is placed. Baseline in the same run: a page with the same
 embedded plotly.js bundle and a trivial 3D scatter (what any Plotly page costs to open).
 
-Usage: python bench/view.py [--repeat 3] [--keep DIR]
+Usage: python bench/view.py [--repeat 3] [--wait MS] [--keep DIR]
 """
 
 from __future__ import annotations
@@ -33,14 +33,14 @@ def baseline_page(path: Path) -> Path:
     return path
 
 
-def render_ms(html: Path, repeat: int) -> list[float]:
+def render_ms(html: Path, repeat: int, wait_ms: int) -> list[float]:
     from grnfactory.view.browser import load_page
 
     out = []
     for _ in range(repeat):
-        st = load_page(html, budget_ms=None, wait_ms=15000).status()
+        st = load_page(html, budget_ms=None, wait_ms=wait_ms).status()
         if st.get("data-ready") != "1":
-            raise SystemExit(f"{html}: page not ready after 15 s of real time")
+            raise SystemExit(f"{html}: page not ready after {wait_ms / 1000:.0f} s of real time (raise --wait)")
         out.append(float(st["data-render-ms"]))
     return out
 
@@ -48,6 +48,7 @@ def render_ms(html: Path, repeat: int) -> list[float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--wait", type=int, default=60000, help="Real time (ms) Chromium waits before reading.")
     ap.add_argument("--keep", type=Path, default=None, help="Keep the dataset and pages here.")
     args = ap.parse_args()
     work = args.keep or Path(tempfile.mkdtemp(prefix="grn-bench-view-"))
@@ -64,8 +65,8 @@ def main() -> None:
     page = work / "p20.html"
     subprocess.run(g + ["view", str(ds), "--scene", "scene_0", "--out", str(page)], check=True)
     base = baseline_page(work / "baseline.html")
-    b = render_ms(base, args.repeat)
-    v = render_ms(page, args.repeat)
+    b = render_ms(base, args.repeat, args.wait)
+    v = render_ms(page, args.repeat, args.wait)
     mb, vb = statistics.median(b), statistics.median(v)
     print(f"panda-3d-20 page: {page.stat().st_size / 1e6:.2f} MB (baseline page {base.stat().st_size / 1e6:.2f} MB)")
     print(

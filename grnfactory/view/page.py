@@ -98,6 +98,7 @@ def build_figure(inp: ViewInputs, pans: list[dict[str, Any]], robots: list[dict[
     indices: dict[str, list[Any]] = {r: [] for r in TRACE_ROLES}
     indices["robots"] = []
     seen_legend: set[str] = set()
+    annotations: list[list[dict[str, Any]]] = []
 
     def add(trace: Any, col: int) -> int:
         fig.add_trace(trace, row=1, col=col)
@@ -187,20 +188,20 @@ def build_figure(inp: ViewInputs, pans: list[dict[str, Any]], robots: list[dict[
                 col,
             )
         )
-        # object ids above the boxes
-        tops = [(o.abs_pose.x, o.abs_pose.y, o.abs_pose.z + o.dimensions[2] / 2 + 0.03) for o in movable]
-        add(
-            go.Scatter3d(
-                x=[t[0] for t in tops],
-                y=[t[1] for t in tops],
-                z=[t[2] for t in tops],
-                mode="text",
-                text=[o.id for o in movable],
-                textfont={"size": 11, "color": "#111"},
-                hoverinfo="skip",
-                showlegend=False,
-            ),
-            col,
+        # object ids above the boxes: scene annotations (an HTML overlay; WebGL text is slow to build)
+        annotations.append(
+            [
+                {
+                    "x": o.abs_pose.x,
+                    "y": o.abs_pose.y,
+                    "z": o.abs_pose.z + o.dimensions[2] / 2 + 0.03,
+                    "text": o.id,
+                    "showarrow": False,
+                    "font": {"size": 11, "color": "#111"},
+                    "bgcolor": "rgba(255,255,255,0.6)",
+                }
+                for o in movable
+            ]
         )
         # approach arrows: shafts one trace per colour class (legend entries), heads one mesh
         heads: list[tuple[np.ndarray, np.ndarray, str]] = []
@@ -296,6 +297,7 @@ def build_figure(inp: ViewInputs, pans: list[dict[str, Any]], robots: list[dict[
             yaxis={**axis, "title": "y (m)"},
             zaxis={**axis, "title": "z (m)"},
             camera={"eye": eye, "up": {"x": 0, "y": 0, "z": 1}},
+            annotations=annotations[k],
         )
     fig.update_layout(
         margin={"l": 0, "r": 0, "t": 30, "b": 0},
