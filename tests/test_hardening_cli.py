@@ -262,14 +262,17 @@ def test_train_lr_nan_is_a_usage_error(tmp_path, lr):
 
 
 def test_verify_on_a_truncated_labels_manifest_is_a_one_line_error(tmp_path):
+    # A labels manifest without its dataset: one line naming what is missing (the checked reader
+    # opens the scene manifest first). The truncated manifest inside a real dataset is
+    # tests/test_dataset_hardening.py::test_truncated_labels_manifest_is_one_line.
     from grnfactory.dataset import layout
 
     m = layout.labels_manifest_path(tmp_path, "panda")
     m.parent.mkdir(parents=True)
     m.write_text('{"schema": "grnfactory.labels", "params": {"plan_budget_s": 1.')
-    assert_one_line_error(cli("verify", str(tmp_path), "--robot", "panda", "-q"), contains="unreadable labels manifest")
+    assert_one_line_error(cli("verify", str(tmp_path), "--robot", "panda", "-q"), contains="_manifest.json")
     m.write_text('{"params": 3}')
-    assert_one_line_error(cli("verify", str(tmp_path), "--robot", "panda", "-q"), contains="no valid 'params'")
+    assert_one_line_error(cli("verify", str(tmp_path), "--robot", "panda", "-q"), contains="_manifest.json")
 
 
 def test_show_view_angles_must_be_finite(tmp_path):
@@ -313,7 +316,7 @@ def test_every_robot_option_lists_the_registry_robots():
             if p.name == "robot":
                 with_robot.append(name)
                 assert isinstance(p.type, click.Choice) and tuple(p.type.choices) == ROBOT_NAMES, name
-    assert set(with_robot) == {"annotate", "verify", "stats", "export", "import", "train", "eval"}
+    assert set(with_robot) == {"annotate", "verify", "stats", "export", "import", "train", "eval", "view"}
 
 
 def test_robot_names_are_written_in_one_place():

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors
+from grnfactory.cli.common import handle_errors, quiet_option, robot_option
 
 
 @click.command("view")
@@ -19,12 +19,7 @@ from grnfactory.cli.common import handle_errors
     default=None,
     help="Split to look in (default: the first split holding the id).",
 )
-@click.option(
-    "--robot",
-    type=click.Choice(["panda", "pr2_right", "pr2_left"]),
-    default=None,
-    help="Robot whose labels and meshes to show (default: the scene's or the prediction's).",
-)
+@robot_option(required=False, help="Robot whose labels and meshes to show (default: the scene's or the prediction's).")
 @click.option(
     "--pred",
     type=click.Path(exists=True, dir_okay=False, path_type=Path),
@@ -39,6 +34,7 @@ from grnfactory.cli.common import handle_errors
 )
 @click.option("--out", required=True, type=click.Path(dir_okay=False, path_type=Path), help="HTML file to write.")
 @click.option("--title", default=None, help="Page title (default: scene id and robot).")
+@quiet_option
 @handle_errors
 def command(
     source: Path | None,
@@ -49,6 +45,7 @@ def command(
     plan: Path | None,
     out: Path,
     title: str | None,
+    quiet: bool,  # accepted for the shared convention; view draws no progress bar
 ) -> None:
     """Write one HTML file that opens offline in any browser: the scene's boxes, the robot's meshes
     at home and along stored trajectories (play/pause slider), approach arrows per grasp type

@@ -97,7 +97,7 @@ def registry_robot(plan_robot: str) -> str:
 
     if plan_robot in ROBOT_NAMES:
         return plan_robot
-    for name in ("panda", "pr2_right", "pr2_left"):
+    for name in ROBOT_NAMES:  # aliases: the robot family before the first "_" (panda_a -> panda)
         if plan_robot.startswith(name.split("_")[0]):
             return name
     raise RobotError(f"plan robot {plan_robot!r} is not one of {', '.join(ROBOT_NAMES)} (or a Panda/PR2 alias)")
