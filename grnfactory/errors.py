@@ -35,3 +35,7 @@ class PlanningError(GrnFactoryError):
 
 class ModelError(GrnFactoryError):
     """A checkpoint or model configuration is malformed or incompatible."""
+
+
+class ExecutorError(GrnFactoryError):
+    """An execution backend is unavailable or misconfigured (e.g. ``--executor ray`` without Ray)."""

@@ -7,14 +7,13 @@ only) when all of its scenes are done, then ``labels/<robot>/manifest.json`` is 
 checksum. A rerun skips every shard that the manifest lists with a matching checksum and scene
 range (or a superset of it: a later run with a smaller ``--limit`` keeps every finished shard and
 its rows, never cuts one down) and redoes the rest, so an interrupted run (SIGINT or SIGKILL) ends with exactly the rows of
-an uninterrupted one. Worker crashes (BrokenProcessPool) rebuild the pool; the scenes that were in
-flight are re-run one at a time, and a scene that crashes a worker on its own becomes error rows.
+an uninterrupted one. One scene is one work unit of the executor (:mod:`grnfactory.executor`: inline,
+local pool or Ray); a scene whose worker crashes is retried by the executor, then split into one
+unit per object, and an object that still crashes a worker becomes an error row.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
-import multiprocessing as mp
 import os
 import time
 from collections import deque
@@ -31,8 +30,8 @@ from grnfactory.dataset.labels_io import LABELS_SCHEMA_NAME, LABELS_SCHEMA_VERSI
 from grnfactory.dataset.scenes_io import read_scene_shard, scene_shard_paths
 from grnfactory.dataset.shards import remove_stale_temporaries, sha256_of, write_atomic_json
 from grnfactory.errors import DatasetError
+from grnfactory.executor import ExecutorSpec, Unit, WorkerInit, make_executor, run_units
 from grnfactory.labels import AnnotationStatus, ObjectAnnotation
-from grnfactory.parallel import single_threaded_children
 from grnfactory.robots.quiet import quiet_stdout
 from grnfactory.scene import Scene
 
@@ -122,10 +121,14 @@ def annotate_dataset(
     params: AnnotateParams | None = None,
     scenes_per_shard: int = DEFAULT_SCENES_PER_SHARD,
     progress: bool = True,
+    executor: str = "local",
+    ray_address: str | None = None,
 ) -> dict[str, Any]:
     """Annotate the movable objects of a dataset for ``robot_name``; returns the labels manifest.
 
-    ``workers=0`` runs inline in this process (same code, same rows). Resumable: see module doc.
+    ``workers=0`` runs inline in this process (same code, same rows); ``executor`` local|ray picks
+    the backend (:mod:`grnfactory.executor`; ``ray_address`` joins a Ray cluster). Resumable: see
+    module doc.
     Raises DatasetError (no scenes, incompatible existing labels) and RobotError (unknown robot).
     """
     from grnfactory.robots import robot_names
@@ -189,11 +192,7 @@ def annotate_dataset(
     )
     t0 = time.perf_counter()
     try:
-        if workers == 0:
-            _run_inline(todo, robot_name, params, finish, bar)
-        else:
-            with single_threaded_children():
-                _run_pool(todo, robot_name, params, workers, finish, bar)
+        _run(todo, robot_name, params, ExecutorSpec(executor, workers, ray_address), finish, bar)
     finally:
         bar.close()
     # Finished shards beyond this run's --limit are kept (never throw labels away); only entries
@@ -213,52 +212,40 @@ def _rows_in_order(chunk: _Chunk) -> list[ObjectAnnotation]:
     return [chunk.results[i][o.id] for i, scene in enumerate(chunk.scenes) for o in scene.movable]
 
 
-def _run_inline(todo: list[_Chunk], robot_name: str, params: AnnotateParams, finish, bar) -> None:
-    with quiet_stdout():
-        init_worker(robot_name, params, silence=False, faults=os.environ.get(FAULT_ENV, ""))
-    for chunk in todo:
-        for i, scene in enumerate(chunk.scenes):
-            with quiet_stdout():
-                rows = annotate_scene_task(scene.to_dict())
-            chunk.results[i] = {a.object_id: a for a in rows}
-            bar.update(len(rows))
-        finish(chunk)
-
-
-def _context() -> mp.context.BaseContext:
-    methods = mp.get_all_start_methods()
-    return mp.get_context("forkserver" if "forkserver" in methods else "spawn")
-
-
 Task = tuple[int, int, "str | None"]  # (chunk index, scene index in chunk, only this object or None)
 
 
-def _run_pool(todo: list[_Chunk], robot_name: str, params: AnnotateParams, workers: int, finish, bar) -> None:
-    from concurrent.futures.process import BrokenProcessPool
+def _scene_unit(scene_dict: dict[str, Any], only: str | None) -> list[ObjectAnnotation]:
+    """The work unit: one scene (or one object of it), C-level prints kept off this process's stdout."""
+    with quiet_stdout():
+        return annotate_scene_task(scene_dict, only)
 
+
+def _init_inline(robot_name: str, params: AnnotateParams, faults: str) -> None:
+    with quiet_stdout():
+        init_worker(robot_name, params, silence=False, faults=faults)
+
+
+def _run(todo: list[_Chunk], robot_name: str, params: AnnotateParams, spec: ExecutorSpec, finish, bar) -> None:
+    """Annotate the chunks' scenes on the executor ``spec`` names and ``finish`` each chunk, in order.
+
+    The executor returns a scene's rows or an error; a scene whose worker crashed (after the
+    executor's retry) is split into one unit per object, and an object that still crashes a worker
+    becomes an error row, as does a unit that raised outside the per-object guard.
+    """
     from grnfactory.annotate.pipeline import error_annotation
 
-    def new_pool() -> cf.ProcessPoolExecutor:
-        return cf.ProcessPoolExecutor(
-            max_workers=workers,
-            mp_context=_context(),
-            initializer=init_worker,
-            initargs=(robot_name, params, True, os.environ.get(FAULT_ENV, "")),
-        )
+    faults = os.environ.get(FAULT_ENV, "")
+    init = WorkerInit(init_worker, (robot_name, params, True, faults))
+    inline = WorkerInit(_init_inline, (robot_name, params, faults))
 
     for c in todo:
         c.results = {i: {} for i in range(len(c.scenes))}
-    queue: deque[Task] = deque(
-        (ci, si, None) for ci, c in enumerate(todo) for si, s in enumerate(c.scenes) if s.movable
-    )
-    suspects: deque[Task] = deque()
     remaining = {ci: c.n_objects for ci, c in enumerate(todo)}
     next_to_finish = 0
-    window = 2 * workers
-    in_flight: dict[cf.Future, tuple[Task, bool]] = {}
 
-    def scene_of(task: Task) -> Scene:
-        return todo[task[0]].scenes[task[1]]
+    def unit(task: Task) -> Unit:
+        return Unit(task, _scene_unit, (todo[task[0]].scenes[task[1]].to_dict(), task[2]))
 
     def flush() -> None:
         # Shards are finished in order, so the files on disk are always a prefix of the run.
@@ -276,61 +263,22 @@ def _run_pool(todo: list[_Chunk], robot_name: str, params: AnnotateParams, worke
         bar.update(len(rows))
         flush()
 
-    def submit(task: Task, alone: bool) -> None:
-        in_flight[pool.submit(annotate_scene_task, scene_of(task).to_dict(), task[2])] = (task, alone)
-
+    more: deque[Unit] = deque()
+    scenes = (unit((ci, si, None)) for ci, c in enumerate(todo) for si, s in enumerate(c.scenes) if s.movable)
     flush()
-    pool = new_pool()
-    try:
-        while queue or suspects or in_flight:
-            if suspects:
-                if not in_flight:  # a suspect runs alone, so a crash is its own
-                    submit(suspects.popleft(), True)
+    with make_executor(spec, init, inline) as ex:
+        for outcome in run_units(ex, scenes, more):
+            task: Task = outcome.key  # type: ignore[assignment]
+            scene = todo[task[0]].scenes[task[1]]
+            if outcome.error is None:
+                deliver(task, outcome.value)
+            elif outcome.crashed and task[2] is None and len(scene.movable) > 1:
+                # the scene crashes a worker: find the object(s) responsible, one unit each
+                more.extend(unit((task[0], task[1], o.id)) for o in scene.movable)
             else:
-                while queue and len(in_flight) < window:
-                    submit(queue.popleft(), False)
-            done, _ = cf.wait(list(in_flight), return_when=cf.FIRST_COMPLETED)
-            crashed: list[tuple[Task, bool]] = []
-            for fut in done:
-                task, alone = in_flight.pop(fut)
-                try:
-                    rows = fut.result()
-                except BrokenProcessPool:
-                    crashed.append((task, alone))
-                    continue
-                except Exception as exc:  # the task itself failed outside the per-object guard
-                    scene = scene_of(task)
-                    rows = [
-                        error_annotation(scene, o.id, robot_name, params, f"{type(exc).__name__}: {exc}")
-                        for o in scene.movable
-                        if task[2] in (None, o.id)
-                    ]
+                rows = [
+                    error_annotation(scene, o.id, robot_name, params, outcome.error)
+                    for o in scene.movable
+                    if task[2] in (None, o.id)
+                ]
                 deliver(task, rows)
-            if crashed:
-                crashed += list(in_flight.values())
-                in_flight.clear()
-                pool.shutdown(wait=True, cancel_futures=True)
-                pool = new_pool()
-                for task, alone in crashed:
-                    scene = scene_of(task)
-                    if not alone:
-                        suspects.append(task)
-                    elif task[2] is None and len(scene.movable) > 1:
-                        # the scene crashed on its own: find the object(s) responsible, one at a time
-                        suspects.extend((task[0], task[1], o.id) for o in scene.movable)
-                    else:
-                        deliver(
-                            task,
-                            [
-                                error_annotation(scene, o.id, robot_name, params, "worker process crashed")
-                                for o in scene.movable
-                                if task[2] in (None, o.id)
-                            ],
-                        )
-    except KeyboardInterrupt:
-        # Workers ignore SIGINT; end them now rather than after their current scene.
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            proc.terminate()
-        raise
-    finally:
-        pool.shutdown(wait=False, cancel_futures=True)

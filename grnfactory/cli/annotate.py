@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors, workers_option
+from grnfactory.cli.common import executor_options, handle_errors, workers_option
 
 ROBOTS = ("panda", "pr2_right", "pr2_left")
 PLANNERS = ("bitrrt", "rrtconnect-ompl")
@@ -16,6 +16,7 @@ PLANNERS = ("bitrrt", "rrtconnect-ompl")
 @click.argument("directory", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--robot", "-r", type=click.Choice(ROBOTS), required=True, help="Robot (arm) to label for.")
 @workers_option
+@executor_options
 @click.option(
     "--limit",
     type=click.IntRange(min=1),
@@ -39,6 +40,8 @@ def command(
     directory: Path,
     robot: str,
     workers: int,
+    executor: str,
+    ray_address: str | None,
     limit: int | None,
     planner: str,
     scenes_per_shard: int,
@@ -60,6 +63,8 @@ def command(
             planner=planner,
             scenes_per_shard=scenes_per_shard,
             progress=not quiet,
+            executor=executor,
+            ray_address=ray_address,
         )
     except KeyboardInterrupt:
         raise click.ClickException("interrupted; finished shards are kept, rerun the same command to resume") from None

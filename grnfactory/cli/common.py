@@ -46,3 +46,21 @@ workers_option = click.option(
     help="Worker processes; 0 runs inline in this process. Output does not depend on it.",
 )
 seed_option = click.option("--seed", type=int, default=None, help="Override the recipe's seed(s).")
+
+
+def executor_options(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``--executor local|ray`` and ``--ray-address ADDR`` (see :mod:`grnfactory.executor`)."""
+    fn = click.option(
+        "--ray-address",
+        default=None,
+        metavar="ADDR",
+        help="With --executor ray: join this Ray cluster (host:port, or `auto` for the one this node is in) "
+        "and use one worker per CPU of it; default: start a local Ray with --workers CPUs.",
+    )(fn)
+    return click.option(
+        "--executor",
+        type=click.Choice(("local", "ray")),
+        default="local",
+        show_default=True,
+        help="Where work units run: local processes, or Ray (pip install 'grnfactory[ray]'). Output does not depend on it.",
+    )(fn)

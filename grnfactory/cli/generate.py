@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors, out_option, seed_option, workers_option
+from grnfactory.cli.common import executor_options, handle_errors, out_option, seed_option, workers_option
 
 
 @click.command("generate")
@@ -24,6 +24,7 @@ from grnfactory.cli.common import handle_errors, out_option, seed_option, worker
     "--shard-size", type=click.IntRange(min=1), default=None, help="Scenes per shard (default: the recipe's)."
 )
 @workers_option
+@executor_options
 @seed_option
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @handle_errors
@@ -34,6 +35,8 @@ def command(
     scenes: int | None,
     shard_size: int | None,
     workers: int,
+    executor: str,
+    ray_address: str | None,
     seed: int | None,
     quiet: bool,
 ) -> None:
@@ -48,16 +51,21 @@ def command(
 
     recipe = load_recipe(recipe_name)
     splits = list(recipe.splits) if split == "all" else [split]
-    m = generate_dataset(
-        recipe,
-        out,
-        splits=splits,
-        n_scenes=scenes,
-        workers=workers,
-        seed=seed,
-        shard_size=shard_size,
-        progress=not quiet,
-        log=lambda msg: click.echo(msg, err=True),
-    )
+    try:
+        m = generate_dataset(
+            recipe,
+            out,
+            splits=splits,
+            n_scenes=scenes,
+            workers=workers,
+            seed=seed,
+            shard_size=shard_size,
+            progress=not quiet,
+            log=lambda msg: click.echo(msg, err=True),
+            executor=executor,
+            ray_address=ray_address,
+        )
+    except KeyboardInterrupt:
+        raise click.ClickException("interrupted; finished shards are kept, rerun the same command to resume") from None
     counts = ", ".join(f"{s} {n}" for s, n in m.data["counts"]["per_split"].items())
     click.echo(f"wrote {m.n_scenes} scenes ({counts}) in {m.data['counts']['shards']} shards to {out}")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors, workers_option
+from grnfactory.cli.common import executor_options, handle_errors, workers_option
 from grnfactory.dataset.layout import SPLITS
 
 
@@ -23,9 +23,17 @@ from grnfactory.dataset.layout import SPLITS
     help="Write PNG figures into this directory.",
 )
 @workers_option
+@executor_options
 @handle_errors
 def command(
-    directory: Path, robot: str | None, split: str | None, as_json: bool, plots: Path | None, workers: int
+    directory: Path,
+    robot: str | None,
+    split: str | None,
+    as_json: bool,
+    plots: Path | None,
+    workers: int,
+    executor: str,
+    ray_address: str | None,
 ) -> None:
     """Label statistics of DIRECTORY (paper Figs. 5-6 and more), streamed shard by shard.
 
@@ -34,7 +42,9 @@ def command(
     from grnfactory.toolkit.report import format_table
     from grnfactory.toolkit.stats import dataset_stats
 
-    robot, st = dataset_stats(directory, robot, split, show_progress=not as_json, workers=workers)
+    robot, st = dataset_stats(
+        directory, robot, split, show_progress=not as_json, workers=workers, executor=executor, ray_address=ray_address
+    )
     d = {"dataset": str(directory), "robot": robot, "split": split or "all", **st.to_dict()}
     if as_json:
         click.echo(json.dumps(d))

@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import hashlib
 import json
-import multiprocessing
 import platform
 import sys
-from collections.abc import Callable, Iterable
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -30,8 +30,8 @@ from grnfactory.dataset.scenes_io import (
 )
 from grnfactory.dataset.shards import remove_stale_temporaries, sha256_of, write_atomic_json, write_shard
 from grnfactory.errors import DatasetError, GrnFactoryError
+from grnfactory.executor import ExecutorSpec, Outcome, Unit, WorkerInit, make_executor, run_units
 from grnfactory.generate.sampler import generate_scene, scene_seed
-from grnfactory.parallel import single_threaded_children
 from grnfactory.recipes import Recipe
 
 MANIFEST_SCHEMA_NAME = "grnfactory.manifest"
@@ -123,6 +123,19 @@ def _make_shard(recipe: Recipe, task: ShardTask):  # -> (ShardTask, pa.Table | N
 def _work(task: ShardTask):
     assert _WORKER_RECIPE is not None
     return _make_shard(_WORKER_RECIPE, task)
+
+
+def _run_tasks(
+    recipe: Recipe, todo: list[ShardTask], workers: int, executor: str, ray_address: str | None
+) -> Iterator[Outcome]:
+    """Outcomes of the shard tasks (value: ``_make_shard``'s tuple), in completion order."""
+    if executor == "local":
+        # one shard: no pool to start
+        workers = 0 if len(todo) <= 1 else min(workers, len(todo))
+    spec = ExecutorSpec(executor, workers, ray_address)
+    init = WorkerInit(_init_worker, (recipe.to_dict(), recipe.source))
+    with make_executor(spec, init) as ex:
+        yield from run_units(ex, deque(Unit(task, _work, (task,)) for task in todo))
 
 
 # --- the driver -----------------------------------------------------------------------------------
@@ -256,11 +269,14 @@ def generate_dataset(
     shard_size: int | None = None,
     progress: bool = True,
     log: Callable[[str], None] | None = None,
+    executor: str = "local",
+    ray_address: str | None = None,
 ) -> Manifest:
     """Generate (or resume) a dataset into ``out``; returns the manifest written last.
 
     ``splits`` defaults to all of the recipe's; ``n_scenes`` overrides each split's size; ``seed``
-    overrides the splits' seeds; ``workers=0`` runs inline. Output does not depend on ``workers``.
+    overrides the splits' seeds; ``workers=0`` runs inline. ``executor`` local|ray picks the backend
+    (:mod:`grnfactory.executor`; ``ray_address`` joins a Ray cluster). Output does not depend on either.
     """
     from tqdm import tqdm
 
@@ -313,20 +329,11 @@ def generate_dataset(
         bar.update(table.num_rows)
 
     try:
-        if workers == 0 or len(todo) <= 1:
-            for task in todo:
-                write(_make_shard(recipe, task))
-        else:
-            methods = multiprocessing.get_all_start_methods()
-            ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
-            with (
-                single_threaded_children(),
-                ctx.Pool(
-                    min(workers, len(todo)), initializer=_init_worker, initargs=(recipe.to_dict(), recipe.source)
-                ) as pool,
-            ):
-                for result in pool.imap_unordered(_work, todo):
-                    write(result)
+        for outcome in _run_tasks(recipe, todo, workers, executor, ray_address):
+            if outcome.error is not None:
+                task = outcome.key
+                raise DatasetError(f"generating {task.split} shard {task.shard}: {outcome.error}")
+            write(outcome.value)
     finally:
         bar.close()
 

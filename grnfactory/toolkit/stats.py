@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 import re
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
@@ -370,16 +370,21 @@ def _label_keys(path: Path) -> list[tuple[str, str, str]]:
 
 
 def dataset_stats(
-    root: Path, robot: str | None = None, split: str | None = None, show_progress: bool = False, workers: int = 1
+    root: Path,
+    robot: str | None = None,
+    split: str | None = None,
+    show_progress: bool = False,
+    workers: int = 1,
+    executor: str = "local",
+    ray_address: str | None = None,
 ) -> tuple[str, LabelStats]:
     """(robot, statistics) of a dataset directory, streamed one shard at a time.
 
     Scenes are read first into the small per-object :class:`ObjectInfo` index, then each label shard
     gives one accumulator, merged in shard order. ``workers > 1`` computes the per-shard indexes and
-    accumulators in that many processes; the merge is exact, so the result does not depend on it.
+    accumulators in that many processes (``executor`` local|ray, see :mod:`grnfactory.executor`);
+    the merge is exact and in shard order, so the result does not depend on either.
     """
-    import multiprocessing
-
     from tqdm import tqdm
 
     from grnfactory.dataset import labels_io
@@ -395,24 +400,34 @@ def dataset_stats(
     paths = labels_io.label_shard_paths(root, robot, split)
     if not paths:
         raise DatasetError(f"{root}: no label shards for robot {robot!r} and split {split!r}")
-    pool = None
-    if workers > 1:
-        methods = multiprocessing.get_all_start_methods()
-        pool = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn").Pool(workers)
-    mapper = pool.imap if pool is not None else map  # imap keeps shard order
+    from grnfactory.executor import ExecutorSpec, Unit, WorkerInit, make_executor, run_units
+
+    if executor == "local" and workers <= 1:
+        workers = 0
     total = LabelStats()
-    try:
+    with make_executor(ExecutorSpec(executor, workers, ray_address), WorkerInit()) as ex:
+
+        def ordered(fn, items) -> Iterator[Any]:  # noqa: ANN001
+            # outcomes come in any order; hand them on in shard order (a small reorder buffer)
+            buf: dict[int, Any] = {}
+            nxt = 0
+            for out in run_units(ex, (Unit(i, fn, (item,)) for i, item in enumerate(items))):
+                if out.error is not None:
+                    out.raise_for_error()
+                    raise DatasetError(f"stats: {out.error}")
+                buf[out.key] = out.value  # type: ignore[index]
+                while nxt in buf:
+                    yield buf.pop(nxt)
+                    nxt += 1
+
         # the bar is a context manager so that an error line never lands on a half-drawn bar
         with tqdm(total=len(scene_paths) + len(paths), desc="stats", unit="shard", disable=not show_progress) as bar:
             infos: dict[tuple[str, str, str], ObjectInfo] = {}
-            for part in mapper(_shard_infos, scene_paths):
+            for part in ordered(_shard_infos, scene_paths):
                 infos.update(part)
                 bar.update()
             tasks = ((p, {k: infos[k] for k in _label_keys(p) if k in infos}) for p in paths)
-            for st in mapper(_shard_stats, tasks):
+            for st in ordered(_shard_stats, tasks):
                 total = total.merge(st)
                 bar.update()
-    finally:
-        if pool is not None:
-            pool.terminate()
     return robot, total
