@@ -77,3 +77,26 @@ def bootstrap(parent_pid: int, init: WorkerInit) -> None:
     watch_process(parent_pid)
     silence_terminal()
     init()
+
+
+#: The resource tracker warns about the pool's semaphores when its parent was SIGKILLed (it then
+#: removes them itself, which is all that is needed): two lines of noise after a kill.
+_TRACKER_WARNING = "ignore::UserWarning:multiprocessing.resource_tracker"
+
+
+def quiet_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker (once per process) with its leak warning off.
+
+    The tracker is a separate interpreter started with this process's ``-W`` options, so the filter
+    goes into ``sys.warnoptions`` just while it starts.
+    """
+    from multiprocessing import resource_tracker
+
+    added = _TRACKER_WARNING not in sys.warnoptions
+    if added:
+        sys.warnoptions.append(_TRACKER_WARNING)
+    try:
+        resource_tracker.ensure_running()
+    finally:
+        if added:
+            sys.warnoptions.remove(_TRACKER_WARNING)

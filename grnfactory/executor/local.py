@@ -16,7 +16,7 @@ from collections import deque
 from typing import Any
 
 from grnfactory.executor import CRASHED, Executor, ExecutorSpec, Outcome, Unit, WorkerInit, error_text
-from grnfactory.executor.lifetime import bootstrap
+from grnfactory.executor.lifetime import bootstrap, quiet_resource_tracker
 from grnfactory.parallel import single_threaded_children
 
 
@@ -65,6 +65,7 @@ class PoolExecutor(Executor):
         self._queue: deque[tuple[Unit, int]] = deque()  # (unit, crashes it ran alone in)
         self._suspects: deque[tuple[Unit, int]] = deque()
         self._futures: dict[cf.Future, tuple[Unit, int, bool]] = {}  # -> (unit, crashes, alone)
+        quiet_resource_tracker()
         self._pool = self._new_pool()
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:

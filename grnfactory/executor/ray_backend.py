@@ -1,7 +1,7 @@
 """The Ray backend: one actor per CPU, each running the worker init once, units as actor calls.
 
-Without ``address`` a local Ray is started with ``workers`` CPUs and shut down at the end (its
-processes share the driver's fate: Ray ties the services a driver starts to it); with an address
+Without ``address`` a local Ray is started with ``workers`` CPUs and shut down at the end; if the
+driver dies first, :mod:`grnfactory.executor.reaper` ends every Ray process it started. With an address
 (``auto`` or ``host:port``) the driver joins a running cluster and uses one actor per CPU of it,
 leaving the cluster up. At most two units are queued on an actor (one running, one waiting, to hide
 the call latency). A dead actor (killed, OOM) fails the units queued on it; it is replaced and those
@@ -56,12 +56,17 @@ class RayExecutor(Executor):
         self._ray = ray
         self._retries = spec.retries
         self._owns = False
+        self._reaper = None
         if not ray.is_initialized():
             kwargs: dict[str, Any] = dict(
                 include_dashboard=False, log_to_driver=False, configure_logging=True, logging_level=logging.ERROR
             )
             try:
                 if spec.address is None:
+                    from grnfactory.executor import reaper
+
+                    # before Ray starts, so that no Ray process escapes its list
+                    self._reaper = reaper.start()
                     # single-threaded numeric libraries in every worker, as in the local pool: the
                     # local Ray's processes inherit this environment
                     with single_threaded_children():
@@ -69,6 +74,8 @@ class RayExecutor(Executor):
                 else:
                     ray.init(address=spec.address, **kwargs)
             except (ConnectionError, RuntimeError, ValueError) as exc:
+                if self._reaper is not None:
+                    self._reaper.release()
                 raise ExecutorError(
                     f"cannot start or join Ray at {spec.address or 'localhost'}: {error_text(exc)}"
                 ) from None
@@ -149,3 +156,5 @@ class RayExecutor(Executor):
         self._actors = []
         if self._owns:
             ray.shutdown()
+        if self._reaper is not None:
+            self._reaper.release()
