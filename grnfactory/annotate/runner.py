@@ -134,6 +134,7 @@ def annotate_dataset(
     from grnfactory.robots import robot_names
 
     root = Path(root)
+    spec = ExecutorSpec(executor, workers, ray_address).check()
     if robot_name not in robot_names():
         from grnfactory.errors import RobotError
 
@@ -192,7 +193,7 @@ def annotate_dataset(
     )
     t0 = time.perf_counter()
     try:
-        _run(todo, robot_name, params, ExecutorSpec(executor, workers, ray_address), finish, bar)
+        _run(todo, robot_name, params, spec, finish, bar)
     finally:
         bar.close()
     # Finished shards beyond this run's --limit are kept (never throw labels away); only entries

@@ -87,6 +87,14 @@ class ExecutorSpec:
         if self.workers < 0 or self.retries < 0:
             raise ExecutorError("workers and retries must be >= 0")
 
+    def check(self) -> ExecutorSpec:
+        """ExecutorError now (before any work) if the backend cannot be used here; returns self."""
+        if self.kind == "ray":
+            from grnfactory.executor.ray_backend import import_ray
+
+            import_ray()
+        return self
+
 
 class Executor:
     """The backend interface. ``submit`` queues a unit (never blocks); ``wait`` blocks until at least

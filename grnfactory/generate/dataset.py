@@ -281,6 +281,7 @@ def generate_dataset(
     from tqdm import tqdm
 
     root = Path(out)
+    ExecutorSpec(executor, workers, ray_address).check()
     splits = list(recipe.splits) if splits is None else list(splits)
     k = recipe.shard_size if shard_size is None else int(shard_size)
     if k < 1:

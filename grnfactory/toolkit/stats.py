@@ -390,9 +390,11 @@ def dataset_stats(
     from grnfactory.dataset import labels_io
     from grnfactory.dataset.scenes_io import scene_shard_paths
     from grnfactory.errors import DatasetError
+    from grnfactory.executor import ExecutorSpec, Unit, WorkerInit, make_executor, run_units
     from grnfactory.toolkit.io import resolve_robot
 
     root = Path(root)
+    spec = ExecutorSpec(executor, 0 if executor == "local" and workers <= 1 else workers, ray_address).check()
     robot = resolve_robot(root, robot)
     scene_paths = scene_shard_paths(root, split)
     if not scene_paths:
@@ -400,12 +402,8 @@ def dataset_stats(
     paths = labels_io.label_shard_paths(root, robot, split)
     if not paths:
         raise DatasetError(f"{root}: no label shards for robot {robot!r} and split {split!r}")
-    from grnfactory.executor import ExecutorSpec, Unit, WorkerInit, make_executor, run_units
-
-    if executor == "local" and workers <= 1:
-        workers = 0
     total = LabelStats()
-    with make_executor(ExecutorSpec(executor, workers, ray_address), WorkerInit()) as ex:
+    with make_executor(spec, WorkerInit()) as ex:
 
         def ordered(fn, items) -> Iterator[Any]:  # noqa: ANN001
             # outcomes come in any order; hand them on in shard order (a small reorder buffer)
