@@ -332,8 +332,8 @@ def generate_dataset(
     try:
         for outcome in _run_tasks(recipe, todo, workers, executor, ray_address):
             if outcome.error is not None:
-                task = outcome.key
-                raise DatasetError(f"generating {task.split} shard {task.shard}: {outcome.error}")
+                failed: ShardTask = outcome.key  # type: ignore[assignment]
+                raise DatasetError(f"generating {failed.split} shard {failed.shard}: {outcome.error}")
             write(outcome.value)
     finally:
         bar.close()
