@@ -91,6 +91,8 @@ def test_bad_specs_are_refused():
         ExecutorSpec("dask")
     with pytest.raises(ExecutorError, match="--ray-address needs --executor ray"):
         ExecutorSpec("local", 1, "auto")
+    with pytest.raises(ExecutorError, match="needs --workers >= 1"):
+        ExecutorSpec("ray", 0)
 
 
 @pytest.mark.parametrize("command", ["generate", "annotate", "stats"])
@@ -126,3 +128,19 @@ def test_executor_ray_without_ray_installed_is_a_one_line_error(tmp_path, comman
     )
     assert r.returncode == 1
     assert r.stderr == "Error: --executor ray needs Ray: pip install 'grnfactory[ray]'\n"
+
+
+def test_admit_holds_back_new_units_but_never_stalls_the_run():
+    with make_executor(ExecutorSpec("local", 2), WorkerInit(_set_offset, (0,))) as ex:
+        assert ex.capacity == 4
+        peak = 0
+        got = []
+        for o in run_units(ex, (Unit(i, square_plus_offset, (i,)) for i in range(12)), admit=lambda: ex.in_flight < 2):
+            peak = max(peak, ex.in_flight + 1)  # +1: the outcome in hand
+            got.append(o.key)
+        assert sorted(got) == list(range(12)) and peak <= 2
+    # admit never true: units still run, one at a time
+    with make_executor(ExecutorSpec("local", 0), WorkerInit(_set_offset, (0,))) as ex:
+        assert [
+            o.value for o in run_units(ex, (Unit(i, square_plus_offset, (i,)) for i in range(3)), admit=lambda: False)
+        ] == [0, 1, 4]

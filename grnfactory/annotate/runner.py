@@ -265,10 +265,25 @@ def _run(todo: list[_Chunk], robot_name: str, params: AnnotateParams, spec: Exec
         flush()
 
     more: deque[Unit] = deque()
-    scenes = (unit((ci, si, None)) for ci, c in enumerate(todo) for si, s in enumerate(c.scenes) if s.movable)
+    # scene position of each chunk's first scene: the run may go at most `ahead` scenes past the
+    # first scene of the oldest unfinished chunk, so a slow scene cannot make the results pile up
+    starts = [0]
+    for c in todo:
+        starts.append(starts[-1] + len(c.scenes))
+    taken = [0]
+
+    def scenes() -> Iterator[Unit]:
+        for ci, c in enumerate(todo):
+            for si, s in enumerate(c.scenes):
+                taken[0] = starts[ci] + si + 1
+                if s.movable:
+                    yield unit((ci, si, None))
+
     flush()
     with make_executor(spec, init, inline) as ex:
-        for outcome in run_units(ex, scenes, more):
+        ahead = max(len(c.scenes) for c in todo) + 2 * ex.capacity if todo else 0
+        admit = lambda: taken[0] - starts[next_to_finish] < ahead
+        for outcome in run_units(ex, scenes(), more, admit):
             task: Task = outcome.key  # type: ignore[assignment]
             scene = todo[task[0]].scenes[task[1]]
             if outcome.error is None:

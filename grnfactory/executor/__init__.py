@@ -86,6 +86,8 @@ class ExecutorSpec:
             raise ExecutorError("--ray-address needs --executor ray")
         if self.workers < 0 or self.retries < 0:
             raise ExecutorError("workers and retries must be >= 0")
+        if self.kind == "ray" and self.address is None and self.workers == 0:
+            raise ExecutorError("--executor ray needs --workers >= 1 (--workers 0 runs inline, without Ray)")
 
     def check(self) -> ExecutorSpec:
         """ExecutorError now (before any work) if the backend cannot be used here; returns self."""
@@ -127,12 +129,19 @@ class Executor:
         self.close(cancel=exc_type is not None)
 
 
-def run_units(executor: Executor, units: Iterable[Unit], more: deque[Unit] | None = None) -> Iterator[Outcome]:
+def run_units(
+    executor: Executor,
+    units: Iterable[Unit],
+    more: deque[Unit] | None = None,
+    admit: Callable[[], bool] | None = None,
+) -> Iterator[Outcome]:
     """Outcomes of ``units`` in completion order, at most ``executor.capacity`` in flight.
 
     ``units`` is consumed lazily, as slots free up. ``more`` is a queue the caller may append to
-    while it iterates (e.g. finer units after a crash); its units go before the rest. Ends when both
-    are exhausted and nothing is in flight."""
+    while it iterates (e.g. finer units after a crash); its units go before the rest. ``admit``:
+    while it returns False no new unit is taken from ``units`` (a caller that puts outcomes in order
+    bounds how far ahead of its oldest unfinished unit the run may go); it is not asked when nothing
+    is in flight, so the run always progresses. Ends when both are exhausted and nothing is in flight."""
     it = iter(units)
     more = deque() if more is None else more
     exhausted = False
@@ -140,12 +149,13 @@ def run_units(executor: Executor, units: Iterable[Unit], more: deque[Unit] | Non
         while executor.in_flight < executor.capacity:
             if more:
                 executor.submit(more.popleft())
-            elif not exhausted and (unit := next(it, None)) is not None:
+            elif exhausted or (admit is not None and executor.in_flight > 0 and not admit()):
+                break
+            elif (unit := next(it, None)) is not None:
                 executor.submit(unit)
             else:
                 exhausted = True
-                break
-        if executor.in_flight == 0:
+        if executor.in_flight == 0:  # then ``more`` is empty and ``units`` exhausted
             return
         yield from executor.wait()
 
