@@ -198,3 +198,31 @@ def test_stats_on_ray_equals_local(reference):
     _, local = dataset_stats(reference["panda"], "panda", workers=1)
     _, on_ray = dataset_stats(reference["panda"], "panda", workers=2, executor="ray")
     assert on_ray.to_dict() == local.to_dict()
+
+
+def test_sigkill_of_the_ray_driver_of_generate_then_rerun_gives_the_same_bytes(tmp_path):
+    n = 96
+    out = tmp_path / "g"
+    args = ["generate", "--recipe", "demo", "--out", str(out), "--split", "train", "--scenes", str(n)]
+    proc = start(args + ["--shard-size", "2", "-j", "2", "--quiet", "--executor", "ray"], tmp_path)
+    pids = wait_for_workers(proc, lambda cmds: sum(c.startswith("ray::_Actor") for c in cmds) >= 2)
+    shards = out / layout.SCENES_DIR / "train"
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None and len(list(shards.glob("*.parquet"))) < 1:
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run finished before it could be killed"
+    pids.update(descendants(proc.pid))
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=10)
+    time.sleep(2)
+    left = alive(pids)
+    kill_leftovers(pids)
+    assert left == []
+    assert 1 <= len(list(shards.glob("*.parquet"))) < n // 2
+    generate_dataset(
+        load_recipe("demo"), out, splits=["train"], n_scenes=n, shard_size=2, workers=2, progress=False, executor="ray"
+    )
+    ref = tmp_path / "ref"
+    generate_dataset(load_recipe("demo"), ref, splits=["train"], n_scenes=n, shard_size=2, workers=0, progress=False)
+    assert shard_bytes(out) == shard_bytes(ref) and len(shard_bytes(ref)) == n // 2
+    assert (out / layout.MANIFEST).read_bytes() == (ref / layout.MANIFEST).read_bytes()
