@@ -6,7 +6,15 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import emit, handle_errors, json_option, quiet_option, robot_option, workers_option
+from grnfactory.cli.common import (
+    emit,
+    executor_options,
+    handle_errors,
+    json_option,
+    quiet_option,
+    robot_option,
+    workers_option,
+)
 
 PLANNERS = ("bitrrt", "rrtconnect-ompl")
 
@@ -15,6 +23,7 @@ PLANNERS = ("bitrrt", "rrtconnect-ompl")
 @click.argument("directory", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @robot_option(help="Robot (arm) to label for.")
 @workers_option
+@executor_options
 @click.option(
     "--limit",
     type=click.IntRange(min=1),
@@ -44,6 +53,8 @@ def command(
     directory: Path,
     robot: str,
     workers: int,
+    executor: str,
+    ray_address: str | None,
     limit: int | None,
     planner: str,
     scenes_per_shard: int,
@@ -68,6 +79,8 @@ def command(
             scenes_per_shard=scenes_per_shard,
             progress=not quiet,
             fresh=fresh,
+            executor=executor,
+            ray_address=ray_address,
         )
     except KeyboardInterrupt:
         raise click.ClickException("interrupted; finished shards are kept, rerun the same command to resume") from None

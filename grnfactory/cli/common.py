@@ -125,3 +125,21 @@ def write_text_or_stdout(path: Path | str, text: str) -> None:
         click.echo(text, nl=not text.endswith("\n"))
     else:
         Path(path).write_text(text, encoding="utf-8")
+
+
+def executor_options(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``--executor local|ray`` and ``--ray-address ADDR`` (see :mod:`grnfactory.executor`)."""
+    fn = click.option(
+        "--ray-address",
+        default=None,
+        metavar="ADDR",
+        help="With --executor ray: join this Ray cluster (host:port, or `auto` for the one this node is in) "
+        "and use one worker per CPU of it; default: start a local Ray with --workers CPUs.",
+    )(fn)
+    return click.option(
+        "--executor",
+        type=click.Choice(("local", "ray")),
+        default="local",
+        show_default=True,
+        help="Where work units run: local processes, or Ray (pip install 'grnfactory[ray]'). Output does not depend on it.",
+    )(fn)

@@ -8,6 +8,7 @@ import click
 
 from grnfactory.cli.common import (
     emit,
+    executor_options,
     handle_errors,
     json_option,
     out_option,
@@ -33,6 +34,7 @@ from grnfactory.cli.common import (
     "--shard-size", type=click.IntRange(min=1), default=None, help="Scenes per shard (default: the recipe's)."
 )
 @workers_option
+@executor_options
 @seed_option
 @quiet_option
 @json_option
@@ -44,6 +46,8 @@ def command(
     scenes: int | None,
     shard_size: int | None,
     workers: int,
+    executor: str,
+    ray_address: str | None,
     seed: int | None,
     quiet: bool,
     as_json: bool,
@@ -59,17 +63,22 @@ def command(
 
     recipe = load_recipe(recipe_name)
     splits = list(recipe.splits) if split == "all" else [split]
-    m = generate_dataset(
-        recipe,
-        out,
-        splits=splits,
-        n_scenes=scenes,
-        workers=workers,
-        seed=seed,
-        shard_size=shard_size,
-        progress=not quiet,
-        log=stderr_log(quiet),
-    )
+    try:
+        m = generate_dataset(
+            recipe,
+            out,
+            splits=splits,
+            n_scenes=scenes,
+            workers=workers,
+            seed=seed,
+            shard_size=shard_size,
+            progress=not quiet,
+            log=stderr_log(quiet),
+            executor=executor,
+            ray_address=ray_address,
+        )
+    except KeyboardInterrupt:
+        raise click.ClickException("interrupted; finished shards are kept, rerun the same command to resume") from None
     per_split = m.data["counts"]["per_split"]
     counts = ", ".join(f"{s} {n}" for s, n in per_split.items())
     summary = {"out": str(out), "scenes": m.n_scenes, "per_split": per_split, "shards": m.data["counts"]["shards"]}

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors, quiet_option, robot_option, workers_option
+from grnfactory.cli.common import executor_options, handle_errors, quiet_option, robot_option, workers_option
 from grnfactory.dataset.layout import SPLITS
 
 
@@ -24,6 +24,7 @@ from grnfactory.dataset.layout import SPLITS
 )
 @workers_option
 @quiet_option
+@executor_options
 @handle_errors
 def command(
     directory: Path,
@@ -33,6 +34,8 @@ def command(
     plots: Path | None,
     workers: int,
     quiet: bool,
+    executor: str,
+    ray_address: str | None,
 ) -> None:
     """Label statistics of DIRECTORY (paper Figs. 5-6 and more), streamed shard by shard.
 
@@ -41,7 +44,15 @@ def command(
     from grnfactory.toolkit.report import format_table
     from grnfactory.toolkit.stats import dataset_stats
 
-    robot, st = dataset_stats(directory, robot, split, show_progress=not (as_json or quiet), workers=workers)
+    robot, st = dataset_stats(
+        directory,
+        robot,
+        split,
+        show_progress=not (as_json or quiet),
+        workers=workers,
+        executor=executor,
+        ray_address=ray_address,
+    )
     d = {"dataset": str(directory), "robot": robot, "split": split or "all", **st.to_dict()}
     if as_json:
         click.echo(json.dumps(d))

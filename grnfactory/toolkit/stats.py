@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 import re
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
@@ -369,22 +369,29 @@ def _label_keys(ds, robot: str, entry) -> list[tuple[str, str, str]]:  # noqa: A
 
 
 def dataset_stats(
-    root: Path, robot: str | None = None, split: str | None = None, show_progress: bool = False, workers: int = 1
+    root: Path,
+    robot: str | None = None,
+    split: str | None = None,
+    show_progress: bool = False,
+    workers: int = 1,
+    executor: str = "local",
+    ray_address: str | None = None,
 ) -> tuple[str, LabelStats]:
     """(robot, statistics) of a dataset directory, streamed one shard at a time.
 
     Scenes are read first into the small per-object :class:`ObjectInfo` index, then each label shard
     gives one accumulator, merged in shard order. ``workers > 1`` computes the per-shard indexes and
-    accumulators in that many processes; the merge is exact, so the result does not depend on it.
+    accumulators in that many processes (``executor`` local|ray, see :mod:`grnfactory.executor`);
+    the merge is exact and in shard order, so the result does not depend on either.
     """
-    import multiprocessing
-
     from grnfactory.dataset.reader import Dataset
     from grnfactory.errors import DatasetError
+    from grnfactory.executor import ExecutorSpec, Unit, WorkerInit, make_executor, run_units
     from grnfactory.progress import tqdm
     from grnfactory.toolkit.io import resolve_robot
 
     root = Path(root)
+    spec = ExecutorSpec(executor, 0 if executor == "local" and workers <= 1 else workers, ray_address).check()
     ds = Dataset(root)
     robot = resolve_robot(root, robot)
     scene_entries = ds.scene_entries(split)
@@ -393,29 +400,35 @@ def dataset_stats(
     label_entries = ds.label_entries(robot, split)
     if not label_entries:
         raise DatasetError(f"{root}: no label shards for robot {robot!r} and split {split!r}")
-    pool = None
-    if workers > 1:
-        methods = multiprocessing.get_all_start_methods()
-        pool = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn").Pool(workers)
-    mapper = pool.imap if pool is not None else map  # imap keeps shard order
     total = LabelStats()
-    try:
+    with make_executor(spec, WorkerInit()) as ex:
+
+        def ordered(fn, items) -> Iterator[Any]:  # noqa: ANN001
+            # outcomes come in any order; hand them on in shard order (a small reorder buffer)
+            buf: dict[int, Any] = {}
+            nxt = 0
+            for out in run_units(ex, (Unit(i, fn, (item,)) for i, item in enumerate(items))):
+                if out.error is not None:
+                    out.raise_for_error()
+                    raise DatasetError(f"stats: {out.error}")
+                buf[out.key] = out.value  # type: ignore[index]
+                while nxt in buf:
+                    yield buf.pop(nxt)
+                    nxt += 1
+
         # the bar is a context manager so that an error line never lands on a half-drawn bar
         with tqdm(
             total=len(scene_entries) + len(label_entries), desc="stats", unit="shard", disable=not show_progress
         ) as bar:
             infos: dict[tuple[str, str, str], ObjectInfo] = {}
-            for part in mapper(_shard_infos, [(root, e.file) for e in scene_entries]):
+            for part in ordered(_shard_infos, [(root, e.file) for e in scene_entries]):
                 infos.update(part)
                 bar.update()
             tasks = (
                 (root, robot, e.key, {k: infos[k] for k in _label_keys(ds, robot, e) if k in infos})
                 for e in label_entries
             )
-            for st in mapper(_shard_stats, tasks):
+            for st in ordered(_shard_stats, tasks):
                 total = total.merge(st)
                 bar.update()
-    finally:
-        if pool is not None:
-            pool.terminate()
     return robot, total
