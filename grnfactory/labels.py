@@ -27,10 +27,12 @@ class Outcome(str, Enum):
     NO_IK = "no_ik"  # 2. no in-limit, FK-verified IK solution
     ARM_COLLISION = "arm_collision"  # 3. every IK solution puts the arm in collision with the scene
     SELF_COLLISION = "self_collision"  # 3. ... or in self-collision only
-    APPROACH = "approach"  # 4. Cartesian approach pre-grasp -> grasp collides / not followable
+    APPROACH = "approach"  # 4. proven: no straight approach pre-grasp -> grasp (complete straight-path search)
+    APPROACH_UNDECIDED = "approach_undecided"  # 4. the straight-path search could not decide: undecided
     MOTION_PLANNING = "motion_planning"  # 5. planner proved no path within its search (exhausted)
     PLANNER_TIMEOUT = "planner_timeout"  # 5. planner budget ran out: undecided, never infeasible
-    LIFT = "lift"  # 6. lift with the object attached collides
+    LIFT = "lift"  # 6. proven: approach possible, but no straight lift continues it (object attached)
+    LIFT_UNDECIDED = "lift_undecided"  # 6. the straight-path search could not decide the lift: undecided
     FEASIBLE = "feasible"
     NOT_PLANNED = "not_planned"  # passed 1-4 but the type already had a feasible grasp
     # Kept last: candidates whose outcome the source does not record (data imported from the
@@ -48,7 +50,17 @@ OUTCOME_STAGE: dict[Outcome, tuple[int, str]] = {
     Outcome.MOTION_PLANNING: (5, "motion_planning"),
     Outcome.PLANNER_TIMEOUT: (5, "motion_planning"),
     Outcome.LIFT: (6, "lift"),
+    Outcome.APPROACH_UNDECIDED: (4, "approach"),
+    Outcome.LIFT_UNDECIDED: (6, "lift"),
 }
+
+#: Outcomes that decide nothing: a type whose candidates failed only with these (and no feasible
+#: one) is undecided, never infeasible (labels.md: infeasible means proven).
+UNDECIDED_OUTCOMES: tuple[Outcome, ...] = (
+    Outcome.PLANNER_TIMEOUT,
+    Outcome.APPROACH_UNDECIDED,
+    Outcome.LIFT_UNDECIDED,
+)
 
 #: ``ObjectAnnotation.planner`` of records read from another layout (``grnfactory import``): no
 #: planner ran here, so a feasible record carries no trajectory.
@@ -101,9 +113,10 @@ class GraspTypeLabels:
     @property
     def undecided(self) -> bool:
         """The type's verdict is open: no candidate is ``feasible`` and at least one candidate's
-        planning timed out (``planner_timeout``), so its failures are not a proof. Candidates left
+        planning timed out (``planner_timeout``) or its straight approach / lift could not be decided
+        (``approach_undecided``, ``lift_undecided``), so its failures are not a proof. Candidates left
         ``not_planned`` after the timeout cap belong to such a type (see :meth:`validate`)."""
-        return not self.feasible and self.count(Outcome.PLANNER_TIMEOUT) > 0
+        return not self.feasible and any(self.count(o) > 0 for o in UNDECIDED_OUTCOMES)
 
     @property
     def self_collision_count(self) -> int:
@@ -152,9 +165,11 @@ _PAST_IK: tuple[Outcome, ...] = (
     Outcome.ARM_COLLISION,
     Outcome.SELF_COLLISION,
     Outcome.APPROACH,
+    Outcome.APPROACH_UNDECIDED,
     Outcome.MOTION_PLANNING,
     Outcome.PLANNER_TIMEOUT,
     Outcome.LIFT,
+    Outcome.LIFT_UNDECIDED,
     Outcome.FEASIBLE,
     Outcome.NOT_PLANNED,
 )
@@ -245,7 +260,7 @@ def failing_stage_of(types: tuple[GraspTypeLabels, ...]) -> str:
 
     - ``none`` when some type is feasible;
     - else ``undecided`` when some type is undecided (no feasible candidate and at least one
-      ``planner_timeout``): the timed-out candidates might have succeeded, so no decided stage,
+      UNDECIDED_OUTCOMES candidate): the undecided candidates might have succeeded, so no decided stage,
       however far another candidate got (even ``lift``), is a proof of where the action fails;
     - else the furthest stage that any candidate reached (OUTCOME_STAGE order: collision < ik <
       collision (arm) < approach < motion_planning < lift); ``collision`` when nothing got further.

@@ -383,6 +383,75 @@ def _link_world(F, s_local, s0, ns, W):
 
 
 @njit(cache=True)
+def _seg_seg_d2(p1, q1, p2, q2):
+    """Squared distance between segments p1q1 and p2q2 (closest points, clamped parameters)."""
+    d1x, d1y, d1z = q1[0] - p1[0], q1[1] - p1[1], q1[2] - p1[2]
+    d2x, d2y, d2z = q2[0] - p2[0], q2[1] - p2[1], q2[2] - p2[2]
+    rx, ry, rz = p1[0] - p2[0], p1[1] - p2[1], p1[2] - p2[2]
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    eps = 1e-18
+    if a <= eps and e <= eps:
+        return rx * rx + ry * ry + rz * rz
+    if a <= eps:
+        s = 0.0
+        t = min(max(f / e, 0.0), 1.0)
+    else:
+        c = d1x * rx + d1y * ry + d1z * rz
+        if e <= eps:
+            t = 0.0
+            s = min(max(-c / a, 0.0), 1.0)
+        else:
+            b = d1x * d2x + d1y * d2y + d1z * d2z
+            den = a * e - b * b
+            s = min(max((b * f - c * e) / den, 0.0), 1.0) if den > eps else 0.0
+            t = (b * s + f) / e
+            if t < 0.0:
+                t = 0.0
+                s = min(max(-c / a, 0.0), 1.0)
+            elif t > 1.0:
+                t = 1.0
+                s = min(max((b - c) / a, 0.0), 1.0)
+    dx = rx + d1x * s - d2x * t
+    dy = ry + d1y * s - d2y * t
+    dz = rz + d1z * s - d2z * t
+    return dx * dx + dy * dy + dz * dz
+
+
+@njit(cache=True)
+def _tri_tri_within(A, B, pad, EA, EB, nA, nB, ax):
+    """Triangles A, B [3,3] are within distance ``pad`` (they intersect, or a vertex-triangle or an
+    edge-edge distance is <= pad: the distance of disjoint triangles is one of these)."""
+    p2 = pad * pad * (1.0 + 1e-9) + 1e-18
+    for i in range(3):
+        if _tri_point_d2(B, A[i]) <= p2 or _tri_point_d2(A, B[i]) <= p2:
+            return True
+    for i in range(3):
+        for j in range(3):
+            if _seg_seg_d2(A[i], A[(i + 1) % 3], B[j], B[(j + 1) % 3]) <= p2:
+                return True
+    return _tri_tri(A, B, EA, EB, nA, nB, ax)
+
+
+@njit(cache=True)
+def _sets_near(GA, GC, GR, na, GB, HC, HR, nb, pad, EA, EB, nA, nB, ax):
+    """Some triangle of GA[:na] (world; centroids GC, bounding radii GR) lies within ``pad`` of some
+    triangle of GB[:nb] (bounding-ball prefilter, then the exact triangle distance)?"""
+    for a in range(na):
+        for c in range(nb):
+            rr = GR[a] + HR[c] + pad
+            dx = GC[a, 0] - HC[c, 0]
+            dy = GC[a, 1] - HC[c, 1]
+            dz = GC[a, 2] - HC[c, 2]
+            if dx * dx + dy * dy + dz * dz > rr * rr:
+                continue
+            if _tri_tri_within(GA[a], GB[c], pad, EA, EB, nA, nB, ax):
+                return True
+    return False
+
+
+@njit(cache=True)
 def check_spheres(
     frames,
     s_frame,
@@ -409,7 +478,9 @@ def check_spheres(
     exact,
     out_obj,
     out_self,
-    first_hit=False,
+    first_hit,
+    pad,
+    pad_pair,
 ):
     """Fill out_obj [B,N] (links vs boxes where allowed [L,N]) and out_self [B] (link pairs [P,2]).
     ``exact``: confirm sphere hits on the triangles (else the sphere result is returned).
@@ -417,7 +488,15 @@ def check_spheres(
     frame; a self-collision sphere pair (s, t) goes to the triangle phase only if ball t reaches
     box s and ball s reaches box t (a contact point lies in a ball and a box of each link).
     ``first_hit``: only the verdict "any collision" is wanted: a configuration stops at its first
-    colliding object (later objects and the self-collision phase are left False)."""
+    colliding object (later objects and the self-collision phase are left False).
+    ``pad`` [B,L] (m; pass a [0,L] array for none): a swept-volume bound per configuration and link
+    (robots.certify). Link l's spheres are grown by pad[b,l] and its triangles are tested against the
+    boxes grown by pad[b,l] along each box axis (box + cube contains box + ball), so a free verdict
+    means every point within pad of the link's geometry is free. ``pad_pair`` [B,P] (with ``pad``):
+    the same for the self-collision pairs (a bound on how much their distance can shrink). A pair with a
+    positive pad gathers the triangles of each link within the grown spheres of the other and is a
+    collision when two of them come within the pad (exact triangle distance).
+    With no pad every verdict is bit-identical to the unpadded kernel."""
     B = frames.shape[0]
     S = s_frame.shape[0]
     L = l_first.shape[0]
@@ -467,6 +546,8 @@ def check_spheres(
     PT = np.empty(maxs * maxs, dtype=np.int64)
     PP = np.empty(maxs * maxs)
     use_box = exact and s_lo.shape[0] == S
+    has_pad = pad.shape[0] == B and B > 0
+    hp = np.empty(3)
     PI = np.empty((maxs, 3))  # link i's sphere centres in link j's moving frame
     PJ = np.empty((maxs, 3))  # link j's sphere centres in link i's moving frame
     LW = np.zeros(L, dtype=np.int64)
@@ -484,14 +565,15 @@ def check_spheres(
             for l in range(L):
                 if not allowed[l, n]:
                     continue
+                pl = pad[b, l] if has_pad else 0.0
                 # ball-ball rejection (the box's circumscribed ball) before the exact ball-box test
                 dx = LB[l, 0] - box_c[n, 0]
                 dy = LB[l, 1] - box_c[n, 1]
                 dz = LB[l, 2] - box_c[n, 2]
-                rr = l_br[l] + box_r[n]
+                rr = l_br[l] + box_r[n] + pl
                 if dx * dx + dy * dy + dz * dz > rr * rr:
                     continue
-                if not _sphere_box(LB[l, 0], LB[l, 1], LB[l, 2], l_br[l], box_c[n], box_R[n], box_h[n]):
+                if not _sphere_box(LB[l, 0], LB[l, 1], LB[l, 2], l_br[l] + pl, box_c[n], box_R[n], box_h[n]):
                     continue
                 if LW[l] != b + 1:
                     _link_world(frames[b, l_frame[l]], s_local, l_first[l], l_count[l], W)
@@ -500,8 +582,9 @@ def check_spheres(
                 nh = 0
                 for s in range(l_first[l], l_first[l] + l_count[l]):
                     d2 = _sphere_box_d2(W[s, 0], W[s, 1], W[s, 2], box_c[n], box_R[n], box_h[n])
-                    if d2 <= s_rad[s] * s_rad[s]:
-                        pen = s_rad[s] - np.sqrt(d2)
+                    rs = s_rad[s] + pl
+                    if d2 <= rs * rs:
+                        pen = rs - np.sqrt(d2)
                         i = nh
                         while i > 0 and hit_p[i - 1] < pen:
                             hit_p[i] = hit_p[i - 1]
@@ -516,6 +599,11 @@ def check_spheres(
                     hit = True
                     break
                 cur += 1
+                bh_n = box_h[n]
+                if pl > 0.0:
+                    for a in range(3):
+                        hp[a] = box_h[n, a] + pl
+                    bh_n = hp
                 for i in range(nh):
                     s = hit_s[i]
                     if _sphere_tris_hit_box(
@@ -530,7 +618,7 @@ def check_spheres(
                         s_tcount[s],
                         box_c[n],
                         box_R[n],
-                        box_h[n],
+                        bh_n,
                         V,
                         w,
                         E,
@@ -551,10 +639,11 @@ def check_spheres(
         for p in range(pairs.shape[0]):
             i = pairs[p, 0]
             j = pairs[p, 1]
+            pij = pad_pair[b, p] if has_pad else 0.0
             dx = LB[i, 0] - LB[j, 0]
             dy = LB[i, 1] - LB[j, 1]
             dz = LB[i, 2] - LB[j, 2]
-            rr = l_br[i] + l_br[j]
+            rr = l_br[i] + l_br[j] + pij
             if dx * dx + dy * dy + dz * dz > rr * rr:
                 continue
             if LW[i] != b + 1:
@@ -570,14 +659,14 @@ def check_spheres(
                 dx = W[s, 0] - LB[j, 0]
                 dy = W[s, 1] - LB[j, 1]
                 dz = W[s, 2] - LB[j, 2]
-                rr = s_rad[s] + l_br[j]
+                rr = s_rad[s] + l_br[j] + pij
                 if dx * dx + dy * dy + dz * dz > rr * rr:
                     continue
                 for t in range(l_first[j], l_first[j] + l_count[j]):
                     dx = W[s, 0] - W[t, 0]
                     dy = W[s, 1] - W[t, 1]
                     dz = W[s, 2] - W[t, 2]
-                    rr = s_rad[s] + s_rad[t]
+                    rr = s_rad[s] + s_rad[t] + pij
                     d2 = dx * dx + dy * dy + dz * dz
                     if d2 <= rr * rr:
                         if use_box:
@@ -585,13 +674,13 @@ def check_spheres(
                             if PJst[kt] != pst:
                                 _to_local(frames[b, l_frame[i]], W[t], PJ[kt])
                                 PJst[kt] = pst
-                            if not _ball_aabb(PJ[kt], s_rad[t], s_lo[s], s_hi[s]):
+                            if not _ball_aabb(PJ[kt], s_rad[t] + pij, s_lo[s], s_hi[s]):
                                 continue
                             ks = s - l_first[i]
                             if PIst[ks] != pst:
                                 _to_local(frames[b, l_frame[j]], W[s], PI[ks])
                                 PIst[ks] = pst
-                            if not _ball_aabb(PI[ks], s_rad[s], s_lo[t], s_hi[t]):
+                            if not _ball_aabb(PI[ks], s_rad[s] + pij, s_lo[t], s_hi[t]):
                                 continue
                         if npair < PS.shape[0]:
                             PS[npair] = s
@@ -610,6 +699,26 @@ def check_spheres(
             if npair > PS.shape[0]:  # buffer overflow (never expected): conservative answer
                 coll = True
                 break
+            if pij > 0.0:
+                # padded: every triangle of either link within pij of an overlapping sphere of the
+                # other; the pair may touch only if two of them have bounding balls within pij
+                cur += 1
+                na = 0
+                nb = 0
+                for u in range(npair):
+                    s_, t_ = PS[u], PT[u]
+                    na = _gather(
+                        frames[b, s_frame[s_]], tri, tc, tr, tid, stamp, cur, s_tfirst[s_], s_tcount[s_],
+                        W[t_], s_rad[t_] + pij, GA, GC, GR, na, w, wstamp, b + 1, WC,
+                    )  # fmt: skip
+                    nb = _gather(
+                        frames[b, s_frame[t_]], tri, tc, tr, tid, stamp, cur, s_tfirst[t_], s_tcount[t_],
+                        W[s_], s_rad[s_] + pij, GB, HC, HR, nb, w, wstamp, b + 1, WC,
+                    )  # fmt: skip
+                if _sets_near(GA, GC, GR, na, GB, HC, HR, nb, pij, E, E2, nA, nB, ax):
+                    coll = True
+                    break
+                continue
             # 1) the most deeply overlapping sphere pair first: a real contact is most likely there
             k = 0
             for u in range(1, npair):

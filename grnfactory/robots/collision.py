@@ -50,6 +50,23 @@ class Attachment:
 
 
 @dataclass(frozen=True)
+class Pads:
+    """Growth of the robot's geometry per configuration (m), for certified checks (robots.certify).
+
+    Attributes:
+        links: [B, L] per collision link (``SphereModel.links``) against the scene's boxes.
+        pairs: [B, P] per self-collision pair (``SphereModel.pairs``): how much their distance may shrink.
+        attached: [B] the held box against the scene's boxes (None without an attachment).
+        attached_links: [B, L] the held box against each arm link (None without an attachment).
+    """
+
+    links: np.ndarray
+    pairs: np.ndarray
+    attached: np.ndarray | None = None
+    attached_links: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
 class CollisionReport:
     """Result of a batch check of B configurations against a scene with n objects.
 
@@ -318,25 +335,39 @@ class CollisionWorld:
             out_self |= a_self
         return CollisionReport(out_obj.any(axis=1) | out_self, out_obj, out_self)
 
-    def collides(self, q: np.ndarray, attached: Attachment | None = None, allow_touch: str | None = None) -> np.ndarray:
+    def collides(
+        self,
+        q: np.ndarray,
+        attached: Attachment | None = None,
+        allow_touch: str | None = None,
+        pads: Pads | None = None,
+    ) -> np.ndarray:
         """[B] bool: ``check(q, attached, allow_touch).in_collision``, faster: a configuration stops
-        at its first colliding object (same verdicts; what planners and path re-checks need)."""
+        at its first colliding object (same verdicts; what planners and path re-checks need).
+
+        ``pads``: grow the robot's (and the attached box's) geometry by these distances
+        (robots.certify: a free verdict then covers every configuration within the pads). None: none."""
         q = np.atleast_2d(np.asarray(q, dtype=np.float64))
-        F, out_obj, out_self = self._run_kernel(q, allow_touch, first_hit=True)
+        F, out_obj, out_self = self._run_kernel(q, allow_touch, first_hit=True, pads=pads)
         hit = out_obj.any(axis=1) | out_self
         if attached is not None:
-            a_obj, a_self = self._check_attached(q, F, attached)
+            a_obj, a_self = self._check_attached(q, F, attached, pads)
             hit |= a_obj.any(axis=1) | a_self
         return hit
 
     def _run_kernel(
-        self, q: np.ndarray, allow_touch: str | None, first_hit: bool
+        self, q: np.ndarray, allow_touch: str | None, first_hit: bool, pads: Pads | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Link frames [B,F,4,4] and the kernel's verdicts for q [B,dof]: per-object collisions
         [B,N] and self-collision [B]. ``first_hit`` stops a configuration at its first collision
         (the per-object row is then incomplete; only the boolean verdict is exact)."""
         F = self.robot.tree.frames(q)
         m = self.model
+        if pads is None:
+            pad, pad_pair = np.zeros((0, len(m.links))), np.zeros((0, len(m.pairs)))
+        else:
+            pad = np.ascontiguousarray(pads.links, dtype=np.float64).reshape(len(q), len(m.links))
+            pad_pair = np.ascontiguousarray(pads.pairs, dtype=np.float64).reshape(len(q), len(m.pairs))
         out_obj = np.zeros((len(q), len(self.object_ids)), dtype=np.bool_)
         out_self = np.zeros(len(q), dtype=np.bool_)
         self._k.check_spheres(
@@ -366,14 +397,25 @@ class CollisionWorld:
             out_obj,
             out_self,
             first_hit,
+            pad,
+            pad_pair,
         )
         return F, out_obj, out_self
 
-    def _check_attached(self, q: np.ndarray, F: np.ndarray, att: Attachment) -> tuple[np.ndarray, np.ndarray]:
+    def _check_attached(
+        self,
+        q: np.ndarray,
+        F: np.ndarray,
+        att: Attachment,
+        pads: Pads | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
         T = self.robot.tcp_pose(q) @ att.tcp_T_box  # [B,4,4]
         h = np.asarray(att.half_extents, dtype=np.float64)
+        hb = h[None, None]
+        if pads is not None and pads.attached is not None:  # box grown along its axes contains box + ball
+            hb = h[None, None] + np.asarray(pads.attached, dtype=np.float64).reshape(-1, 1, 1)
         ov = _obb_overlap(
-            T[:, None, :3, 3], T[:, None, :3, :3], h[None, None], self.box_c[None], self.box_R[None], self.box_h[None]
+            T[:, None, :3, 3], T[:, None, :3, :3], hb, self.box_c[None], self.box_R[None], self.box_h[None]
         )
         for oid in att.ignore:
             if oid in self.object_ids:
@@ -387,7 +429,11 @@ class CollisionWorld:
         W = np.einsum("bsij,sj->bsi", Fs[:, :, :3, :3], m.s_local[sel]) + Fs[:, :, :3, 3]
         d = np.einsum("bji,bsj->bsi", T[:, :3, :3], W - T[:, None, :3, 3])
         ex = np.maximum(np.abs(d) - h[None, None], 0.0)
-        self_hit = np.any(np.sum(ex * ex, axis=-1) <= m.s_rad[sel][None] ** 2, axis=1)
+        rad = m.s_rad[sel][None]
+        if pads is not None and pads.attached_links is not None:
+            sphere_link = np.repeat(np.arange(len(m.links)), m.l_count)[sel]
+            rad = rad + np.asarray(pads.attached_links, dtype=np.float64).reshape(len(q), -1)[:, sphere_link]
+        self_hit = np.any(np.sum(ex * ex, axis=-1) <= rad**2, axis=1)
         return ov, self_hit
 
     def check_gripper(self, tcp_poses: np.ndarray, allow_touch: str | None = None) -> np.ndarray:
@@ -433,5 +479,8 @@ class CollisionWorld:
             self.narrow_phase,
             out_obj,
             out_self,
+            False,
+            np.zeros((0, len(lf))),
+            np.zeros((0, 0)),
         )
         return out_obj

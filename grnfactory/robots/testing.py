@@ -74,6 +74,9 @@ def near_obstacle_configurations(
             False,
             oo,
             os_,
+            False,
+            np.zeros((0, len(m.links))),
+            np.zeros((0, len(m.pairs))),
         )
         out.append(q[oo.any(axis=1)])
     return np.concatenate(out)[:n]

@@ -10,7 +10,7 @@ scene (a missing one crashes ``GRNDataset.process``), so a scene is exported onl
 movable objects has an ``ok`` annotation; otherwise the whole scene is dropped and counted:
 
 - error rows (the annotator failed on an object): the scene is dropped (``dropped_error``);
-- undecided labels (only planner timeouts; any undecided grasp type counts): with
+- undecided labels (planner timeouts, undecided approach or lift; any undecided grasp type counts): with
   ``undecided="drop"`` (default) the scene is dropped (``dropped_undecided``); with
   ``"infeasible"`` they are exported as infeasible (F = 0, failing_stage ``motion_planning``);
 - objects without any label row (a partial ``annotate --limit`` run): dropped (``dropped_unlabelled``).

@@ -1,0 +1,212 @@
+"""Certified joint segments: is EVERY configuration between two checked states collision-free?
+
+labels.md, "Between checked states": for a joint step dq, no point of link k moves further than
+B_k = sum_j |dq_j| r_jk, where r_jk bounds the distance from joint j's axis to link k's geometry
+(prismatic joints: r_jk = 1). Here r_jk is a configuration-independent bound: the distance from
+joint j's origin (on its axis) to the origin of link k's moving frame, bounded by the sum of the
+frame-to-frame distances along the chain (exact per link; maximised over the prismatic range),
+plus the farthest point of link k's collision spheres from that frame (the spheres cover the
+collision triangles, robots/collision.py).
+
+A segment [qa, qb] is checked at its midpoint with every link grown by B_k / 2 (every state of the
+segment is within dq / 2 of the midpoint, joint by joint): spheres grown by the pad, triangles
+tested against boxes grown by the pad (the kernel's ``pad``), the attached box grown likewise. A
+free verdict certifies the whole segment. Otherwise the segment is split at the midpoint, which is
+checked exactly; the result per segment is:
+
+- ``FREE``: every sub-segment certified;
+- ``COLLIDES``: a sampled state (an endpoint or a midpoint) is in collision: proven;
+- ``UNCERTAIN``: neither, once a sub-segment's largest joint step is below ``min_step``.
+"""
+
+from __future__ import annotations
+
+import functools
+from enum import IntEnum
+
+import numpy as np
+
+from grnfactory.robots.collision import Attachment, CollisionWorld, Pads, sphere_model
+from grnfactory.robots.robot import Robot
+
+#: Smallest sub-segment (largest per-joint step, rad or m) before a segment is called UNCERTAIN.
+MIN_STEP = 2e-4
+_ROUND = 1e-9  # relative and absolute margin on every pad (rounding of the bound itself)
+
+
+class Segment(IntEnum):
+    """Verdict on one joint segment."""
+
+    FREE = 0
+    COLLIDES = 1
+    UNCERTAIN = 2
+
+
+def _frame_hops(robot: Robot) -> np.ndarray:
+    """[dof] max distance between the origin of moving frame k and that of its parent frame (m)."""
+    tree = robot.tree
+    hops = np.zeros(robot.dof)
+    for k, name in enumerate(tree.planning_joints):
+        off = tree.joint_offset[k]
+        joint = tree.model.joints[name]
+        if joint.type == "prismatic":
+            axis = np.asarray(joint.axis, dtype=np.float64)
+            ends = [off[:3, 3] + off[:3, :3] @ (axis * v) for v in (robot.lower[k], robot.upper[k])]
+            hops[k] = max(float(np.linalg.norm(e)) for e in ends)  # |t + d a| is convex in d
+        else:
+            hops[k] = float(np.linalg.norm(off[:3, 3]))
+    return hops
+
+
+def _ancestors(robot: Robot, frame: int) -> np.ndarray:
+    """[dof] bool: the planning joints that move moving frame ``frame`` (dof = the root: none)."""
+    out = np.zeros(robot.dof, dtype=bool)
+    f = frame
+    while 0 <= f < robot.dof:
+        out[f] = True
+        f = int(robot.tree.joint_parent_frame[f])
+    return out
+
+
+def _chain_radii(robot: Robot, frame: int, reach: float) -> np.ndarray:
+    """[dof] r_j for a rigid body hanging from moving ``frame`` whose points lie within ``reach``
+    of that frame's origin: a bound on the speed of any of its points per unit joint-j speed."""
+    tree = robot.tree
+    hops = _frame_hops(robot)
+    r = np.zeros(robot.dof)
+    dist = reach  # bound on |p - o_f| for the current frame f of the chain
+    f = frame
+    while 0 <= f < robot.dof:
+        prismatic = tree.model.joints[tree.planning_joints[f]].type == "prismatic"
+        r[f] = 1.0 if prismatic else dist
+        dist += hops[f]  # |p - o_parent| <= |p - o_f| + |o_f - o_parent|
+        f = int(tree.joint_parent_frame[f])
+    return r
+
+
+@functools.cache
+def link_ancestors(robot: Robot) -> np.ndarray:
+    """[dof, L] bool: joint j moves collision link k of ``sphere_model(robot)``."""
+    m = sphere_model(robot)
+    return np.stack([_ancestors(robot, int(f)) for f in m.l_frame], axis=1).reshape(robot.dof, len(m.links))
+
+
+@functools.cache
+def pair_radii(robot: Robot) -> np.ndarray:
+    """[dof, P] per self-collision pair (i, k): r_ji for the joints that move i but not k, plus
+    r_jk for those moving k but not i. A joint moving both turns (or shifts) them rigidly together,
+    which leaves every distance between them unchanged, so only these joints can shrink it."""
+    m = sphere_model(robot)
+    R, A = link_radii(robot), link_ancestors(robot)
+    i, k = m.pairs[:, 0], m.pairs[:, 1]
+    return R[:, i] * ~A[:, k] + R[:, k] * ~A[:, i]
+
+
+@functools.cache
+def link_radii(robot: Robot) -> np.ndarray:
+    """[dof, L] r_jk for the collision links of ``sphere_model(robot)`` (m per rad; 1 for prismatic)."""
+    m = sphere_model(robot)
+    out = np.zeros((robot.dof, len(m.links)))
+    for i in range(len(m.links)):
+        s = slice(m.l_first[i], m.l_first[i] + m.l_count[i])
+        reach = float(np.max(np.linalg.norm(m.s_local[s], axis=1) + m.s_rad[s])) if m.l_count[i] else 0.0
+        out[:, i] = _chain_radii(robot, int(m.l_frame[i]), reach)
+    return out
+
+
+def attached_radii(robot: Robot, att: Attachment) -> tuple[np.ndarray, np.ndarray]:
+    """([dof] r_j of the box held at the TCP (its corners' reach from the TCP link's moving frame),
+    [dof, L] the same per arm link for the box-vs-link distance, as in :func:`pair_radii`)."""
+    tree = robot.tree
+    li = tree.link_index[robot.gripper.tcp_link]
+    frame_T_box = tree.link_offset[li] @ robot.gripper.tcp_offset @ att.tcp_T_box
+    h = np.asarray(att.half_extents, dtype=np.float64)
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * h
+    pts = corners @ frame_T_box[:3, :3].T + frame_T_box[:3, 3]
+    frame = int(tree.link_frame[li])
+    r_att = _chain_radii(robot, frame, float(np.max(np.linalg.norm(pts, axis=1))))
+    anc = _ancestors(robot, frame)
+    R, A = link_radii(robot), link_ancestors(robot)
+    return r_att, r_att[:, None] * ~A + R * ~anc[:, None]
+
+
+def _grow(x: np.ndarray) -> np.ndarray:
+    return x * (1.0 + _ROUND) + _ROUND
+
+
+def segment_pads(robot: Robot, dq: np.ndarray, att: Attachment | None = None) -> Pads:
+    """Midpoint pads (m) of segments with joint steps dq [M, dof]: half the motion bound of each
+    link, pair and held box (every state of a segment is within dq / 2 of its midpoint)."""
+    a = 0.5 * np.abs(np.asarray(dq, dtype=np.float64))
+    if att is None:
+        return Pads(_grow(a @ link_radii(robot)), _grow(a @ pair_radii(robot)))
+    r_att, r_att_links = attached_radii(robot, att)
+    return Pads(_grow(a @ link_radii(robot)), _grow(a @ pair_radii(robot)), _grow(a @ r_att), _grow(a @ r_att_links))
+
+
+def certify_segments(
+    world: CollisionWorld,
+    qa: np.ndarray,
+    qb: np.ndarray,
+    allow_touch: str | None = None,
+    attached: Attachment | None = None,
+    min_step: float = MIN_STEP,
+    endpoints_checked: bool = False,
+) -> np.ndarray:
+    """Verdicts [M] (Segment values, int8) of the joint segments qa[i] -> qb[i] ([M, dof] each).
+
+    ``endpoints_checked``: the caller already knows every endpoint is collision-free under the same
+    rules (saves one exact batch); otherwise the endpoints are checked first.
+    """
+    qa = np.atleast_2d(np.asarray(qa, dtype=np.float64))
+    qb = np.atleast_2d(np.asarray(qb, dtype=np.float64))
+    m = len(qa)
+    out = np.full(m, Segment.FREE, dtype=np.int8)
+    if m == 0:
+        return out
+    robot = world.robot
+    kw = {"allow_touch": allow_touch, "attached": attached}
+    if not endpoints_checked:
+        bad = world.collides(np.concatenate([qa, qb]), **kw)
+        out[bad[:m] | bad[m:]] = Segment.COLLIDES
+    seg = np.flatnonzero(out == Segment.FREE)
+    a, b = qa[seg], qb[seg]
+    while len(seg):
+        dq = b - a
+        mid = 0.5 * (a + b)
+        hit = world.collides(mid, pads=segment_pads(robot, dq, attached), **kw)
+        hit &= out[seg] != Segment.COLLIDES  # a segment proven colliding needs no more work
+        if not hit.any():
+            break
+        seg, a, b, mid, dq = seg[hit], a[hit], b[hit], mid[hit], dq[hit]
+        small = np.max(np.abs(dq), axis=1) <= min_step
+        out[seg[small]] = np.maximum(out[seg[small]], Segment.UNCERTAIN)
+        seg, a, b, mid = seg[~small], a[~small], b[~small], mid[~small]
+        if not len(seg):
+            break
+        coll = world.collides(mid, **kw)
+        out[seg[coll]] = Segment.COLLIDES
+        keep = ~coll & (out[seg] != Segment.COLLIDES)
+        seg, a, b, mid = seg[keep], a[keep], b[keep], mid[keep]
+        seg = np.concatenate([seg, seg])
+        a, b = np.concatenate([a, mid]), np.concatenate([mid, b])
+    return out
+
+
+def certify_path(
+    world: CollisionWorld,
+    path: np.ndarray,
+    allow_touch: str | None = None,
+    attached: Attachment | None = None,
+    min_step: float = MIN_STEP,
+) -> Segment:
+    """The verdict of a polyline path [S, dof]: COLLIDES if any segment collides, else UNCERTAIN
+    if any is uncertain, else FREE (a single state: its exact check)."""
+    path = np.atleast_2d(np.asarray(path, dtype=np.float64))
+    if len(path) == 1:
+        bad = world.collides(path, allow_touch=allow_touch, attached=attached)[0]
+        return Segment.COLLIDES if bad else Segment.FREE
+    v = certify_segments(world, path[:-1], path[1:], allow_touch, attached, min_step)
+    if (v == Segment.COLLIDES).any():
+        return Segment.COLLIDES
+    return Segment.UNCERTAIN if (v == Segment.UNCERTAIN).any() else Segment.FREE

@@ -1,0 +1,118 @@
+"""Certified joint segments (robots.certify): a thin plate between two checked states is caught."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from grnfactory.annotate.motion import analytic_jacobian
+from grnfactory.planning import densify
+from grnfactory.robots import get_robot
+from grnfactory.robots.certify import Segment, certify_path, certify_segments, link_radii
+from grnfactory.robots.collision import CollisionWorld, Pads, sphere_model
+from grnfactory.robots.exact import ExactChecker
+from grnfactory.scene import ObjectKind, Pose, Scene, SceneObject
+
+
+def _plate_scene(robot, centre: np.ndarray, yaw: float, dims=(0.002, 0.006, 0.006)) -> Scene:
+    """A 2 mm plate (thin along its yaw direction) at ``centre`` (robot frame); no base."""
+    p = Pose(float(centre[0]), float(centre[1]), float(centre[2]), yaw)
+    plate = SceneObject("obstacle0", ObjectKind.OBSTACLE, dims, p, p, "world", True, False)
+    return Scene("scene_0", "test", robot.name, "test", 0, 0, (plate,))
+
+
+def _vertices(robot, q: np.ndarray) -> np.ndarray:
+    """World positions [B, V, 3] of every collision-triangle vertex of the moving links at q [B, dof]."""
+    m = sphere_model(robot)
+    fr = np.repeat(np.repeat(m.s_frame, m.s_tcount), 3)
+    v = m.tri.reshape(-1, 3)[fr != robot.dof]
+    fr = fr[fr != robot.dof]
+    F = robot.tree.frames(q)[:, fr]
+    return np.einsum("bnij,nj->bni", F[:, :, :3, :3], v) + F[:, :, :3, 3]
+
+
+def _plate_between(robot, dense: np.ndarray):
+    """(scene, q between dense states 2 and 3) with a 2 mm plate that some vertex crosses between
+    those two dense states while every dense state is free (searched over the fastest vertices)."""
+    w = _vertices(robot, dense[2:4])
+    q_mid = 0.5 * (dense[2] + dense[3])
+    p_mid = _vertices(robot, q_mid[None])[0]
+    move = w[1] - w[0]
+    order = np.argsort(-np.hypot(move[:, 0], move[:, 1]))
+    for k in order[:3000]:
+        scene = _plate_scene(robot, p_mid[k], math.atan2(move[k, 1], move[k, 0]))
+        world = CollisionWorld(robot, scene)
+        if not world.collides(dense).any() and world.collides(q_mid[None])[0]:
+            return scene, q_mid
+    raise AssertionError("no plate position found")
+
+
+@pytest.mark.parametrize("name", ["panda", "pr2_right"])
+def test_thin_plate_between_dense_states_is_caught(name: str) -> None:
+    robot = get_robot(name)
+    qa = np.asarray(robot.home, dtype=np.float64).copy()
+    # every joint 0.05 rad in the direction that moves the TCP fastest sideways (torso stays)
+    _, jac = analytic_jacobian(robot)(qa[None])
+    sign = np.sign(jac[0, 1])
+    if name.startswith("pr2"):
+        sign[0] = 0.0
+    qb = np.clip(qa + 0.05 * sign, robot.lower, robot.upper)
+    dense = densify(np.stack([qa, qb]), 0.01)  # what a 0.01 rad discrete check samples
+    scene, q_mid = _plate_between(robot, dense)
+    world = CollisionWorld(robot, scene)
+    assert not world.collides(dense).any()  # the discrete check misses the plate ...
+    assert not ExactChecker(robot, scene).check(dense).in_collision.any()  # ... and so does the mesh checker
+    assert world.collides(q_mid[None])[0]  # ... but a configuration between two dense states collides
+    assert certify_path(world, np.stack([qa, qb])) is Segment.COLLIDES
+    assert certify_path(world, dense) is Segment.COLLIDES
+    # the same plate 0.3 m higher: the segment is certified free
+    plate = scene.objects[0].abs_pose
+    up = Pose(plate.x, plate.y, plate.z + 0.3, plate.yaw)
+    far = Scene(
+        "scene_0",
+        "test",
+        robot.name,
+        "test",
+        0,
+        0,
+        (SceneObject("obstacle0", ObjectKind.OBSTACLE, (0.002, 0.006, 0.006), up, up, "world", True, False),),
+    )
+    assert certify_path(CollisionWorld(robot, far), np.stack([qa, qb])) is Segment.FREE
+
+
+def test_radii_bound_point_speeds() -> None:
+    """r_jk bounds |dp/dq_j| of every collision vertex, checked by finite differences."""
+    robot = get_robot("panda")
+    m = sphere_model(robot)
+    R = link_radii(robot)
+    rng = np.random.default_rng(0)
+    tri_frame = np.repeat(m.s_frame, m.s_tcount)
+    link_of_sphere = np.repeat(np.arange(len(m.links)), m.l_count)
+    tri_link = np.repeat(link_of_sphere, m.s_tcount)
+    v = m.tri[:, 0]
+    for q in robot.sample_configurations(20, rng):
+        for j in range(robot.dof):
+            dq = np.zeros(robot.dof)
+            dq[j] = 1e-6
+            F0, F1 = robot.tree.frames(np.stack([q, q + dq]))
+            w0 = np.einsum("nij,nj->ni", F0[tri_frame, :3, :3], v) + F0[tri_frame, :3, 3]
+            w1 = np.einsum("nij,nj->ni", F1[tri_frame, :3, :3], v) + F1[tri_frame, :3, 3]
+            speed = np.linalg.norm(w1 - w0, axis=1) / 1e-6
+            assert np.all(speed <= R[j, tri_link] + 1e-6)
+
+
+def test_pad_none_and_zero_agree() -> None:
+    """pad=None and an all-zero pad give the same verdicts (no pad = the unpadded kernel)."""
+    from grnfactory.robots.testing import near_obstacle_configurations, random_box_scene
+
+    robot = get_robot("panda")
+    rng = np.random.default_rng(3)
+    scene = random_box_scene(robot, rng)
+    q = near_obstacle_configurations(robot, scene, 400, rng)
+    w = CollisionWorld(robot, scene)
+    zero = Pads(np.zeros((len(q), len(w.model.links))), np.zeros((len(q), len(w.model.pairs))))
+    assert np.array_equal(w.collides(q), w.collides(q, pads=zero))
+    v = certify_segments(w, q[:-1], q[1:])
+    assert set(np.unique(v)) <= {int(s) for s in Segment}
