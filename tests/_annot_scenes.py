@@ -102,11 +102,12 @@ __all__ = [
 ]
 
 
-def walled_object() -> Scene:
-    """The free object with a 1 cm wall between the robot and the counter, above the object's
-    height: the straight joint-space path from home to any pre-grasp crosses it."""
+def walled_object(bottom: float = 0.6) -> Scene:
+    """The free object with a 1 cm wall between the robot and the counter, from ``bottom`` up to
+    0.5 m higher: the straight joint-space path from home to any pre-grasp crosses it. Bottom 0.6:
+    the side grasps' straight lifts stay under it; bottom 0.5: the arm under it cannot lift 10 cm."""
     c = counter()
-    wall = _box(BASE, "obstacle0", ObjectKind.OBSTACLE, (0.01, 0.8, 0.5), (0.34, 0.0, 0.75))
+    wall = _box(BASE, "obstacle0", ObjectKind.OBSTACLE, (0.01, 0.8, 0.5), (0.34, 0.0, bottom + 0.25))
     return _scene(5, [BASE, c, wall, _box(c, "object0", ObjectKind.MOVABLE, (0.05, 0.05, 0.12), (0.45, 0.0, 0.36))])
 
 

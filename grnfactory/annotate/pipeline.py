@@ -41,6 +41,7 @@ import numpy as np
 
 from grnfactory.annotate.motion import analytic_jacobian, follow_line
 from grnfactory.annotate.params import AnnotateParams
+from grnfactory.annotate.straight import StraightResult, StraightSearch
 from grnfactory.labels import (
     GRASP_TYPES,
     AnnotationStatus,
@@ -49,7 +50,7 @@ from grnfactory.labels import (
     Outcome,
     failing_stage_of,
 )
-from grnfactory.planning import PlanStatus, densify, interpolate_edge, plan
+from grnfactory.planning import PlanStatus, plan
 from grnfactory.scene import Scene
 
 STAGES = ("grasps", "gripper", "ik", "collision", "approach", "lift", "planning")
@@ -67,6 +68,7 @@ class _Candidate:
     free: list[int] = field(default_factory=list)  # collision-free solution indices, nearest home first
     approach: dict[int, np.ndarray | None] = field(default_factory=dict)  # sol -> [S, dof] pre -> grasp
     lift: dict[int, np.ndarray | None] = field(default_factory=dict)  # sol -> [S, dof] grasp -> up
+    straight: StraightResult | None = None  # the complete search's verdict, once it ran
     trajectory: np.ndarray | None = None
 
 
@@ -98,6 +100,9 @@ class ObjectAnnotator:
         self._home_valid: bool | None = None
         self._jac = analytic_jacobian(robot) if hasattr(robot, "tree") else None
         self.ids = tuple(self.world.object_ids)
+        self.straight = StraightSearch(
+            robot, self.world, _attachment, params.lift_height, params.lift_support_allowance
+        )
 
     # --- helpers -----------------------------------------------------------------------------
     def _valid(self, q: np.ndarray) -> np.ndarray:
@@ -108,13 +113,18 @@ class ObjectAnnotator:
             self._home_valid = bool(self._valid(self.home[None])[0])
         return self._home_valid
 
-    def _dense_ok(self, paths: list[np.ndarray], **check_kw: Any) -> np.ndarray:
-        """Each polyline densified at dense_resolution; all states of all paths in one check."""
+    def _certified(self, paths: list[np.ndarray], **check_kw: Any) -> np.ndarray:
+        """[len(paths)] bool: every segment of each polyline certified FREE (robots.certify); all
+        segments of all paths in one batch."""
+        from grnfactory.robots.certify import Segment, certify_segments
+
         if not paths:
             return np.zeros(0, dtype=bool)
-        dense = [densify(p, self.params.dense_resolution) for p in paths]
-        owner = np.concatenate([np.full(len(d), i) for i, d in enumerate(dense)])
-        bad = np.asarray(self.world.collides(np.concatenate(dense), **check_kw), dtype=bool)
+        owner = np.concatenate([np.full(len(p) - 1, i) for i, p in enumerate(paths)])
+        v = certify_segments(
+            self.world, np.concatenate([p[:-1] for p in paths]), np.concatenate([p[1:] for p in paths]), **check_kw
+        )
+        bad = v != Segment.FREE
         return ~np.bincount(owner, weights=bad, minlength=len(paths)).astype(bool)
 
     # --- stage 4 and 6 for a batch of (candidate, solution) pairs -------------------------------
@@ -137,7 +147,7 @@ class ObjectAnnotator:
             jac=self._jac,
         )
         idx = [i for i in range(len(pairs)) if ok[i]]
-        free = self._dense_ok([lines[i] for i in idx], allow_touch=oid)
+        free = self._certified([lines[i] for i in idx], allow_touch=oid)
         good = {i for i, f in zip(idx, free) if f}
         for i, (c, s) in enumerate(pairs):
             c.approach[s] = lines[i][::-1].copy() if i in good else None  # pre-grasp -> grasp
@@ -159,29 +169,23 @@ class ObjectAnnotator:
             corrections=p.line_corrections,
             jac=self._jac,
         )
+        from grnfactory.robots.certify import Segment, certify_segments
+
         for i, (c, s) in enumerate(pairs):
             c.lift[s] = None
             if not ok[i]:
                 continue
-            # Straight up: the TCP rises monotonically, so the states within the support allowance
-            # lie in the segments that start within it; only those need their TCP height.
-            wp_rise = self.robot.tcp_pose(lines[i])[:, 2, 3] - c.pose[2, 3]
-            seg = [
-                interpolate_edge(a, b, p.dense_resolution, include_start=k == 0)
-                for k, (a, b) in enumerate(zip(lines[i][:-1], lines[i][1:]))
-            ]
-            dense = np.concatenate(seg)
-            n_low = sum(len(sg) for k, sg in enumerate(seg) if wp_rise[k] < p.lift_support_allowance)
-            near = np.zeros(len(dense), dtype=bool)
-            if n_low:
-                near[:n_low] = self.robot.tcp_pose(dense[:n_low])[:, 2, 3] - c.pose[2, 3] < p.lift_support_allowance
-            bad = False
-            for mask, ignore in ((near, (obj.id, obj.frame_id)), (~near, (obj.id,))):
-                if mask.any() and not bad:
+            # The object may touch its support on the segments that start below the allowance.
+            line = lines[i]
+            low = self.robot.tcp_pose(line[:-1])[:, 2, 3] - c.pose[2, 3] < p.lift_support_allowance
+            good = True
+            for mask, ignore in ((low, (obj.id, obj.frame_id)), (~low, (obj.id,))):
+                if mask.any() and good:
                     att = _attachment(obj, c.pose, ignore)
-                    bad = bool(np.any(self.world.collides(dense[mask], attached=att, allow_touch=obj.id)))
-            if not bad:
-                c.lift[s] = lines[i].copy()
+                    v = certify_segments(self.world, line[:-1][mask], line[1:][mask], allow_touch=obj.id, attached=att)
+                    good = bool(np.all(v == Segment.FREE))
+            if good:
+                c.lift[s] = line.copy()
 
     # --- the object ---------------------------------------------------------------------------
     def _stages_1_to_4(self, obj, rng: np.random.Generator, times: dict[str, float]) -> list[_Candidate]:
@@ -270,7 +274,10 @@ class ObjectAnnotator:
                 break
         for c in cands:
             if c.outcome is None and not any(v is not None for v in c.approach.values()):
-                c.outcome = Outcome.APPROACH
+                # the follower gave up: no proof; the complete search decides
+                c.straight = self.straight.search(obj, c.pose, c.pregrasp)
+                if c.straight.outcome is not Outcome.FEASIBLE:
+                    c.outcome = c.straight.outcome
         times["approach"] += time.perf_counter() - t
 
         return cands
@@ -291,8 +298,8 @@ class ObjectAnnotator:
         firsts = []
         for g in GRASP_TYPES:
             c = next((c for c in cands if c.grasp_type == g and c.outcome is None), None)
-            if c is not None:
-                s = next(s for s in c.free if c.approach.get(s) is not None)
+            s = None if c is None else next((s for s in c.free if c.approach.get(s) is not None), None)
+            if c is not None and s is not None:
                 firsts.append((c, s))
         self._lift(obj, firsts)
         times["lift"] += time.perf_counter() - t
@@ -344,87 +351,88 @@ class ObjectAnnotator:
             error=plan_error_note(self._plan_errors),
         )
 
-    def _plan_candidate(
-        self, c: _Candidate, obj, rng: np.random.Generator, home_ok: bool, times: dict[str, float]
-    ) -> Outcome:
-        """Stages 5 and 6 of one candidate that passed stage 4; returns its outcome."""
+    def _straight_options(
+        self, c: _Candidate, obj, times: dict[str, float]
+    ) -> list[tuple[np.ndarray, np.ndarray]] | Outcome:
+        """Certified straight motions (approach [S, dof] pre-grasp -> grasp, lift [S', dof]) of a
+        candidate that passed stage 4, at most ``max_plans_per_candidate``, nearest-home IK solution
+        first: the fast follower's first, else the complete search's. None found: the search's
+        verdict (``lift``, ``lift_undecided``; an approach exists, so never ``approach``)."""
         p = self.params
-        planned_ok_lift_bad = False
-        timed_out = False
-        proved = False
-        n_plans = 0
-        lift_failed: list[int] = []
-
-        def approach_of(s: int) -> np.ndarray | None:
+        out = []
+        for s in c.free:
+            if len(out) >= p.max_plans_per_candidate:
+                break
             if s not in c.approach:
                 t = time.perf_counter()
                 self._approach(obj.id, [(c, s)])
                 times["approach"] += time.perf_counter() - t
-            return c.approach[s]
-
-        def query(s: int):
-            t = time.perf_counter()
-            r = plan(
-                self.home,
-                c.approach[s][0],
-                self.lower,
-                self.upper,
-                self._valid,
-                p.plan_resolution,
-                p.plan_budget_s,
-                rng,
-                p.planner,
-                dense_resolution=p.dense_resolution,
-                config=_bitrrt_config(p),
-            )
-            times["planning"] += time.perf_counter() - t
-            if r.status is PlanStatus.ERROR:  # undecided like a timeout, but named in the row's `error`
-                self._plan_errors.append(f"{c.grasp_type} grasp {c.index}: {r.message or 'planner error'}")
-            return r
-
-        for s in c.free:
-            if n_plans >= p.max_plans_per_candidate:
-                break
-            if approach_of(s) is None:
+            if c.approach[s] is None:
                 continue
             if s not in c.lift:
                 t = time.perf_counter()
                 self._lift(obj, [(c, s)])
                 times["lift"] += time.perf_counter() - t
-            if c.lift[s] is None:
-                lift_failed.append(s)
-                continue
-            if not home_ok:
-                return Outcome.MOTION_PLANNING  # home in collision: no plan from home exists
-            r = query(s)
-            n_plans += 1
-            if r.status is PlanStatus.FEASIBLE:
-                c.trajectory = np.concatenate([r.path, c.approach[s][1:], c.lift[s][1:]], axis=0)
-                return Outcome.FEASIBLE
-            if r.status in (PlanStatus.INVALID_START, PlanStatus.INVALID_GOAL, PlanStatus.INFEASIBLE):
-                proved = True
-            else:
-                timed_out = True
-        # No feasible solution. Tell `lift` (a plan exists but lifting fails) from stage-5 failures.
+            if c.lift[s] is not None:
+                out.append((c.approach[s], c.lift[s]))
+        if out:
+            return out
+        if c.straight is None:
+            t = time.perf_counter()
+            seeds = tuple(v for v in c.approach.values() if v is not None)
+            c.straight = self.straight.search(obj, c.pose, c.pregrasp, seeds=seeds)
+            times["lift"] += time.perf_counter() - t
+        r = c.straight
+        if r.outcome is Outcome.FEASIBLE:
+            assert r.approach is not None and r.lift is not None
+            return [(r.approach, r.lift)]
+        if r.outcome in (Outcome.APPROACH, Outcome.APPROACH_UNDECIDED):
+            return Outcome.LIFT_UNDECIDED  # cannot happen with seeds; never a false proof
+        return r.outcome
+
+    def _plan_candidate(
+        self, c: _Candidate, obj, rng: np.random.Generator, home_ok: bool, times: dict[str, float]
+    ) -> Outcome:
+        """Stage 5 (home -> the pre-grasp state of a certified straight motion) of one candidate
+        that passed stage 4; returns its outcome. A found transit path counts only once certified
+        (robots.certify); one that is not is re-planned once, then the query is undecided."""
+        from grnfactory.robots.certify import Segment, certify_path
+
+        p = self.params
+        options = self._straight_options(c, obj, times)
+        if isinstance(options, Outcome):
+            return options
         if not home_ok:
-            return Outcome.MOTION_PLANNING
-        for s in lift_failed:
-            if n_plans >= p.max_plans_per_candidate:
+            return Outcome.MOTION_PLANNING  # home in collision: no plan from home exists
+        for approach, lift in options:
+            for _attempt in range(2):
+                t = time.perf_counter()
+                r = plan(
+                    self.home,
+                    approach[0],
+                    self.lower,
+                    self.upper,
+                    self._valid,
+                    p.plan_resolution,
+                    p.plan_budget_s,
+                    rng,
+                    p.planner,
+                    dense_resolution=p.dense_resolution,
+                    config=_bitrrt_config(p),
+                )
+                if r.status is PlanStatus.FEASIBLE and certify_path(self.world, r.path) is not Segment.FREE:
+                    r = None  # not certified between its states: re-plan
+                times["planning"] += time.perf_counter() - t
+                if r is None:
+                    continue
+                if r.status is PlanStatus.ERROR:  # undecided like a timeout, but named in the row's `error`
+                    self._plan_errors.append(f"{c.grasp_type} grasp {c.index}: {r.message or 'planner error'}")
+                if r.status is PlanStatus.FEASIBLE:
+                    c.trajectory = np.concatenate([r.path, approach[1:], lift[1:]], axis=0)
+                    return Outcome.FEASIBLE
                 break
-            r = query(s)
-            n_plans += 1
-            if r.status is PlanStatus.FEASIBLE:
-                planned_ok_lift_bad = True
-                break
-            if r.status in (PlanStatus.INVALID_START, PlanStatus.INVALID_GOAL, PlanStatus.INFEASIBLE):
-                proved = True
-            else:
-                timed_out = True
-        if planned_ok_lift_bad:
-            return Outcome.LIFT
-        if timed_out or not proved:
-            return Outcome.PLANNER_TIMEOUT
-        return Outcome.MOTION_PLANNING
+        # sampling planners never prove infeasibility (PlanStatus.INFEASIBLE is never returned)
+        return Outcome.PLANNER_TIMEOUT
 
     def pick_queries(self, object_id: str, rng: np.random.Generator) -> list[tuple[str, np.ndarray]]:
         """(grasp type, pre-grasp configuration [dof]) of the first candidate of each type that passes
@@ -433,9 +441,13 @@ class ObjectAnnotator:
         out = []
         for g in GRASP_TYPES:
             c = next((c for c in cands if c.grasp_type == g and c.outcome is None), None)
-            if c is not None:
-                s = next(s for s in c.free if c.approach.get(s) is not None)
+            if c is None:
+                continue
+            s = next((s for s in c.free if c.approach.get(s) is not None), None)
+            if s is not None:
                 out.append((g, c.approach[s][0].copy()))
+            elif c.straight is not None and c.straight.approach is not None:
+                out.append((g, c.straight.approach[0].copy()))
         return out
 
 

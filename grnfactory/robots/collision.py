@@ -409,31 +409,57 @@ class CollisionWorld:
         att: Attachment,
         pads: Pads | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
+        """Held box vs the scene's boxes [B, N] and vs the arm's spheres [B]. Bounding-ball broad
+        phases (box vs box, box vs each arm link) leave the exact tests only the pairs that may
+        touch; they only reject, so the verdicts are those of the exact tests on every pair."""
         T = self.robot.tcp_pose(q) @ att.tcp_T_box  # [B,4,4]
+        B, N = len(q), len(self.object_ids)
         h = np.asarray(att.half_extents, dtype=np.float64)
-        hb = h[None, None]
+        grow = np.zeros(B)
         if pads is not None and pads.attached is not None:  # box grown along its axes contains box + ball
-            hb = h[None, None] + np.asarray(pads.attached, dtype=np.float64).reshape(-1, 1, 1)
-        ov = _obb_overlap(
-            T[:, None, :3, 3], T[:, None, :3, :3], hb, self.box_c[None], self.box_R[None], self.box_h[None]
-        )
+            grow = np.asarray(pads.attached, dtype=np.float64).reshape(B)
+        hb = h[None] + grow[:, None]  # [B,3]
+        r_att = np.linalg.norm(hb, axis=1)  # [B] circumscribed radius
+        r_box = np.linalg.norm(self.box_h, axis=1)  # [N]
+        d2 = np.sum((T[:, None, :3, 3] - self.box_c[None]) ** 2, axis=-1)  # [B, N]
+        cand = d2 <= ((r_att[:, None] + r_box[None]) * (1.0 + 1e-9) + 1e-9) ** 2
         for oid in att.ignore:
             if oid in self.object_ids:
-                ov[:, self.object_ids.index(oid)] = False
-        # box vs arm spheres (world centres of the non-hand links)
+                cand[:, self.object_ids.index(oid)] = False
+        bi, ni = np.nonzero(cand)
+        if len(bi):  # the held box's bounding ball vs each scene box (exact ball-box distance)
+            loc = np.einsum("kji,kj->ki", self.box_R[ni], T[bi, :3, 3] - self.box_c[ni])
+            ex = np.maximum(np.abs(loc) - self.box_h[ni], 0.0)
+            keep = np.sum(ex * ex, axis=1) <= (r_att[bi] * (1.0 + 1e-9) + 1e-9) ** 2
+            bi, ni = bi[keep], ni[keep]
+        ov = np.zeros((B, N), dtype=bool)
+        if len(bi):
+            ov[bi, ni] = _obb_overlap(
+                T[bi, :3, 3], T[bi, :3, :3], hb[bi], self.box_c[ni], self.box_R[ni], self.box_h[ni]
+            )
+        # box vs arm spheres (world centres of the non-hand links), per link after its bounding ball
         m = self.model
-        sel = np.concatenate(
-            [np.arange(m.l_first[i], m.l_first[i] + m.l_count[i]) for i in np.nonzero(self._arm_rows)[0]]
-        )
-        Fs = F[:, m.s_frame[sel]]  # [B,S,4,4]
-        W = np.einsum("bsij,sj->bsi", Fs[:, :, :3, :3], m.s_local[sel]) + Fs[:, :, :3, 3]
-        d = np.einsum("bji,bsj->bsi", T[:, :3, :3], W - T[:, None, :3, 3])
-        ex = np.maximum(np.abs(d) - h[None, None], 0.0)
-        rad = m.s_rad[sel][None]
+        self_hit = np.zeros(B, dtype=bool)
+        links = np.nonzero(self._arm_rows)[0]
+        Fl = F[:, m.l_frame[links]]  # [B, La, 4, 4]
+        lbc = np.einsum("blij,lj->bli", Fl[:, :, :3, :3], m.l_bc[links]) + Fl[:, :, :3, 3]  # [B, La, 3]
+        lgrow = np.zeros((B, len(links)))
         if pads is not None and pads.attached_links is not None:
-            sphere_link = np.repeat(np.arange(len(m.links)), m.l_count)[sel]
-            rad = rad + np.asarray(pads.attached_links, dtype=np.float64).reshape(len(q), -1)[:, sphere_link]
-        self_hit = np.any(np.sum(ex * ex, axis=-1) <= rad**2, axis=1)
+            lgrow = np.asarray(pads.attached_links, dtype=np.float64).reshape(B, -1)[:, links]
+        reach = (m.l_br[links][None] + r_att[:, None] + lgrow) * (1.0 + 1e-9) + 1e-9
+        near = np.sum((lbc - T[:, None, :3, 3]) ** 2, axis=-1) <= reach**2  # [B, La]
+        for k in np.flatnonzero(near.any(axis=0)):
+            i = links[k]
+            b = np.flatnonzero(near[:, k] & ~self_hit)
+            if not len(b):
+                continue
+            sel = np.arange(m.l_first[i], m.l_first[i] + m.l_count[i])
+            Fs = F[b, m.l_frame[i]]  # [b,4,4]
+            W = np.einsum("bij,sj->bsi", Fs[:, :3, :3], m.s_local[sel]) + Fs[:, None, :3, 3]
+            d = np.einsum("bji,bsj->bsi", T[b, :3, :3], W - T[b, None, :3, 3])
+            ex = np.maximum(np.abs(d) - h[None, None], 0.0)
+            rad = m.s_rad[sel][None] + lgrow[b, k][:, None]
+            self_hit[b] |= np.any(np.sum(ex * ex, axis=-1) <= rad**2, axis=1)
         return ov, self_hit
 
     def check_gripper(self, tcp_poses: np.ndarray, allow_touch: str | None = None) -> np.ndarray:

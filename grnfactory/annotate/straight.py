@@ -1,0 +1,207 @@
+"""The complete straight-path search of stages 4 and 6 (labels.md "Stages 4 and 6").
+
+The approach (pre-grasp -> grasp) and the lift (grasp -> ``lift_height`` straight up, object
+attached) form one TCP polyline at fixed orientation. Its resolution, stated in labels.md terms:
+
+- waypoints every <= ``WAYPOINT_STEP`` (5 mm) along each straight part (the orientation is
+  constant, so the <= 2 deg condition holds trivially), the grasp pose being one of them;
+- at each waypoint, the sampled IK set over all redundancy branches: every in-limit, FK-verified
+  solution the analytic backend returns at the fixed free-parameter grid (robots.ik
+  ``free_parameters``: Panda q7 at 48 values; PR2 torso x upper_arm_roll at 6 x 16), no dedup;
+- a layered graph: edges join solutions of consecutive waypoints whose joint change is <=
+  ``MAX_JOINT_JUMP`` (0.2 rad, or m for the PR2 torso) in every joint;
+- states are checked with the exact-mode collision world (fingers may touch the target; during the
+  lift the object is attached and may touch its support on the segments that start below
+  ``lift_support_allowance``); every edge is certified (robots.certify: FREE / COLLIDES /
+  UNCERTAIN).
+
+Outcome: a path of FREE edges from the pre-grasp layer to the lifted layer -> ``feasible`` (the
+path is returned); no path even through UNCERTAIN edges -> ``approach`` if the grasp layer is
+unreachable from the pre-grasp layer, else ``lift``: proofs at that resolution; otherwise
+``approach_undecided`` (no FREE path reaches the grasp) or ``lift_undecided``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from grnfactory.labels import Outcome
+from grnfactory.robots.certify import Segment, certify_segments
+
+WAYPOINT_STEP = 0.005  # m between consecutive waypoints (at most)
+MAX_JOINT_JUMP = 0.2  # rad (m for prismatic joints) per joint between consecutive waypoints
+
+
+@dataclass(frozen=True)
+class StraightResult:
+    """Verdict of the straight-path search for one grasp candidate.
+
+    Attributes:
+        outcome: FEASIBLE, APPROACH, LIFT, APPROACH_UNDECIDED or LIFT_UNDECIDED.
+        approach: [S, dof] pre-grasp -> grasp (FEASIBLE only).
+        lift: [S', dof] grasp -> lifted (FEASIBLE only).
+    """
+
+    outcome: Outcome
+    approach: np.ndarray | None = None
+    lift: np.ndarray | None = None
+
+
+def raw_solutions_batch(robot, targets: np.ndarray, free: np.ndarray) -> list[np.ndarray]:
+    """All in-limit FK-verified IK solutions [K_i, dof] per target [N,4,4] at the free-parameter
+    samples ``free`` (the one place to swap for a batched robots.ik implementation)."""
+    from grnfactory.robots.ik import raw_solutions
+
+    return [raw_solutions(robot, t, free) for t in np.asarray(targets, dtype=np.float64)]
+
+
+def waypoints(grasp: np.ndarray, pregrasp: np.ndarray, lift_height: float) -> tuple[np.ndarray, int]:
+    """(TCP poses [W,4,4] pre-grasp -> grasp -> lifted, index of the grasp waypoint)."""
+    d = pregrasp[:3, 3] - grasp[:3, 3]
+    n_a = max(1, math.ceil(float(np.linalg.norm(d)) / WAYPOINT_STEP))
+    n_l = max(1, math.ceil(lift_height / WAYPOINT_STEP))
+    out = np.repeat(grasp[None], n_a + n_l + 1, axis=0)
+    out[: n_a + 1, :3, 3] = pregrasp[:3, 3] - np.linspace(0.0, 1.0, n_a + 1)[:, None] * d
+    out[n_a:, 2, 3] = grasp[2, 3] + np.linspace(0.0, lift_height, n_l + 1)
+    return out, n_a
+
+
+class StraightSearch:
+    """The search for one scene and robot (see the module docstring).
+
+    Args:
+        world: the CollisionWorld (exact mode) of the scene.
+        attachment: callable (obj, grasp pose, ignore ids) -> robots.collision.Attachment.
+    """
+
+    def __init__(self, robot, world, attachment, lift_height: float, lift_support_allowance: float) -> None:
+        from grnfactory.robots.ik import free_parameters
+
+        self.robot, self.world, self.attachment = robot, world, attachment
+        self.lift_height, self.allowance = lift_height, lift_support_allowance
+        self.free = free_parameters(robot)
+
+    def _rules(self, obj, grasp: np.ndarray, k: int, n_a: int) -> dict:
+        """Collision rules of the segment starting at waypoint k (and of the states of layer k)."""
+        if k < n_a:
+            return {"allow_touch": obj.id}
+        rise = (k - n_a) * self.lift_height / self._n_l
+        ignore = (obj.id, obj.frame_id) if rise < self.allowance else (obj.id,)
+        return {"allow_touch": obj.id, "attached": self.attachment(obj, grasp, ignore)}
+
+    def search(
+        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...] = ()
+    ) -> StraightResult:
+        """Decide the straight motion of one candidate (see the module docstring).
+
+        seeds: approach paths [S, dof] (pre-grasp -> grasp) already certified FREE by another method
+        (the fast follower): their grasp states join the grasp layer as FREE-reachable, so a ``lift``
+        verdict also covers the lifts from them.
+        """
+        poses, n_a = waypoints(grasp, pregrasp, self.lift_height)
+        self._n_l = len(poses) - 1 - n_a
+        n_seed = len(seeds)
+        lift_ok = np.zeros(0, dtype=bool)
+        seed_idx = np.zeros(0, dtype=np.int64)
+
+        def layer(k: int) -> np.ndarray:
+            # computed when the search gets there: a blocked approach never pays for the lift's IK
+            nonlocal lift_ok, seed_idx
+            q = raw_solutions_batch(self.robot, poses[k : k + 1], self.free)[0]
+            if k == n_a and n_seed:
+                q = np.concatenate([np.stack([sd[-1] for sd in seeds]), q])
+            if len(q) and k <= n_a:  # approach states
+                ok = ~np.asarray(self.world.collides(q, **self._rules(obj, grasp, 0, n_a)), bool)
+                if k == n_a:
+                    seed_idx = np.cumsum(ok)[:n_seed][ok[:n_seed]] - 1
+                q = q[ok]
+            if len(q) and k >= n_a:  # lift states, with the object attached
+                ok = ~np.asarray(self.world.collides(q, **self._rules(obj, grasp, k, n_a)), bool)
+                if k == n_a:
+                    lift_ok = ok  # the grasp state must be valid in both modes
+                else:
+                    q = q[ok]
+            return q
+
+        layers: list[np.ndarray] = [layer(0)]
+        # reach_free: reachable over FREE edges; reach_any: over FREE or UNCERTAIN edges
+        free_r = np.ones(len(layers[0]), dtype=bool)
+        any_r = free_r.copy()
+        parents: list[np.ndarray] = [np.full(len(layers[0]), -1)]
+        grasp_free = False
+        for k in range(len(poses) - 1):
+            layers.append(layer(k + 1))
+            free_r, any_r, par = self._advance(layers[k], layers[k + 1], free_r, any_r, self._rules(obj, grasp, k, n_a))
+            parents.append(par)
+            if k + 1 == n_a:
+                free_r[seed_idx] = True
+                any_r[seed_idx] = True
+                if not any_r.any():
+                    return StraightResult(Outcome.APPROACH)
+                grasp_free = bool(free_r.any())
+                free_r &= lift_ok
+                any_r &= lift_ok
+                if not any_r.any():
+                    return StraightResult(Outcome.LIFT)
+            elif not any_r.any():
+                return StraightResult(Outcome.APPROACH if k + 1 <= n_a else Outcome.LIFT)
+        if not free_r.any():
+            return StraightResult(Outcome.APPROACH_UNDECIDED if not grasp_free else Outcome.LIFT_UNDECIDED)
+        # backtrack one FREE path (through a seed: its own approach)
+        idx = int(np.flatnonzero(free_r)[0])
+        path = [layers[-1][idx]]
+        for k in range(len(layers) - 1, n_a, -1):
+            idx = int(parents[k][idx])
+            path.append(layers[k - 1][idx])
+        lift = np.stack(path[::-1])
+        hit = np.flatnonzero(seed_idx == idx)
+        if len(hit):
+            return StraightResult(Outcome.FEASIBLE, np.asarray(seeds[int(hit[0])]).copy(), lift)
+        back = [layers[n_a][idx]]
+        for k in range(n_a, 0, -1):
+            idx = int(parents[k][idx])
+            back.append(layers[k - 1][idx])
+        return StraightResult(Outcome.FEASIBLE, np.stack(back[::-1]), lift)
+
+    def _advance(
+        self, a: np.ndarray, b: np.ndarray, free_r: np.ndarray, any_r: np.ndarray, rules: dict
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Reachability of layer b from layer a: (free [Kb], any [Kb], FREE-path parent [Kb])."""
+        nf = np.zeros(len(b), dtype=bool)
+        na = np.zeros(len(b), dtype=bool)
+        par = np.full(len(b), -1)
+        if len(a) == 0 or len(b) == 0 or not any_r.any():
+            return nf, na, par
+        jump = np.max(np.abs(a[:, None, :] - b[None, :, :]), axis=2)  # [Ka, Kb]
+        near = (jump <= MAX_JOINT_JUMP) & any_r[:, None]
+        # round 1: per target, its smallest-jump edge from a FREE-reachable source
+        j1 = np.where(near & free_r[:, None], jump, np.inf)
+        src = np.argmin(j1, axis=0)
+        tgt = np.flatnonzero(np.isfinite(j1[src, np.arange(len(b))]))
+        if len(tgt):
+            v = certify_segments(self.world, a[src[tgt]], b[tgt], endpoints_checked=True, **rules)
+            ok = v == Segment.FREE
+            nf[tgt[ok]] = True
+            na[tgt[ok]] = True
+            par[tgt[ok]] = src[tgt[ok]]
+            near[src[tgt], tgt] = False  # certified already
+            na[tgt[v == Segment.UNCERTAIN]] = True
+        # round 2: every other edge into a target not yet FREE-reachable (exhaustive); a source that
+        # is not FREE-reachable can only make a target reachable at all, so targets that already
+        # are need no edge from it
+        near[:, nf] = False
+        near[np.ix_(~free_r, na)] = False
+        ia, ib = np.nonzero(near)
+        if len(ia):
+            v = certify_segments(self.world, a[ia], b[ib], endpoints_checked=True, **rules)
+            for i, j, s in zip(ia, ib, v):
+                if s == Segment.COLLIDES:
+                    continue
+                na[j] = True
+                if s == Segment.FREE and free_r[i] and not nf[j]:
+                    nf[j] = True
+                    par[j] = i
+        return nf, na, par
