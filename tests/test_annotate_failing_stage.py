@@ -115,3 +115,30 @@ def test_a_planner_error_is_undecided_and_named_in_the_row(monkeypatch):
     assert a.status is AnnotationStatus.OK and not a.action_feasible and a.failing_stage == "undecided"
     assert sum(t.count(Outcome.PLANNER_TIMEOUT) for t in a.types) >= 1
     assert a.error is not None and "planner ERROR" in a.error and "backend failed" in a.error
+
+
+@pytest.mark.parametrize("undecided", ["approach_undecided", "lift_undecided"])
+def test_an_undecided_straight_motion_stays_out_of_the_infeasible_counts(undecided, tmp_path):
+    """approach_undecided / lift_undecided are treated exactly like planner_timeout: the type and
+    the action are undecided (never infeasible) for labels, statistics and training masks."""
+    from grnfactory.dataset.labels_io import read_label_shard, write_label_shard
+    from grnfactory.toolkit.stats import LabelStats
+
+    ts = types({undecided: 1, "approach": 1}, {"no_ik": 2}, {"lift": 1}, {"eef_obstructed": 1}, {"no_ik": 1})
+    assert ts[0].undecided and not ts[0].feasible
+    assert not ts[2].undecided  # a proven lift stays decided
+    assert failing_stage_of(ts) == "undecided"
+    r = row(ts)
+    r.validate()
+    assert r.action_undecided and not r.action_feasible
+    with pytest.raises(DatasetError, match="inconsistent with action_undecided"):
+        row(ts, "lift").validate()
+    write_label_shard(tmp_path / "l.parquet", [r])
+    back = read_label_shard(tmp_path / "l.parquet")[0]
+    assert back.action_undecided and back.types == r.types
+    st = LabelStats()
+    st.add(back, None)
+    assert st.action["undecided"] == 1 and st.action["infeasible"] == 0
+    assert st.types["Top"]["undecided"] == 1 and st.types["Top"]["infeasible"] == 0
+    # not_planned may follow an undecided candidate (the type is undecided, not infeasible)
+    row(types({undecided: 1, "not_planned": 2}, {"no_ik": 1}, {"no_ik": 1}, {"no_ik": 1}, {"no_ik": 1})).validate()

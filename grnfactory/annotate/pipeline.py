@@ -188,7 +188,8 @@ class ObjectAnnotator:
                 c.lift[s] = line.copy()
 
     # --- the object ---------------------------------------------------------------------------
-    def _stages_1_to_4(self, obj, rng: np.random.Generator, times: dict[str, float]) -> list[_Candidate]:
+    def _stages_1_to_3(self, obj, rng: np.random.Generator, times: dict[str, float]) -> list[_Candidate]:
+        """The candidates after stages 1-3 (outcome None: passed them; ``free``: their IK solutions)."""
         from grnfactory.robots.grasps import sample_grasps
         from grnfactory.robots.ik import solve_ik
 
@@ -262,7 +263,12 @@ class ObjectAnnotator:
                     c.outcome = Outcome.ARM_COLLISION
                     c.obstructors = tuple(self.ids[j] for j in np.flatnonzero(objs[sl][best]))
         times["collision"] += time.perf_counter() - t
+        return cands
 
+    def _stages_1_to_4(self, obj, rng: np.random.Generator, times: dict[str, float]) -> list[_Candidate]:
+        cands = self._stages_1_to_3(obj, rng, times)
+        p = self.params
+        object_id = obj.id
         # 4. approach: nearest-home solution first; the next one only for candidates that failed
         t = time.perf_counter()
         pending = [c for c in cands if c.outcome is None]

@@ -29,10 +29,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from grnfactory.labels import Outcome
-from grnfactory.robots.certify import Segment, certify_segments
+from grnfactory.robots.certify import MIN_STEP, Segment, certify_segments
 
 WAYPOINT_STEP = 0.005  # m between consecutive waypoints (at most)
 MAX_JOINT_JUMP = 0.2  # rad (m for prismatic joints) per joint between consecutive waypoints
+#: a continuation state within this max-norm distance (rad or m) of a grid state is represented by it
+CONTINUATION_MERGE = 0.02
 
 
 @dataclass(frozen=True)
@@ -58,6 +60,14 @@ def raw_solutions_batch(robot, targets: np.ndarray, free: np.ndarray) -> list[np
     return [raw_solutions(robot, t, free) for t in np.asarray(targets, dtype=np.float64)]
 
 
+def _dedupe(q: np.ndarray, tol: float = 1e-6) -> np.ndarray:
+    """q [K, dof] without near-duplicates (equal after rounding to tol), first occurrence kept."""
+    if len(q) < 2:
+        return q
+    _, first = np.unique(np.round(q / tol).astype(np.int64), axis=0, return_index=True)
+    return q[np.sort(first)]
+
+
 def waypoints(grasp: np.ndarray, pregrasp: np.ndarray, lift_height: float) -> tuple[np.ndarray, int]:
     """(TCP poses [W,4,4] pre-grasp -> grasp -> lifted, index of the grasp waypoint)."""
     d = pregrasp[:3, 3] - grasp[:3, 3]
@@ -78,11 +88,16 @@ class StraightSearch:
     """
 
     def __init__(self, robot, world, attachment, lift_height: float, lift_support_allowance: float) -> None:
+        from grnfactory.annotate.motion import analytic_jacobian
         from grnfactory.robots.ik import free_parameters
 
         self.robot, self.world, self.attachment = robot, world, attachment
         self.lift_height, self.allowance = lift_height, lift_support_allowance
         self.free = free_parameters(robot)
+        self._jac = analytic_jacobian(robot)
+        self._grid_key: tuple[bytes, bytes] | None = None  # IK sets of the last candidate's waypoints
+        self._grid: dict[int, np.ndarray] = {}
+        self.min_step = MIN_STEP  # certification: smallest sub-segment before UNCERTAIN (rad or m)
 
     def _rules(self, obj, grasp: np.ndarray, k: int, n_a: int) -> dict:
         """Collision rules of the segment starting at waypoint k (and of the states of layer k)."""
@@ -91,6 +106,33 @@ class StraightSearch:
         rise = (k - n_a) * self.lift_height / self._n_l
         ignore = (obj.id, obj.frame_id) if rise < self.allowance else (obj.id,)
         return {"allow_touch": obj.id, "attached": self.attachment(obj, grasp, ignore)}
+
+    def _valid(self, obj, grasp: np.ndarray, q: np.ndarray, k: int, n_a: int) -> np.ndarray:
+        """[K] bool: states q of waypoint k collision-free (approach rules up to the grasp, lift
+        rules after it; the grasp layer itself is checked with the lift rules separately)."""
+        if not len(q):
+            return np.zeros(0, dtype=bool)
+        rules = self._rules(obj, grasp, 0 if k <= n_a else k, n_a)
+        return ~np.asarray(self.world.collides(q, **rules), bool)
+
+    def _continue(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Local continuation of states q [M, dof] to the next waypoint's pose: a few damped
+        least-squares steps on the robot's FK, kept if FK-verified in limits (robots.ik
+        verify_solutions) within MAX_JOINT_JUMP. It follows each branch through regions where the
+        free-parameter grid's solutions jump (near singularities of that parameterisation)."""
+        from grnfactory.annotate.motion import dls_step, pose_error
+        from grnfactory.robots.ik import verify_solutions
+
+        if not len(q):
+            return q
+        x = q.copy()
+        tgt = np.broadcast_to(target, (len(q), 4, 4))
+        for _ in range(3):
+            pose, jm = self._jac(x)
+            x = x + dls_step(jm, pose_error(tgt, pose))
+        lo, hi = np.asarray(self.robot.lower), np.asarray(self.robot.upper)
+        ok = verify_solutions(self.robot, x, target) & (np.max(np.abs(x - q), axis=1) <= MAX_JOINT_JUMP)
+        return np.clip(x[ok], lo, hi)
 
     def search(
         self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...] = ()
@@ -101,47 +143,62 @@ class StraightSearch:
         (the fast follower): their grasp states join the grasp layer as FREE-reachable, so a ``lift``
         verdict also covers the lifts from them.
         """
+        quick = self._search(obj, grasp, pregrasp, seeds, exhaustive=False)
+        if quick.outcome is Outcome.FEASIBLE:
+            return quick
+        return self._search(obj, grasp, pregrasp, seeds, exhaustive=True)
+
+    def _search(
+        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...], exhaustive: bool
+    ) -> StraightResult:
         poses, n_a = waypoints(grasp, pregrasp, self.lift_height)
         self._n_l = len(poses) - 1 - n_a
-        n_seed = len(seeds)
-        lift_ok = np.zeros(0, dtype=bool)
-        seed_idx = np.zeros(0, dtype=np.int64)
+        dof = self.robot.dof
+        key = (grasp.tobytes(), pregrasp.tobytes())
+        if self._grid_key != key:
+            self._grid_key, self._grid = key, {}
+        seed_q = np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, dof))
 
-        def layer(k: int) -> np.ndarray:
-            # computed when the search gets there: a blocked approach never pays for the lift's IK
-            nonlocal lift_ok, seed_idx
-            q = raw_solutions_batch(self.robot, poses[k : k + 1], self.free)[0]
-            if k == n_a and n_seed:
-                q = np.concatenate([np.stack([sd[-1] for sd in seeds]), q])
-            if len(q) and k <= n_a:  # approach states
-                ok = ~np.asarray(self.world.collides(q, **self._rules(obj, grasp, 0, n_a)), bool)
-                if k == n_a:
-                    seed_idx = np.cumsum(ok)[:n_seed][ok[:n_seed]] - 1
-                q = q[ok]
-            if len(q) and k >= n_a:  # lift states, with the object attached
-                ok = ~np.asarray(self.world.collides(q, **self._rules(obj, grasp, k, n_a)), bool)
-                if k == n_a:
-                    lift_ok = ok  # the grasp state must be valid in both modes
-                else:
-                    q = q[ok]
-            return q
+        def layer(k: int, reached: np.ndarray) -> tuple[np.ndarray, int]:
+            # computed when the search gets there (a blocked approach never pays for the lift's
+            # IK): the seeds (grasp layer), the grid's IK set, the continuations of reached states
+            if k not in self._grid:
+                self._grid[k] = raw_solutions_batch(self.robot, poses[k : k + 1], self.free)[0]
+            grid = self._grid[k]
+            cont = _dedupe(self._continue(reached, poses[k]), CONTINUATION_MERGE / 10)
+            if len(cont) and len(grid):  # a continuation next to a grid state adds nothing new
+                far = np.ones(len(cont), dtype=bool)
+                for i0 in range(0, len(cont), 256):
+                    d = np.abs(cont[i0 : i0 + 256, None, :] - grid[None]).max(axis=2).min(axis=1)
+                    far[i0 : i0 + 256] = d > CONTINUATION_MERGE
+                cont = cont[far]
+            q = _dedupe(np.concatenate([seed_q if k == n_a else np.zeros((0, dof)), grid, cont]))
+            ok = self._valid(obj, grasp, q, k, n_a)
+            return q[ok], int(ok[: len(seed_q)].sum()) if k == n_a else 0
 
-        layers: list[np.ndarray] = [layer(0)]
+        layers: list[np.ndarray] = [layer(0, np.zeros((0, dof)))[0]]
         # reach_free: reachable over FREE edges; reach_any: over FREE or UNCERTAIN edges
         free_r = np.ones(len(layers[0]), dtype=bool)
         any_r = free_r.copy()
         parents: list[np.ndarray] = [np.full(len(layers[0]), -1)]
         grasp_free = False
+        n_seed = 0
         for k in range(len(poses) - 1):
-            layers.append(layer(k + 1))
-            free_r, any_r, par = self._advance(layers[k], layers[k + 1], free_r, any_r, self._rules(obj, grasp, k, n_a))
+            nxt, ns = layer(k + 1, layers[k][any_r])
+            layers.append(nxt)
+            free_r, any_r, par = self._advance(
+                layers[k], nxt, free_r, any_r, self._rules(obj, grasp, k, n_a), exhaustive
+            )
             parents.append(par)
             if k + 1 == n_a:
-                free_r[seed_idx] = True
-                any_r[seed_idx] = True
+                n_seed = ns  # the surviving seeds lead the grasp layer (dedupe keeps the first)
+                free_r[:n_seed] = True
+                any_r[:n_seed] = True
                 if not any_r.any():
                     return StraightResult(Outcome.APPROACH)
                 grasp_free = bool(free_r.any())
+                # the grasp state with the object attached (lift rules at rise 0)
+                lift_ok = ~np.asarray(self.world.collides(nxt, **self._rules(obj, grasp, n_a, n_a)), bool)
                 free_r &= lift_ok
                 any_r &= lift_ok
                 if not any_r.any():
@@ -157,9 +214,9 @@ class StraightSearch:
             idx = int(parents[k][idx])
             path.append(layers[k - 1][idx])
         lift = np.stack(path[::-1])
-        hit = np.flatnonzero(seed_idx == idx)
-        if len(hit):
-            return StraightResult(Outcome.FEASIBLE, np.asarray(seeds[int(hit[0])]).copy(), lift)
+        if idx < n_seed:
+            hit = int(np.flatnonzero(np.all(seed_q == layers[n_a][idx], axis=1))[0])
+            return StraightResult(Outcome.FEASIBLE, np.asarray(seeds[hit]).copy(), lift)
         back = [layers[n_a][idx]]
         for k in range(n_a, 0, -1):
             idx = int(parents[k][idx])
@@ -167,9 +224,11 @@ class StraightSearch:
         return StraightResult(Outcome.FEASIBLE, np.stack(back[::-1]), lift)
 
     def _advance(
-        self, a: np.ndarray, b: np.ndarray, free_r: np.ndarray, any_r: np.ndarray, rules: dict
+        self, a: np.ndarray, b: np.ndarray, free_r: np.ndarray, any_r: np.ndarray, rules: dict, exhaustive: bool
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Reachability of layer b from layer a: (free [Kb], any [Kb], FREE-path parent [Kb])."""
+        """Reachability of layer b from layer a: (free [Kb], any [Kb], FREE-path parent [Kb]).
+        Not ``exhaustive``: only each target's nearest FREE-reachable source (a quick first pass
+        that can find a path but proves nothing)."""
         nf = np.zeros(len(b), dtype=bool)
         na = np.zeros(len(b), dtype=bool)
         par = np.full(len(b), -1)
@@ -182,13 +241,17 @@ class StraightSearch:
         src = np.argmin(j1, axis=0)
         tgt = np.flatnonzero(np.isfinite(j1[src, np.arange(len(b))]))
         if len(tgt):
-            v = certify_segments(self.world, a[src[tgt]], b[tgt], endpoints_checked=True, **rules)
+            v = certify_segments(
+                self.world, a[src[tgt]], b[tgt], min_step=self.min_step, endpoints_checked=True, **rules
+            )
             ok = v == Segment.FREE
             nf[tgt[ok]] = True
             na[tgt[ok]] = True
             par[tgt[ok]] = src[tgt[ok]]
             near[src[tgt], tgt] = False  # certified already
             na[tgt[v == Segment.UNCERTAIN]] = True
+        if not exhaustive:
+            return nf, na, par
         # round 2: every other edge into a target not yet FREE-reachable (exhaustive); a source that
         # is not FREE-reachable can only make a target reachable at all, so targets that already
         # are need no edge from it
@@ -196,12 +259,10 @@ class StraightSearch:
         near[np.ix_(~free_r, na)] = False
         ia, ib = np.nonzero(near)
         if len(ia):
-            v = certify_segments(self.world, a[ia], b[ib], endpoints_checked=True, **rules)
-            for i, j, s in zip(ia, ib, v):
-                if s == Segment.COLLIDES:
-                    continue
-                na[j] = True
-                if s == Segment.FREE and free_r[i] and not nf[j]:
-                    nf[j] = True
-                    par[j] = i
+            v = certify_segments(self.world, a[ia], b[ib], min_step=self.min_step, endpoints_checked=True, **rules)
+            na[ib[v != Segment.COLLIDES]] = True
+            good = (v == Segment.FREE) & free_r[ia]
+            tg, first = np.unique(ib[good], return_index=True)  # one FREE parent per target
+            nf[tg] = True
+            par[tg] = ia[good][first]
         return nf, na, par

@@ -2,12 +2,18 @@
 
 For each sampled object row:
 
-- feasible: its trajectory is replayed densely (per-joint step <= 0.005 rad) against the EXACT
-  mesh checker (robots.exact.ExactChecker), in three segments found by FK: transit (home ->
-  pre-grasp, nothing may touch), approach (pre-grasp -> grasp, fingers may touch the target), lift
-  (object attached, its support allowed during the first ``lift_support_allowance``); it must start
-  at home, stay within joint limits, and its grasp configuration must put the TCP on the stored
-  grasp pose (<= 1 mm, <= 0.5 deg);
+- feasible: its trajectory is replayed densely (per-joint step <= REPLAY_RESOLUTION, 0.001 rad)
+  against the EXACT mesh checker (robots.exact.ExactChecker), in three segments found by FK:
+  transit (home -> pre-grasp, nothing may touch), approach (pre-grasp -> grasp, fingers may touch
+  the target), lift (object attached, its support allowed during the first
+  ``lift_support_allowance``), and every joint segment of it must be certified collision-free
+  between its states (robots.certify, the same rules; labels.md "Between checked states"); it must
+  start at home, stay within joint limits, and its grasp configuration must put the TCP on the
+  stored grasp pose (<= 1 mm, <= 0.5 deg);
+- approach / lift: the candidates that pass stages 1-3 (recomputed) are searched again by the
+  complete straight-path search (annotate.straight), run for every one of them whatever the fast
+  follower does; per type, the stored ``approach`` count must not exceed the candidates it proves
+  ``approach``, and ``approach`` + ``lift`` not those it proves ``approach`` or ``lift``;
 - IK: every candidate the annotator's fixed free-parameter grid leaves unsolved is re-solved by a
   more exhaustive, independent search (:func:`exhaustive_ik_solved`: the analytic backend at
   EXHAUSTIVE_FREE_SAMPLES extra random free-parameter values, then damped-least-squares restarts
@@ -31,7 +37,7 @@ from grnfactory.labels import GRASP_TYPES, AnnotationStatus, ObjectAnnotation
 from grnfactory.planning import JOINT_LIMIT_TOL, densify
 from grnfactory.scene import Scene
 
-REPLAY_RESOLUTION = 0.005
+REPLAY_RESOLUTION = 0.001
 #: exhaustive IK: random free-parameter draws per target on top of the grid (geofik q7; pr2-ikfast
 #: (torso, upper_arm_roll)), then damped-least-squares restarts from random in-limit configurations
 EXHAUSTIVE_FREE_SAMPLES = {"geofik": 1024, "ikfast": 400}
@@ -46,7 +52,7 @@ POS_TOL, ROT_TOL = 1e-3, np.radians(0.5)
 class Disagreement:
     scene_id: str
     object_id: str
-    check: str  # "trajectory", "grasp_pose", "ik", "obstructor"
+    check: str  # "trajectory", "grasp_pose", "ik", "obstructor", "straight"
     message: str
 
     def __str__(self) -> str:
@@ -116,6 +122,7 @@ class LabelVerifier:
         self.exact = ExactChecker(robot, scene)
         self.fast = CollisionWorld(robot, scene)
         self.ids = tuple(self.fast.object_ids)
+        self._annotator = None
 
     def verify(self, a: ObjectAnnotation) -> list[Disagreement]:
         from grnfactory.robots.grasps import sample_grasps
@@ -125,6 +132,7 @@ class LabelVerifier:
         out: list[Disagreement] = []
         out += self._ik(a, grasps)
         out += self._stage1(a, obj, grasps)
+        out += self._straight(a, obj)
         if a.action_feasible:
             out += self._trajectory(a, obj, grasps)
         return out
@@ -152,6 +160,41 @@ class LabelVerifier:
             elif n_no != t.no_ik_count:
                 out.append(
                     self._d(a, "ik", f"{g}: no_ik_count {t.no_ik_count} stored, exhaustive IK leaves {n_no} unsolved")
+                )
+        return out
+
+    def _straight(self, a: ObjectAnnotation, obj) -> list[Disagreement]:
+        from grnfactory.annotate.pipeline import STAGES, ObjectAnnotator
+        from grnfactory.labels import Outcome
+
+        wanted = [
+            g for g in GRASP_TYPES if a.type_labels(g).count(Outcome.APPROACH) or a.type_labels(g).count(Outcome.LIFT)
+        ]
+        if not wanted:
+            return []
+        if self._annotator is None:
+            self._annotator = ObjectAnnotator(self.robot, self.scene, self.params, world=self.fast)
+        ann = self._annotator
+        cands = ann._stages_1_to_3(obj, np.random.default_rng(0), dict.fromkeys(STAGES, 0.0))
+        out = []
+        for g in wanted:
+            verdicts = [
+                ann.straight.search(obj, c.pose, c.pregrasp).outcome
+                for c in cands
+                if c.grasp_type == g and c.outcome is None
+            ]
+            n_app = sum(v is Outcome.APPROACH for v in verdicts)
+            n_blocked = n_app + sum(v is Outcome.LIFT for v in verdicts)
+            t = a.type_labels(g)
+            if t.count(Outcome.APPROACH) > n_app or t.count(Outcome.APPROACH) + t.count(Outcome.LIFT) > n_blocked:
+                out.append(
+                    self._d(
+                        a,
+                        "straight",
+                        f"{g}: approach {t.count(Outcome.APPROACH)} / lift {t.count(Outcome.LIFT)} stored, the complete "
+                        f"straight-path search proves approach for {n_app} and approach or lift for {n_blocked} "
+                        f"of {len(verdicts)} candidates past stage 3",
+                    )
                 )
         return out
 
@@ -184,6 +227,23 @@ class LabelVerifier:
                     out.append(self._d(a, "obstructor", f"{g}: obstructor {oid!r} is not a scene object"))
         return out
 
+    def _certified(self, a: ObjectAnnotation, name: str, qa: np.ndarray, qb: np.ndarray, **kw) -> list[Disagreement]:
+        """The joint segments qa[i] -> qb[i] certified collision-free between their states."""
+        from grnfactory.robots.certify import Segment, certify_segments
+
+        v = certify_segments(self.fast, qa, qb, **kw)
+        n_col, n_unc = int((v == Segment.COLLIDES).sum()), int((v == Segment.UNCERTAIN).sum())
+        if not n_col and not n_unc:
+            return []
+        return [
+            self._d(
+                a,
+                "trajectory",
+                f"{name} segment: {n_col} of {len(v)} joint segments collide between their states, {n_unc} are "
+                "not certified (certified check)",
+            )
+        ]
+
     def _trajectory(self, a: ObjectAnnotation, obj, grasps) -> list[Disagreement]:
         from grnfactory.annotate.pipeline import _attachment
 
@@ -207,6 +267,7 @@ class LabelVerifier:
         ip = int(at_pre[-1])
         checks = [("transit", traj[: ip + 1], {}), ("approach", traj[ip : ig + 1], {"allow_touch": obj.id})]
         for name, seg, kw in checks:
+            out += self._certified(a, name, seg[:-1], seg[1:], **kw)
             dense = densify(seg, REPLAY_RESOLUTION)
             bad = np.asarray(self.exact.check(dense, **kw).in_collision, bool)
             if bad.any():
@@ -216,6 +277,13 @@ class LabelVerifier:
                         "trajectory",
                         f"{name} segment collides at {int(bad.sum())} of {len(dense)} dense states (exact checker)",
                     )
+                )
+        low = self.robot.tcp_pose(traj[ig:-1])[:, 2, 3] - grasp[2, 3] < self.params.lift_support_allowance
+        for mask, ignore in ((low, (obj.id, obj.frame_id)), (~low, (obj.id,))):
+            if mask.any():
+                att = _attachment(obj, grasp, ignore)
+                out += self._certified(
+                    a, "lift", traj[ig:-1][mask], traj[ig + 1 :][mask], attached=att, allow_touch=obj.id
                 )
         lift = densify(traj[ig:], REPLAY_RESOLUTION)
         rise = self.robot.tcp_pose(lift)[:, 2, 3] - grasp[2, 3]

@@ -455,8 +455,8 @@ class CollisionWorld:
                 continue
             sel = np.arange(m.l_first[i], m.l_first[i] + m.l_count[i])
             Fs = F[b, m.l_frame[i]]  # [b,4,4]
-            W = np.einsum("bij,sj->bsi", Fs[:, :3, :3], m.s_local[sel]) + Fs[:, None, :3, 3]
-            d = np.einsum("bji,bsj->bsi", T[b, :3, :3], W - T[b, None, :3, 3])
+            W = m.s_local[sel][None] @ np.swapaxes(Fs[:, :3, :3], 1, 2) + Fs[:, None, :3, 3]  # [b,s,3]
+            d = (W - T[b, None, :3, 3]) @ T[b, :3, :3]  # in the held box's frame
             ex = np.maximum(np.abs(d) - h[None, None], 0.0)
             rad = m.s_rad[sel][None] + lgrow[b, k][:, None]
             self_hit[b] |= np.any(np.sum(ex * ex, axis=-1) <= rad**2, axis=1)

@@ -1,0 +1,94 @@
+"""Stages 4 and 6 decided by the complete straight-path search (annotate.straight, labels.md)."""
+
+from __future__ import annotations
+
+import _annot_scenes as S
+import numpy as np
+import pytest
+
+from grnfactory.annotate import ObjectAnnotator, default_params, task_rng
+from grnfactory.annotate.pipeline import STAGES
+from grnfactory.annotate.straight import MAX_JOINT_JUMP, WAYPOINT_STEP, waypoints
+from grnfactory.labels import Outcome
+from grnfactory.robots.certify import Segment, certify_path
+
+
+@pytest.fixture(scope="module")
+def panda():
+    from grnfactory.robots import get_robot
+
+    return get_robot("panda")
+
+
+def _stage4(robot, scene, oid="object0"):
+    ann = ObjectAnnotator(robot, scene, default_params(robot.name))
+    return ann, ann._stages_1_to_4(scene.get(oid), np.random.default_rng(0), dict.fromkeys(STAGES, 0.0))
+
+
+def _on_line(robot, path, poses):
+    tcp = robot.tcp_pose(path)
+    assert np.allclose(tcp[:, :3, 3], poses[:, :3, 3], atol=1e-3)
+    assert np.allclose(tcp[:, :3, :3], poses[:, :3, :3], atol=1e-2)
+
+
+def test_follower_refused_but_a_straight_path_exists(panda):
+    # panda-3d-4 val scene 9, object2, Top candidate 0 (found by bench/scan_straight.py): the damped
+    # least-squares follower fails from every collision-free IK solution; the old annotator wrote
+    # `approach`. The complete search finds a certified straight path, so the candidate goes on.
+    from grnfactory.generate import generate_scene
+    from grnfactory.recipes import load_recipe
+
+    scene = generate_scene(load_recipe("panda-3d-4"), "val", 9)
+    ann, cands = _stage4(panda, scene, "object2")
+    c = next(c for c in cands if c.grasp_type == "Top" and c.index == 0)
+    assert c.free and all(v is None for v in c.approach.values())  # the follower gave up
+    assert c.outcome is None and c.straight.outcome is Outcome.FEASIBLE
+    poses, n_a = waypoints(c.pose, c.pregrasp, ann.params.lift_height)
+    path = np.concatenate([c.straight.approach, c.straight.lift[1:]])
+    assert len(path) == len(poses)
+    _on_line(panda, path, poses)
+    assert np.all(np.abs(np.diff(path, axis=0)) <= MAX_JOINT_JUMP + 1e-12)
+    assert np.max(np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)) <= WAYPOINT_STEP + 1e-12
+    assert certify_path(ann.world, c.straight.approach, allow_touch="object2") is Segment.FREE
+    obj = scene.get("object2")
+    a = ann.annotate("object2", task_rng("panda", scene.split, scene.scene_id, "object2"))
+    top = a.type_labels("Top")
+    assert top.count(Outcome.APPROACH) == sum(
+        1 for c in cands if c.grasp_type == "Top" and c.outcome is Outcome.APPROACH
+    )
+    assert obj is not None and top.count(Outcome.APPROACH) < top.grasps_tried
+
+
+def test_truly_blocked_approach_is_still_approach_and_proven(panda):
+    # the 1.5 cm ceiling blocks the arm along some side approaches (tests/_annot_scenes.py)
+    scene = S.low_ceiling(0.015)
+    ann, cands = _stage4(panda, scene)
+    blocked = [c for c in cands if c.outcome is Outcome.APPROACH]
+    assert blocked
+    for c in blocked:
+        assert c.straight is not None and c.straight.outcome is Outcome.APPROACH
+        # reproduced by a fresh search, whatever the follower did
+        assert ann.straight.search(scene.get("object0"), c.pose, c.pregrasp).outcome is Outcome.APPROACH
+
+
+def test_an_undecided_straight_motion_is_written_undecided_never_infeasible(panda):
+    # The follower held to an impossible 1e-9 m line tolerance never succeeds, so the complete
+    # search decides every candidate; its certification stopped at a coarse 0.5 rad step cannot
+    # certify the edges near the target and support, nor prove them colliding: undecided.
+    from dataclasses import replace
+
+    scene = S.free_object()
+    ann = ObjectAnnotator(panda, scene, replace(default_params("panda"), line_pos_tol=1e-9))
+    ann.straight.min_step = 0.5
+    a = ann.annotate("object0", task_rng(panda.name, scene.split, scene.scene_id, "object0"))
+    a.validate()
+    und = [t for t in a.types if t.count(Outcome.APPROACH_UNDECIDED) or t.count(Outcome.LIFT_UNDECIDED)]
+    assert und, {t.grasp_type: t.outcomes for t in a.types}
+    for t in und:
+        assert t.feasible or t.undecided  # never counted infeasible
+    # with the default certification the same candidates are decided
+    ann2 = ObjectAnnotator(panda, scene, replace(default_params("panda"), line_pos_tol=1e-9))
+    b = ann2.annotate("object0", task_rng(panda.name, scene.split, scene.scene_id, "object0"))
+    assert sum(t.count(Outcome.APPROACH_UNDECIDED) + t.count(Outcome.LIFT_UNDECIDED) for t in b.types) < sum(
+        t.count(Outcome.APPROACH_UNDECIDED) + t.count(Outcome.LIFT_UNDECIDED) for t in a.types
+    )
