@@ -6,7 +6,9 @@
    included; it is part of what a user waits for);
 3. >= 200 home -> pre-grasp pick queries drawn from generated panda-3d-4 scenes (the first
    candidate of each type passing stages 1-4), solved by BiTRRT and by OMPL RRTConnect with the
-   same budget: how often they agree on solvability, and which is faster.
+   same budget: how often they agree on solvability, which is faster, how many contradictory
+   proofs (one finds a path, the other claims a proof of infeasibility: must be 0) and how often one
+   is undecided (timeout / error) where the other solves.
 
 Usage: python bench/annotate.py [--panda-scenes 40] [--pr2-scenes 15] [--queries 200] [--speedup-scenes 24]
 """
@@ -131,6 +133,15 @@ def backend_comparison(root: Path, n_queries: int, budget_s: float) -> dict:
     tb = np.array([t for _, t in res["rrtconnect-ompl"]])
     direct_a = np.array(direct)
     hard = ~direct_a
+    proof = (PlanStatus.INFEASIBLE, PlanStatus.INVALID_START, PlanStatus.INVALID_GOAL)
+    sa = [st for st, _ in res["bitrrt"]]
+    sb = [st for st, _ in res["rrtconnect-ompl"]]
+    contradictions = sum(
+        (x is PlanStatus.FEASIBLE and y in proof) or (y is PlanStatus.FEASIBLE and x in proof) for x, y in zip(sa, sb)
+    )
+    undecided = (PlanStatus.TIMEOUT, PlanStatus.ERROR)
+    a_times_out_b_solves = sum(x in undecided and y is PlanStatus.FEASIBLE for x, y in zip(sa, sb))
+    b_times_out_a_solves = sum(y in undecided and x is PlanStatus.FEASIBLE for x, y in zip(sa, sb))
     return {
         "n": len(queries),
         "agree": float(np.mean(a == b)),
@@ -144,6 +155,9 @@ def backend_comparison(root: Path, n_queries: int, budget_s: float) -> dict:
         "hard_median_ms_bitrrt": 1e3 * float(np.median(ta[hard])) if hard.any() else float("nan"),
         "hard_median_ms_ompl": 1e3 * float(np.median(tb[hard])) if hard.any() else float("nan"),
         "hard_agree": float(np.mean(a[hard] == b[hard])) if hard.any() else float("nan"),
+        "contradictions": int(contradictions),
+        "bitrrt_timeout_ompl_solves": int(a_times_out_b_solves),
+        "ompl_timeout_bitrrt_solves": int(b_times_out_a_solves),
     }
 
 
@@ -204,6 +218,11 @@ def main() -> None:
         print(
             f"  {c['n_hard']} queries not solvable by the straight edge: median ms BiTRRT {c['hard_median_ms_bitrrt']:.1f}, "
             f"OMPL {c['hard_median_ms_ompl']:.1f}, agreement {100 * c['hard_agree']:.1f}%"
+        )
+        print(
+            f"  contradictory proofs (one path found, the other 'proven infeasible'): {c['contradictions']} (must be 0); "
+            f"BiTRRT undecided where OMPL solves: {c['bitrrt_timeout_ompl_solves']}, "
+            f"OMPL undecided where BiTRRT solves: {c['ompl_timeout_bitrrt_solves']}"
         )
 
 
