@@ -8,22 +8,24 @@ Stages per grasp candidate, in order; the first failed stage is its outcome:
 2. IK at the grasp pose, up to 8 solutions, for EVERY candidate (``no_ik_count``) -> ``no_ik``;
 3. full robot at each IK solution (fingers may touch the target), one batch -> ``arm_collision``
    (objects of the least-obstructed solution) or ``self_collision``;
-4. approach: from an IK solution the TCP is moved back along the approach to the pre-grasp pose
-   by Jacobian steps (motion.follow_line), every joint segment re-checked at ``dense_resolution``
-   -> ``approach`` when no collision-free solution is followable without collision;
-5. motion plan home -> pre-grasp configuration (BiTRRT or OMPL; dense re-check) -> a proof of
-   impossibility (home in collision) is ``motion_planning``; a spent budget is ``planner_timeout``;
-   a backend ERROR is no proof either: it also counts as ``planner_timeout`` (undecided), and the
-   row's ``error`` field names how many queries erred and why (``error`` is None on clean rows);
-   joint limits are compared with the shared ``planning.JOINT_LIMIT_TOL`` and clipped everywhere,
-   so a rounding error never becomes an INVALID_GOAL "proof";
-6. lift: straight up ``lift_height`` with the object attached (its contact with its own support is
-   allowed for the first ``lift_support_allowance``) -> ``lift``.
+4. approach (pre-grasp -> grasp): the fast follower (motion.follow_line, Jacobian steps) from each
+   collision-free IK solution, nearest home first; a line it finds counts once every joint segment
+   is certified collision-free (robots.certify). When it fails from every solution, the complete
+   straight-path search (annotate.straight) decides: ``approach`` (proof at its stated resolution),
+   ``approach_undecided`` / ``lift_undecided`` (undecided), ``lift`` (an approach exists, no lift
+   continues it: decided before any planning), or a certified straight motion;
+5. motion plan home -> the pre-grasp configuration of a certified straight motion (BiTRRT or OMPL);
+   a found transit path counts once certified (else re-planned once) -> home in collision is
+   ``motion_planning`` (a proof); a spent budget or a backend ERROR is ``planner_timeout``
+   (undecided; the row's ``error`` field names how many queries erred and why); joint limits are
+   compared with the shared ``planning.JOINT_LIMIT_TOL`` and clipped everywhere;
+6. lift: straight up ``lift_height`` with the object attached (it may touch its own support on the
+   segments that start below ``lift_support_allowance``): the follower's lift, certified, else the
+   complete search (with the follower's approaches as seeds) -> ``lift`` / ``lift_undecided``.
 
-Only stage 5 is expensive, so stage 6 of an IK solution is computed before its planning query:
-a solution whose lift fails is planned only if the candidate has nothing better (to tell
-``lift`` from ``motion_planning``). Each candidate gets at most ``max_plans_per_candidate`` queries,
-nearest-to-home solutions first. A type stops planning after its first feasible candidate; later
+Stage 6 of the first live candidate of each type is computed in one batch before planning. Each
+candidate gets at most ``max_plans_per_candidate`` queries (one per certified straight motion,
+nearest-to-home solutions first). A type stops planning after its first feasible candidate; later
 candidates that pass stages 1-4 are ``not_planned``. It also stops after ``max_timeouts_per_type``
 candidates ended in ``planner_timeout`` (neighbouring grasps of a type share their hard goal region,
 so more searches mostly burn time); the rest are ``not_planned`` too: neither feasible nor
@@ -365,7 +367,7 @@ class ObjectAnnotator:
         first: the fast follower's first, else the complete search's. None found: the search's
         verdict (``lift``, ``lift_undecided``; an approach exists, so never ``approach``)."""
         p = self.params
-        out = []
+        out: list[tuple[np.ndarray, np.ndarray]] = []
         for s in c.free:
             if len(out) >= p.max_plans_per_candidate:
                 break
@@ -379,8 +381,9 @@ class ObjectAnnotator:
                 t = time.perf_counter()
                 self._lift(obj, [(c, s)])
                 times["lift"] += time.perf_counter() - t
-            if c.lift[s] is not None:
-                out.append((c.approach[s], c.lift[s]))
+            a, lf = c.approach[s], c.lift[s]
+            if a is not None and lf is not None:
+                out.append((a, lf))
         if out:
             return out
         if c.straight is None:
@@ -426,14 +429,15 @@ class ObjectAnnotator:
                     dense_resolution=p.dense_resolution,
                     config=_bitrrt_config(p),
                 )
-                if r.status is PlanStatus.FEASIBLE and certify_path(self.world, r.path) is not Segment.FREE:
-                    r = None  # not certified between its states: re-plan
+                certified = r.status is not PlanStatus.FEASIBLE or (
+                    r.path is not None and certify_path(self.world, r.path) is Segment.FREE
+                )
                 times["planning"] += time.perf_counter() - t
-                if r is None:
-                    continue
+                if not certified:
+                    continue  # a path that is not certified between its states: re-plan
                 if r.status is PlanStatus.ERROR:  # undecided like a timeout, but named in the row's `error`
                     self._plan_errors.append(f"{c.grasp_type} grasp {c.index}: {r.message or 'planner error'}")
-                if r.status is PlanStatus.FEASIBLE:
+                if r.status is PlanStatus.FEASIBLE and r.path is not None:
                     c.trajectory = np.concatenate([r.path, approach[1:], lift[1:]], axis=0)
                     return Outcome.FEASIBLE
                 break

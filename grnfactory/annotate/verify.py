@@ -32,6 +32,7 @@ import numpy as np
 
 from grnfactory.annotate.motion import pose_error
 from grnfactory.annotate.params import AnnotateParams
+from grnfactory.annotate.pipeline import ObjectAnnotator
 from grnfactory.annotate.worker import task_rng
 from grnfactory.labels import GRASP_TYPES, AnnotationStatus, ObjectAnnotation
 from grnfactory.planning import JOINT_LIMIT_TOL, densify
@@ -122,7 +123,7 @@ class LabelVerifier:
         self.exact = ExactChecker(robot, scene)
         self.fast = CollisionWorld(robot, scene)
         self.ids = tuple(self.fast.object_ids)
-        self._annotator = None
+        self._annotator: ObjectAnnotator | None = None  # built on first use (straight-path re-check)
 
     def verify(self, a: ObjectAnnotation) -> list[Disagreement]:
         from grnfactory.robots.grasps import sample_grasps
@@ -164,7 +165,7 @@ class LabelVerifier:
         return out
 
     def _straight(self, a: ObjectAnnotation, obj) -> list[Disagreement]:
-        from grnfactory.annotate.pipeline import STAGES, ObjectAnnotator
+        from grnfactory.annotate.pipeline import STAGES
         from grnfactory.labels import Outcome
 
         wanted = [

@@ -165,16 +165,19 @@ def certify_segments(
     if m == 0:
         return out
     robot = world.robot
-    kw = {"allow_touch": allow_touch, "attached": attached}
+
+    def hits(q: np.ndarray, pads: Pads | None = None) -> np.ndarray:
+        return np.asarray(world.collides(q, attached=attached, allow_touch=allow_touch, pads=pads), dtype=bool)
+
     if not endpoints_checked:
-        bad = world.collides(np.concatenate([qa, qb]), **kw)
+        bad = hits(np.concatenate([qa, qb]))
         out[bad[:m] | bad[m:]] = Segment.COLLIDES
     seg = np.flatnonzero(out == Segment.FREE)
     a, b = qa[seg], qb[seg]
     while len(seg):
         dq = b - a
         mid = 0.5 * (a + b)
-        hit = world.collides(mid, pads=segment_pads(robot, dq, attached), **kw)
+        hit = hits(mid, segment_pads(robot, dq, attached))
         hit &= out[seg] != Segment.COLLIDES  # a segment proven colliding needs no more work
         if not hit.any():
             break
@@ -184,7 +187,7 @@ def certify_segments(
         seg, a, b, mid = seg[~small], a[~small], b[~small], mid[~small]
         if not len(seg):
             break
-        coll = world.collides(mid, **kw)
+        coll = hits(mid)
         out[seg[coll]] = Segment.COLLIDES
         keep = ~coll & (out[seg] != Segment.COLLIDES)
         seg, a, b, mid = seg[keep], a[keep], b[keep], mid[keep]
