@@ -10,6 +10,7 @@ DEMO   ?= out/demo
 $(STAMP): pyproject.toml constraints.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q -c constraints.txt -e '.[dev]'
+	$(PY) -m grnfactory.robots.warmup  # compile the numba collision kernels into their disk cache
 	@touch $(STAMP)
 
 install: $(STAMP)

@@ -193,7 +193,7 @@ class ObjectAnnotator:
     def _stages_1_to_3(self, obj, rng: np.random.Generator, times: dict[str, float]) -> list[_Candidate]:
         """The candidates after stages 1-3 (outcome None: passed them; ``free``: their IK solutions)."""
         from grnfactory.robots.grasps import sample_grasps
-        from grnfactory.robots.ik import solve_ik
+        from grnfactory.robots.ik import solve_ik_batch
 
         p = self.params
         object_id = obj.id
@@ -231,10 +231,9 @@ class ObjectAnnotator:
 
         # 2. IK for every candidate, whatever its stage-1 outcome
         t = time.perf_counter()
-        for c in cands:
-            c.solutions = np.asarray(solve_ik(self.robot, c.pose, max_solutions=p.max_ik), dtype=np.float64).reshape(
-                -1, len(self.lower)
-            )
+        sols = solve_ik_batch(self.robot, np.stack([c.pose for c in cands]), max_solutions=p.max_ik)
+        for c, q in zip(cands, sols):
+            c.solutions = np.asarray(q, dtype=np.float64).reshape(-1, len(self.lower))
             if c.outcome is None and len(c.solutions) == 0:
                 c.outcome = Outcome.NO_IK
         times["ik"] += time.perf_counter() - t

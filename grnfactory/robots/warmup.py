@@ -1,0 +1,35 @@
+"""Compile the collision kernels once (numba ``cache=True`` keeps them on disk), e.g. at install.
+
+``make install`` runs :func:`warm_up` so that the first ``annotate`` of a fresh clone does not pay
+for the compilation. Every kernel entry point the annotator uses is called once with the argument
+types it uses at run time (a different type signature would compile again).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def warm_up(robot_name: str = "panda") -> None:
+    """Call each collision / certification kernel once on a small random scene."""
+    from grnfactory.robots import get_robot
+    from grnfactory.robots.certify import certify_segments
+    from grnfactory.robots.collision import Attachment, CollisionWorld
+    from grnfactory.robots.testing import random_box_scene
+
+    robot = get_robot(robot_name)
+    rng = np.random.default_rng(0)
+    scene = random_box_scene(robot, rng)
+    world = CollisionWorld(robot, scene)
+    q = robot.sample_configurations(8, rng)
+    oid = scene.objects[-1].id
+    world.check(q)
+    world.collides(q, allow_touch=oid)
+    world.check_gripper(robot.tcp_pose(q), allow_touch=oid)
+    att = Attachment(np.eye(4), np.full(3, 0.02), (oid,))
+    certify_segments(world, q[:-1], q[1:], allow_touch=oid)
+    certify_segments(world, q[:-1], q[1:], allow_touch=oid, attached=att)
+
+
+if __name__ == "__main__":
+    warm_up()
