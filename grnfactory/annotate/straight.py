@@ -32,6 +32,10 @@ from grnfactory.labels import Outcome
 from grnfactory.robots.certify import MIN_STEP, Segment, certify_segments
 
 WAYPOINT_STEP = 0.005  # m between consecutive waypoints (at most)
+#: configurations the collision world may check for one candidate's search (exact and padded checks
+#: together); a search that needs more stops and its candidate is undecided (a deterministic cap,
+#: so labels do not depend on the machine's load)
+MAX_CHECKS = 50_000
 MAX_JOINT_JUMP = 0.2  # rad (m for prismatic joints) per joint between consecutive waypoints
 #: a continuation state within this max-norm distance (rad or m) of a grid state is represented by it
 CONTINUATION_MERGE = 0.02
@@ -58,6 +62,24 @@ def raw_solutions_batch(robot, targets: np.ndarray, free: np.ndarray) -> list[np
     from grnfactory.robots.ik import raw_solutions
 
     return [raw_solutions(robot, t, free) for t in np.asarray(targets, dtype=np.float64)]
+
+
+class _BudgetSpent(Exception):
+    """The search's configuration-check budget ran out."""
+
+
+class _CountingWorld:
+    """A CollisionWorld that counts the configurations it checks and stops at a cap."""
+
+    def __init__(self, world, cap: int) -> None:
+        self._w, self._cap, self.n = world, cap, 0
+        self.robot = world.robot
+
+    def collides(self, q: np.ndarray, **kw) -> np.ndarray:
+        self.n += len(np.atleast_2d(q))
+        if self.n > self._cap:
+            raise _BudgetSpent
+        return self._w.collides(q, **kw)
 
 
 def _dedupe(q: np.ndarray, tol: float = 1e-6) -> np.ndarray:
@@ -98,6 +120,7 @@ class StraightSearch:
         self._grid_key: tuple[bytes, bytes] | None = None  # IK sets of the last candidate's waypoints
         self._grid: dict[int, np.ndarray] = {}
         self.min_step = MIN_STEP  # certification: smallest sub-segment before UNCERTAIN (rad or m)
+        self.max_checks = MAX_CHECKS
 
     def _rules(self, obj, grasp: np.ndarray, k: int, n_a: int) -> dict:
         """Collision rules of the segment starting at waypoint k (and of the states of layer k)."""
@@ -135,6 +158,21 @@ class StraightSearch:
         return np.clip(x[ok], lo, hi)
 
     def search(
+        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...] = ()
+    ) -> StraightResult:
+        """Decide the straight motion of one candidate (see :meth:`_decide`); a search that would
+        check more than ``max_checks`` configurations is stopped: undecided where it stood."""
+        world = self.world
+        self.world = _CountingWorld(world, self.max_checks)
+        self._at_grasp = False
+        try:
+            return self._decide(obj, grasp, pregrasp, seeds)
+        except _BudgetSpent:
+            return StraightResult(Outcome.LIFT_UNDECIDED if self._at_grasp else Outcome.APPROACH_UNDECIDED)
+        finally:
+            self.world = world
+
+    def _decide(
         self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...] = ()
     ) -> StraightResult:
         """Decide the straight motion of one candidate (see the module docstring).
@@ -197,6 +235,7 @@ class StraightSearch:
                 if not any_r.any():
                     return StraightResult(Outcome.APPROACH)
                 grasp_free = bool(free_r.any())
+                self._at_grasp = grasp_free  # a budget stop from here on leaves the lift undecided
                 # the grasp state with the object attached (lift rules at rise 0)
                 lift_ok = ~np.asarray(self.world.collides(nxt, **self._rules(obj, grasp, n_a, n_a)), bool)
                 free_r &= lift_ok
@@ -236,22 +275,30 @@ class StraightSearch:
             return nf, na, par
         jump = np.max(np.abs(a[:, None, :] - b[None, :, :]), axis=2)  # [Ka, Kb]
         near = (jump <= MAX_JOINT_JUMP) & any_r[:, None]
-        # round 1: per target, its smallest-jump edge from a FREE-reachable source
-        j1 = np.where(near & free_r[:, None], jump, np.inf)
-        src = np.argmin(j1, axis=0)
-        tgt = np.flatnonzero(np.isfinite(j1[src, np.arange(len(b))]))
-        if len(tgt):
+        # rounds: each target's next-nearest untried edge, one batch per round, until every target
+        # is decided (FREE-reachable, or reachable and no FREE-reachable source left) or out of
+        # edges. Quick pass: one round over FREE-reachable sources only (proves nothing).
+        while True:
+            cand = near & ~nf[None, :]
+            cand &= free_r[:, None] | ~na[None, :]  # a source not FREE-reachable can only add reach
+            if not exhaustive:
+                cand &= free_r[:, None]
+            j1 = np.where(cand, jump, np.inf)
+            src = np.argmin(j1, axis=0)
+            tgt = np.flatnonzero(np.isfinite(j1[src, np.arange(len(b))]))
+            if not len(tgt):
+                break
             v = certify_segments(
                 self.world, a[src[tgt]], b[tgt], min_step=self.min_step, endpoints_checked=True, **rules
             )
-            ok = v == Segment.FREE
+            near[src[tgt], tgt] = False  # tried
+            na[tgt[v != Segment.COLLIDES]] = True
+            ok = (v == Segment.FREE) & free_r[src[tgt]]
             nf[tgt[ok]] = True
-            na[tgt[ok]] = True
             par[tgt[ok]] = src[tgt[ok]]
-            near[src[tgt], tgt] = False  # certified already
-            na[tgt[v == Segment.UNCERTAIN]] = True
-        if not exhaustive:
-            return nf, na, par
+            if not exhaustive:
+                break
+        return nf, na, par
         # round 2: every other edge into a target not yet FREE-reachable (exhaustive); a source that
         # is not FREE-reachable can only make a target reachable at all, so targets that already
         # are need no edge from it
