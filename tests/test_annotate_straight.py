@@ -92,3 +92,19 @@ def test_an_undecided_straight_motion_is_written_undecided_never_infeasible(pand
     assert sum(t.count(Outcome.APPROACH_UNDECIDED) + t.count(Outcome.LIFT_UNDECIDED) for t in b.types) < sum(
         t.count(Outcome.APPROACH_UNDECIDED) + t.count(Outcome.LIFT_UNDECIDED) for t in a.types
     )
+
+
+def test_a_spent_check_budget_leaves_the_candidate_undecided(panda):
+    # the wall 0.5 m up blocks the side grasps' lifts (a proof that needs many checks); with a
+    # budget too small to finish the search the same candidates are undecided, never infeasible
+    scene = S.walled_object(bottom=0.5)
+    ann, cands = _stage4(panda, scene)
+    obj = scene.get("object0")
+    lifted = [
+        c for c in cands if c.outcome is None and ann.straight.search(obj, c.pose, c.pregrasp).outcome is Outcome.LIFT
+    ]
+    assert lifted
+    ann.straight.max_checks = 10
+    for c in lifted:
+        got = ann.straight.search(obj, c.pose, c.pregrasp).outcome
+        assert got in (Outcome.APPROACH_UNDECIDED, Outcome.LIFT_UNDECIDED)
