@@ -30,7 +30,7 @@ def format_table(st: LabelStats, title: str) -> str:
         + (f", without scene {st.missing_scene}" if st.missing_scene else ""),
         "",
     ]
-    lines.append("Feasibility (undecided = planner timeouts only)")
+    lines.append("Feasibility (undecided = planner timeouts, undecided approach or lift)")
     lines.append(_header("", VERDICTS))
     lines.append(_row("action", dict(st.action), VERDICTS))
     for g in GRASP_TYPES:
