@@ -50,6 +50,23 @@ class Attachment:
 
 
 @dataclass(frozen=True)
+class Pads:
+    """Growth of the robot's geometry per configuration (m), for certified checks (robots.certify).
+
+    Attributes:
+        links: [B, L] per collision link (``SphereModel.links``) against the scene's boxes.
+        pairs: [B, P] per self-collision pair (``SphereModel.pairs``): how much their distance may shrink.
+        attached: [B] the held box against the scene's boxes (None without an attachment).
+        attached_links: [B, L] the held box against each arm link (None without an attachment).
+    """
+
+    links: np.ndarray
+    pairs: np.ndarray
+    attached: np.ndarray | None = None
+    attached_links: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
 class CollisionReport:
     """Result of a batch check of B configurations against a scene with n objects.
 
@@ -318,25 +335,39 @@ class CollisionWorld:
             out_self |= a_self
         return CollisionReport(out_obj.any(axis=1) | out_self, out_obj, out_self)
 
-    def collides(self, q: np.ndarray, attached: Attachment | None = None, allow_touch: str | None = None) -> np.ndarray:
+    def collides(
+        self,
+        q: np.ndarray,
+        attached: Attachment | None = None,
+        allow_touch: str | None = None,
+        pads: Pads | None = None,
+    ) -> np.ndarray:
         """[B] bool: ``check(q, attached, allow_touch).in_collision``, faster: a configuration stops
-        at its first colliding object (same verdicts; what planners and path re-checks need)."""
+        at its first colliding object (same verdicts; what planners and path re-checks need).
+
+        ``pads``: grow the robot's (and the attached box's) geometry by these distances
+        (robots.certify: a free verdict then covers every configuration within the pads). None: none."""
         q = np.atleast_2d(np.asarray(q, dtype=np.float64))
-        F, out_obj, out_self = self._run_kernel(q, allow_touch, first_hit=True)
+        F, out_obj, out_self = self._run_kernel(q, allow_touch, first_hit=True, pads=pads)
         hit = out_obj.any(axis=1) | out_self
         if attached is not None:
-            a_obj, a_self = self._check_attached(q, F, attached)
+            a_obj, a_self = self._check_attached(q, F, attached, pads)
             hit |= a_obj.any(axis=1) | a_self
         return hit
 
     def _run_kernel(
-        self, q: np.ndarray, allow_touch: str | None, first_hit: bool
+        self, q: np.ndarray, allow_touch: str | None, first_hit: bool, pads: Pads | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Link frames [B,F,4,4] and the kernel's verdicts for q [B,dof]: per-object collisions
         [B,N] and self-collision [B]. ``first_hit`` stops a configuration at its first collision
         (the per-object row is then incomplete; only the boolean verdict is exact)."""
         F = self.robot.tree.frames(q)
         m = self.model
+        if pads is None:
+            pad, pad_pair = np.zeros((0, len(m.links))), np.zeros((0, len(m.pairs)))
+        else:
+            pad = np.ascontiguousarray(pads.links, dtype=np.float64).reshape(len(q), len(m.links))
+            pad_pair = np.ascontiguousarray(pads.pairs, dtype=np.float64).reshape(len(q), len(m.pairs))
         out_obj = np.zeros((len(q), len(self.object_ids)), dtype=np.bool_)
         out_self = np.zeros(len(q), dtype=np.bool_)
         self._k.check_spheres(
@@ -366,28 +397,69 @@ class CollisionWorld:
             out_obj,
             out_self,
             first_hit,
+            pad,
+            pad_pair,
         )
         return F, out_obj, out_self
 
-    def _check_attached(self, q: np.ndarray, F: np.ndarray, att: Attachment) -> tuple[np.ndarray, np.ndarray]:
+    def _check_attached(
+        self,
+        q: np.ndarray,
+        F: np.ndarray,
+        att: Attachment,
+        pads: Pads | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Held box vs the scene's boxes [B, N] and vs the arm's spheres [B]. Bounding-ball broad
+        phases (box vs box, box vs each arm link) leave the exact tests only the pairs that may
+        touch; they only reject, so the verdicts are those of the exact tests on every pair."""
         T = self.robot.tcp_pose(q) @ att.tcp_T_box  # [B,4,4]
+        B, N = len(q), len(self.object_ids)
         h = np.asarray(att.half_extents, dtype=np.float64)
-        ov = _obb_overlap(
-            T[:, None, :3, 3], T[:, None, :3, :3], h[None, None], self.box_c[None], self.box_R[None], self.box_h[None]
-        )
+        grow = np.zeros(B)
+        if pads is not None and pads.attached is not None:  # box grown along its axes contains box + ball
+            grow = np.asarray(pads.attached, dtype=np.float64).reshape(B)
+        hb = h[None] + grow[:, None]  # [B,3]
+        r_att = np.linalg.norm(hb, axis=1)  # [B] circumscribed radius
+        r_box = np.linalg.norm(self.box_h, axis=1)  # [N]
+        d2 = np.sum((T[:, None, :3, 3] - self.box_c[None]) ** 2, axis=-1)  # [B, N]
+        cand = d2 <= ((r_att[:, None] + r_box[None]) * (1.0 + 1e-9) + 1e-9) ** 2
         for oid in att.ignore:
             if oid in self.object_ids:
-                ov[:, self.object_ids.index(oid)] = False
-        # box vs arm spheres (world centres of the non-hand links)
+                cand[:, self.object_ids.index(oid)] = False
+        bi, ni = np.nonzero(cand)
+        if len(bi):  # the held box's bounding ball vs each scene box (exact ball-box distance)
+            loc = np.einsum("kji,kj->ki", self.box_R[ni], T[bi, :3, 3] - self.box_c[ni])
+            ex = np.maximum(np.abs(loc) - self.box_h[ni], 0.0)
+            keep = np.sum(ex * ex, axis=1) <= (r_att[bi] * (1.0 + 1e-9) + 1e-9) ** 2
+            bi, ni = bi[keep], ni[keep]
+        ov = np.zeros((B, N), dtype=bool)
+        if len(bi):
+            ov[bi, ni] = _obb_overlap(
+                T[bi, :3, 3], T[bi, :3, :3], hb[bi], self.box_c[ni], self.box_R[ni], self.box_h[ni]
+            )
+        # box vs arm spheres (world centres of the non-hand links), per link after its bounding ball
         m = self.model
-        sel = np.concatenate(
-            [np.arange(m.l_first[i], m.l_first[i] + m.l_count[i]) for i in np.nonzero(self._arm_rows)[0]]
-        )
-        Fs = F[:, m.s_frame[sel]]  # [B,S,4,4]
-        W = np.einsum("bsij,sj->bsi", Fs[:, :, :3, :3], m.s_local[sel]) + Fs[:, :, :3, 3]
-        d = np.einsum("bji,bsj->bsi", T[:, :3, :3], W - T[:, None, :3, 3])
-        ex = np.maximum(np.abs(d) - h[None, None], 0.0)
-        self_hit = np.any(np.sum(ex * ex, axis=-1) <= m.s_rad[sel][None] ** 2, axis=1)
+        self_hit = np.zeros(B, dtype=bool)
+        links = np.nonzero(self._arm_rows)[0]
+        Fl = F[:, m.l_frame[links]]  # [B, La, 4, 4]
+        lbc = np.einsum("blij,lj->bli", Fl[:, :, :3, :3], m.l_bc[links]) + Fl[:, :, :3, 3]  # [B, La, 3]
+        lgrow = np.zeros((B, len(links)))
+        if pads is not None and pads.attached_links is not None:
+            lgrow = np.asarray(pads.attached_links, dtype=np.float64).reshape(B, -1)[:, links]
+        reach = (m.l_br[links][None] + r_att[:, None] + lgrow) * (1.0 + 1e-9) + 1e-9
+        near = np.sum((lbc - T[:, None, :3, 3]) ** 2, axis=-1) <= reach**2  # [B, La]
+        for k in np.flatnonzero(near.any(axis=0)):
+            i = links[k]
+            b = np.flatnonzero(near[:, k] & ~self_hit)
+            if not len(b):
+                continue
+            sel = np.arange(m.l_first[i], m.l_first[i] + m.l_count[i])
+            Fs = F[b, m.l_frame[i]]  # [b,4,4]
+            W = m.s_local[sel][None] @ np.swapaxes(Fs[:, :3, :3], 1, 2) + Fs[:, None, :3, 3]  # [b,s,3]
+            d = (W - T[b, None, :3, 3]) @ T[b, :3, :3]  # in the held box's frame
+            ex = np.maximum(np.abs(d) - h[None, None], 0.0)
+            rad = m.s_rad[sel][None] + lgrow[b, k][:, None]
+            self_hit[b] |= np.any(np.sum(ex * ex, axis=-1) <= rad**2, axis=1)
         return ov, self_hit
 
     def check_gripper(self, tcp_poses: np.ndarray, allow_touch: str | None = None) -> np.ndarray:
@@ -433,5 +505,8 @@ class CollisionWorld:
             self.narrow_phase,
             out_obj,
             out_self,
+            False,
+            np.zeros((0, len(lf))),
+            np.zeros((0, 0)),
         )
         return out_obj

@@ -1,0 +1,315 @@
+"""The complete straight-path search of stages 4 and 6 (labels.md "Stages 4 and 6").
+
+The approach (pre-grasp -> grasp) and the lift (grasp -> ``lift_height`` straight up, object
+attached) form one TCP polyline at fixed orientation. Its resolution, stated in labels.md terms:
+
+- waypoints every <= ``WAYPOINT_STEP`` (5 mm) along each straight part (the orientation is
+  constant, so the <= 2 deg condition holds trivially), the grasp pose being one of them;
+- at each waypoint, the sampled IK set over all redundancy branches: every in-limit, FK-verified
+  solution the analytic backend returns at the fixed free-parameter grid (robots.ik
+  ``free_parameters``: Panda q7 at 48 values; PR2 torso x upper_arm_roll at 6 x 16), no dedup;
+- a layered graph: edges join solutions of consecutive waypoints whose joint change is <=
+  ``MAX_JOINT_JUMP`` (0.2 rad, or m for the PR2 torso) in every joint;
+- states are checked with the exact-mode collision world (fingers may touch the target; during the
+  lift the object is attached and may touch its support on the segments that start below
+  ``lift_support_allowance``); every edge is certified (robots.certify: FREE / COLLIDES /
+  UNCERTAIN).
+
+Outcome: a path of FREE edges from the pre-grasp layer to the lifted layer -> ``feasible`` (the
+path is returned); no path even through UNCERTAIN edges -> ``approach`` if the grasp layer is
+unreachable from the pre-grasp layer, else ``lift``: proofs at that resolution; otherwise
+``approach_undecided`` (no FREE path reaches the grasp) or ``lift_undecided``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from grnfactory.labels import Outcome
+from grnfactory.robots.certify import MIN_STEP, Segment, certify_segments
+
+WAYPOINT_STEP = 0.005  # m between consecutive waypoints (at most)
+#: configurations the collision world may check for one candidate's search (exact and padded checks
+#: together); a search that needs more stops and its candidate is undecided (a deterministic cap,
+#: so labels do not depend on the machine's load)
+MAX_CHECKS = 50_000
+MAX_JOINT_JUMP = 0.2  # rad (m for prismatic joints) per joint between consecutive waypoints
+#: a continuation state within this max-norm distance (rad or m) of a grid state is represented by it
+CONTINUATION_MERGE = 0.02
+
+
+@dataclass(frozen=True)
+class StraightResult:
+    """Verdict of the straight-path search for one grasp candidate.
+
+    Attributes:
+        outcome: FEASIBLE, APPROACH, LIFT, APPROACH_UNDECIDED or LIFT_UNDECIDED.
+        approach: [S, dof] pre-grasp -> grasp (FEASIBLE only).
+        lift: [S', dof] grasp -> lifted (FEASIBLE only).
+    """
+
+    outcome: Outcome
+    approach: np.ndarray | None = None
+    lift: np.ndarray | None = None
+
+
+def raw_solutions_batch(robot, targets: np.ndarray, free: np.ndarray) -> list[np.ndarray]:
+    """All in-limit FK-verified IK solutions [K_i, dof] per target [N,4,4] at the free-parameter
+    samples ``free`` (the one place to swap for a batched robots.ik implementation)."""
+    from grnfactory.robots.ik import raw_solutions
+
+    return [raw_solutions(robot, t, free) for t in np.asarray(targets, dtype=np.float64)]
+
+
+class _BudgetSpent(Exception):
+    """The search's configuration-check budget ran out."""
+
+
+class _CountingWorld:
+    """A CollisionWorld that counts the configurations it checks and stops at a cap."""
+
+    def __init__(self, world, cap: int) -> None:
+        self._w, self._cap, self.n = world, cap, 0
+        self.robot = world.robot
+
+    def collides(self, q: np.ndarray, **kw) -> np.ndarray:
+        self.n += len(np.atleast_2d(q))
+        if self.n > self._cap:
+            raise _BudgetSpent
+        return self._w.collides(q, **kw)
+
+
+def _dedupe(q: np.ndarray, tol: float = 1e-6) -> np.ndarray:
+    """q [K, dof] without near-duplicates (equal after rounding to tol), first occurrence kept."""
+    if len(q) < 2:
+        return q
+    _, first = np.unique(np.round(q / tol).astype(np.int64), axis=0, return_index=True)
+    return q[np.sort(first)]
+
+
+def waypoints(grasp: np.ndarray, pregrasp: np.ndarray, lift_height: float) -> tuple[np.ndarray, int]:
+    """(TCP poses [W,4,4] pre-grasp -> grasp -> lifted, index of the grasp waypoint)."""
+    d = pregrasp[:3, 3] - grasp[:3, 3]
+    n_a = max(1, math.ceil(float(np.linalg.norm(d)) / WAYPOINT_STEP))
+    n_l = max(1, math.ceil(lift_height / WAYPOINT_STEP))
+    out = np.repeat(grasp[None], n_a + n_l + 1, axis=0)
+    out[: n_a + 1, :3, 3] = pregrasp[:3, 3] - np.linspace(0.0, 1.0, n_a + 1)[:, None] * d
+    out[n_a:, 2, 3] = grasp[2, 3] + np.linspace(0.0, lift_height, n_l + 1)
+    return out, n_a
+
+
+class StraightSearch:
+    """The search for one scene and robot (see the module docstring).
+
+    Args:
+        world: the CollisionWorld (exact mode) of the scene.
+        attachment: callable (obj, grasp pose, ignore ids) -> robots.collision.Attachment.
+    """
+
+    def __init__(self, robot, world, attachment, lift_height: float, lift_support_allowance: float) -> None:
+        from grnfactory.annotate.motion import analytic_jacobian
+        from grnfactory.robots.ik import free_parameters
+
+        self.robot, self.world, self.attachment = robot, world, attachment
+        self.lift_height, self.allowance = lift_height, lift_support_allowance
+        self.free = free_parameters(robot)
+        self._jac = analytic_jacobian(robot)
+        self._grid_key: tuple[bytes, bytes] | None = None  # IK sets of the last candidate's waypoints
+        self._grid: dict[int, np.ndarray] = {}
+        self.min_step = MIN_STEP  # certification: smallest sub-segment before UNCERTAIN (rad or m)
+        self.max_checks = MAX_CHECKS
+
+    def _rules(self, obj, grasp: np.ndarray, k: int, n_a: int) -> dict:
+        """Collision rules of the segment starting at waypoint k (and of the states of layer k)."""
+        if k < n_a:
+            return {"allow_touch": obj.id}
+        rise = (k - n_a) * self.lift_height / self._n_l
+        ignore = (obj.id, obj.frame_id) if rise < self.allowance else (obj.id,)
+        return {"allow_touch": obj.id, "attached": self.attachment(obj, grasp, ignore)}
+
+    def _valid(self, obj, grasp: np.ndarray, q: np.ndarray, k: int, n_a: int) -> np.ndarray:
+        """[K] bool: states q of waypoint k collision-free (approach rules up to the grasp, lift
+        rules after it; the grasp layer itself is checked with the lift rules separately)."""
+        if not len(q):
+            return np.zeros(0, dtype=bool)
+        rules = self._rules(obj, grasp, 0 if k <= n_a else k, n_a)
+        return ~np.asarray(self.world.collides(q, **rules), bool)
+
+    def _continue(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Local continuation of states q [M, dof] to the next waypoint's pose: a few damped
+        least-squares steps on the robot's FK, kept if FK-verified in limits (robots.ik
+        verify_solutions) within MAX_JOINT_JUMP. It follows each branch through regions where the
+        free-parameter grid's solutions jump (near singularities of that parameterisation)."""
+        from grnfactory.annotate.motion import dls_step, pose_error
+        from grnfactory.robots.ik import verify_solutions
+
+        if not len(q):
+            return q
+        x = q.copy()
+        tgt = np.broadcast_to(target, (len(q), 4, 4))
+        for _ in range(3):
+            pose, jm = self._jac(x)
+            x = x + dls_step(jm, pose_error(tgt, pose))
+        lo, hi = np.asarray(self.robot.lower), np.asarray(self.robot.upper)
+        ok = verify_solutions(self.robot, x, target) & (np.max(np.abs(x - q), axis=1) <= MAX_JOINT_JUMP)
+        return np.clip(x[ok], lo, hi)
+
+    def search(
+        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...] = ()
+    ) -> StraightResult:
+        """Decide the straight motion of one candidate (see :meth:`_decide`); a search that would
+        check more than ``max_checks`` configurations is stopped: undecided where it stood."""
+        world = self.world
+        self.world = _CountingWorld(world, self.max_checks)
+        self._at_grasp = False
+        try:
+            return self._decide(obj, grasp, pregrasp, seeds)
+        except _BudgetSpent:
+            return StraightResult(Outcome.LIFT_UNDECIDED if self._at_grasp else Outcome.APPROACH_UNDECIDED)
+        finally:
+            self.world = world
+
+    def _decide(
+        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...] = ()
+    ) -> StraightResult:
+        """Decide the straight motion of one candidate (see the module docstring).
+
+        seeds: approach paths [S, dof] (pre-grasp -> grasp) already certified FREE by another method
+        (the fast follower): their grasp states join the grasp layer as FREE-reachable, so a ``lift``
+        verdict also covers the lifts from them.
+        """
+        quick = self._search(obj, grasp, pregrasp, seeds, exhaustive=False)
+        if quick.outcome is Outcome.FEASIBLE:
+            return quick
+        return self._search(obj, grasp, pregrasp, seeds, exhaustive=True)
+
+    def _search(
+        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...], exhaustive: bool
+    ) -> StraightResult:
+        poses, n_a = waypoints(grasp, pregrasp, self.lift_height)
+        self._n_l = len(poses) - 1 - n_a
+        dof = self.robot.dof
+        key = (grasp.tobytes(), pregrasp.tobytes())
+        if self._grid_key != key:
+            self._grid_key, self._grid = key, {}
+        seed_q = np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, dof))
+
+        def layer(k: int, reached: np.ndarray) -> tuple[np.ndarray, int]:
+            # computed when the search gets there (a blocked approach never pays for the lift's
+            # IK): the seeds (grasp layer), the grid's IK set, the continuations of reached states
+            if k not in self._grid:
+                self._grid[k] = raw_solutions_batch(self.robot, poses[k : k + 1], self.free)[0]
+            grid = self._grid[k]
+            cont = _dedupe(self._continue(reached, poses[k]), CONTINUATION_MERGE / 10)
+            if len(cont) and len(grid):  # a continuation next to a grid state adds nothing new
+                far = np.ones(len(cont), dtype=bool)
+                for i0 in range(0, len(cont), 256):
+                    d = np.abs(cont[i0 : i0 + 256, None, :] - grid[None]).max(axis=2).min(axis=1)
+                    far[i0 : i0 + 256] = d > CONTINUATION_MERGE
+                cont = cont[far]
+            q = _dedupe(np.concatenate([seed_q if k == n_a else np.zeros((0, dof)), grid, cont]))
+            ok = self._valid(obj, grasp, q, k, n_a)
+            return q[ok], int(ok[: len(seed_q)].sum()) if k == n_a else 0
+
+        layers: list[np.ndarray] = [layer(0, np.zeros((0, dof)))[0]]
+        # reach_free: reachable over FREE edges; reach_any: over FREE or UNCERTAIN edges
+        free_r = np.ones(len(layers[0]), dtype=bool)
+        any_r = free_r.copy()
+        parents: list[np.ndarray] = [np.full(len(layers[0]), -1)]
+        grasp_free = False
+        n_seed = 0
+        for k in range(len(poses) - 1):
+            nxt, ns = layer(k + 1, layers[k][any_r])
+            layers.append(nxt)
+            free_r, any_r, par = self._advance(
+                layers[k], nxt, free_r, any_r, self._rules(obj, grasp, k, n_a), exhaustive
+            )
+            parents.append(par)
+            if k + 1 == n_a:
+                n_seed = ns  # the surviving seeds lead the grasp layer (dedupe keeps the first)
+                free_r[:n_seed] = True
+                any_r[:n_seed] = True
+                if not any_r.any():
+                    return StraightResult(Outcome.APPROACH)
+                grasp_free = bool(free_r.any())
+                self._at_grasp = grasp_free  # a budget stop from here on leaves the lift undecided
+                # the grasp state with the object attached (lift rules at rise 0)
+                lift_ok = ~np.asarray(self.world.collides(nxt, **self._rules(obj, grasp, n_a, n_a)), bool)
+                free_r &= lift_ok
+                any_r &= lift_ok
+                if not any_r.any():
+                    return StraightResult(Outcome.LIFT)
+            elif not any_r.any():
+                return StraightResult(Outcome.APPROACH if k + 1 <= n_a else Outcome.LIFT)
+        if not free_r.any():
+            return StraightResult(Outcome.APPROACH_UNDECIDED if not grasp_free else Outcome.LIFT_UNDECIDED)
+        # backtrack one FREE path (through a seed: its own approach)
+        idx = int(np.flatnonzero(free_r)[0])
+        path = [layers[-1][idx]]
+        for k in range(len(layers) - 1, n_a, -1):
+            idx = int(parents[k][idx])
+            path.append(layers[k - 1][idx])
+        lift = np.stack(path[::-1])
+        if idx < n_seed:
+            hit = int(np.flatnonzero(np.all(seed_q == layers[n_a][idx], axis=1))[0])
+            return StraightResult(Outcome.FEASIBLE, np.asarray(seeds[hit]).copy(), lift)
+        back = [layers[n_a][idx]]
+        for k in range(n_a, 0, -1):
+            idx = int(parents[k][idx])
+            back.append(layers[k - 1][idx])
+        return StraightResult(Outcome.FEASIBLE, np.stack(back[::-1]), lift)
+
+    def _advance(
+        self, a: np.ndarray, b: np.ndarray, free_r: np.ndarray, any_r: np.ndarray, rules: dict, exhaustive: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Reachability of layer b from layer a: (free [Kb], any [Kb], FREE-path parent [Kb]).
+        Not ``exhaustive``: only each target's nearest FREE-reachable source (a quick first pass
+        that can find a path but proves nothing)."""
+        nf = np.zeros(len(b), dtype=bool)
+        na = np.zeros(len(b), dtype=bool)
+        par = np.full(len(b), -1)
+        if len(a) == 0 or len(b) == 0 or not any_r.any():
+            return nf, na, par
+        jump = np.max(np.abs(a[:, None, :] - b[None, :, :]), axis=2)  # [Ka, Kb]
+        near = (jump <= MAX_JOINT_JUMP) & any_r[:, None]
+        # rounds: each target's next-nearest untried edge, one batch per round, until every target
+        # is decided (FREE-reachable, or reachable and no FREE-reachable source left) or out of
+        # edges. Quick pass: one round over FREE-reachable sources only (proves nothing).
+        while True:
+            cand = near & ~nf[None, :]
+            cand &= free_r[:, None] | ~na[None, :]  # a source not FREE-reachable can only add reach
+            if not exhaustive:
+                cand &= free_r[:, None]
+            j1 = np.where(cand, jump, np.inf)
+            src = np.argmin(j1, axis=0)
+            tgt = np.flatnonzero(np.isfinite(j1[src, np.arange(len(b))]))
+            if not len(tgt):
+                break
+            v = certify_segments(
+                self.world, a[src[tgt]], b[tgt], min_step=self.min_step, endpoints_checked=True, **rules
+            )
+            near[src[tgt], tgt] = False  # tried
+            na[tgt[v != Segment.COLLIDES]] = True
+            ok = (v == Segment.FREE) & free_r[src[tgt]]
+            nf[tgt[ok]] = True
+            par[tgt[ok]] = src[tgt[ok]]
+            if not exhaustive:
+                break
+        return nf, na, par
+        # round 2: every other edge into a target not yet FREE-reachable (exhaustive); a source that
+        # is not FREE-reachable can only make a target reachable at all, so targets that already
+        # are need no edge from it
+        near[:, nf] = False
+        near[np.ix_(~free_r, na)] = False
+        ia, ib = np.nonzero(near)
+        if len(ia):
+            v = certify_segments(self.world, a[ia], b[ib], min_step=self.min_step, endpoints_checked=True, **rules)
+            na[ib[v != Segment.COLLIDES]] = True
+            good = (v == Segment.FREE) & free_r[ia]
+            tg, first = np.unique(ib[good], return_index=True)  # one FREE parent per target
+            nf[tg] = True
+            par[tg] = ia[good][first]
+        return nf, na, par
