@@ -6,7 +6,7 @@ import torch
 
 from grnfactory.dataset import layout
 from grnfactory.errors import DatasetError, ModelError
-from grnfactory.learn.checkpoint import load_checkpoint, save_checkpoint
+from grnfactory.learn.checkpoint import content_hash, load_checkpoint, save_checkpoint
 from grnfactory.learn.evaluate import evaluate, predict_store
 from grnfactory.learn.models import ModelConfig, build_model
 from grnfactory.learn.store import load_store
@@ -117,6 +117,7 @@ def test_malformed_checkpoints_are_rejected(tmp_path):
         if msg is None:
             del bad["dataset"]
             msg = "checkpoint lacks dataset"
+        bad["content_sha256"] = content_hash(bad)  # re-hashed, so the deeper checks are reached
         torch.save(bad, p)
         with pytest.raises(ModelError, match=msg):
             load_checkpoint(p)

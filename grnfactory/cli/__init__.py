@@ -34,6 +34,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("train", "Train GRN (IK, GO, AGF) or a baseline."),
     "eval": ("eval", "Evaluate checkpoints: Action/Grasp/IK F1 and GO MAE."),
     "predict": ("predict", "Predict feasibility and causes for one scene (JSON + PNG)."),
+    "models": ("models", "List the trained models shipped with grnfactory (usable by name)."),
 }
 
 

@@ -10,7 +10,7 @@ from grnfactory.cli.common import handle_errors
 
 
 @click.command("eval")
-@click.argument("paths", nargs=-1, required=True, type=click.Path(exists=True, path_type=Path))
+@click.argument("paths", nargs=-1, required=True)
 @click.option("--split", default="test", show_default=True, help="Split to evaluate (any split or OOD set directory).")
 @click.option(
     "--robot", default=None, help="Labels to score against (default: the robot the checkpoints were trained for)."
@@ -36,7 +36,7 @@ from grnfactory.cli.common import handle_errors
 @click.option("--quiet", is_flag=True, help="No progress bars.")
 @handle_errors
 def command(
-    paths: tuple[Path, ...],
+    paths: tuple[str, ...],
     split: str,
     robot: str | None,
     markdown: Path | None,
@@ -45,14 +45,15 @@ def command(
     device: str,
     quiet: bool,
 ) -> None:
-    """Evaluate CKPT... on DATASET: grnfactory eval CKPT [CKPT...] DATASET."""
+    """Evaluate CKPT... on DATASET: grnfactory eval CKPT [CKPT...] DATASET. A CKPT is a file or a
+    shipped model's name (see `grnfactory models`)."""
     from grnfactory.learn.runner import eval_command
 
     if len(paths) < 2:
         raise click.UsageError("give at least one checkpoint and then the dataset directory")
     table = eval_command(
         list(paths[:-1]),
-        paths[-1],
+        Path(paths[-1]),
         split=split,
         robot=robot,
         markdown=markdown,

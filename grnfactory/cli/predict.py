@@ -10,7 +10,7 @@ from grnfactory.cli.common import handle_errors
 
 
 @click.command("predict")
-@click.argument("checkpoint", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.argument("checkpoint")
 @click.argument("scene", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option(
     "--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path), help="Prediction JSON to write."
@@ -31,9 +31,10 @@ from grnfactory.cli.common import handle_errors
 @click.option("--device", default="cpu", show_default=True)
 @handle_errors
 def command(
-    checkpoint: Path, scene: Path, out: Path, png: Path | None, obstruction_threshold: float, device: str
+    checkpoint: str, scene: Path, out: Path, png: Path | None, obstruction_threshold: float, device: str
 ) -> None:
-    """Predict with CHECKPOINT on SCENE (grnfactory Scene JSON or published GRN scene JSON)."""
+    """Predict with CHECKPOINT (a file, or a shipped model's name: see `grnfactory models`) on SCENE
+    (grnfactory Scene JSON or published GRN scene JSON)."""
     from grnfactory.learn.runner import predict_command
 
     pred = predict_command(checkpoint, scene, out, png=png, obstruction_threshold=obstruction_threshold, device=device)

@@ -55,9 +55,8 @@ from grnfactory.cli.common import handle_errors
 @click.option(
     "--init",
     "init",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
     default=None,
-    help="Start from this checkpoint (default when the first stage is not the first one: <out>/<model>-<previous stage>.pt).",
+    help="Start from this checkpoint file or shipped model name (default when the first stage is not the first one: <out>/<model>-<previous stage>.pt).",
 )
 @click.option(
     "--limit", type=click.IntRange(min=1), default=None, help="Use only the first N labelled training scenes."
@@ -84,7 +83,7 @@ def command(
     train_split: str,
     attention: str,
     no_augment: bool,
-    init: Path | None,
+    init: str | None,
     limit: int | None,
     device: str,
     threads: int | None,

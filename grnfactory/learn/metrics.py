@@ -11,6 +11,7 @@ F1 = 2·TP / (2·TP + FP + FN); 0 when there is no positive label and no positiv
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -72,6 +73,17 @@ def compute_metrics(pred: dict[str, np.ndarray]) -> dict[str, Any]:
         out["go_mae"] = go
         out["go_mae_mean"], out["go_mae_std"] = mean_std(list(go.values()))
     return out
+
+
+def json_safe(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by None (recursively through dicts, lists, tuples)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    return obj
 
 
 def _pm(mean: float | None, std: float | None) -> str:

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from grnfactory.errors import SceneError
+from grnfactory.errors import ModelError, SceneError
 from grnfactory.labels import GRASP_TYPES
 from grnfactory.learn.graph import EDGE_SELF, build_graph, planning_frame
 from grnfactory.learn.models import GRN
@@ -128,6 +128,12 @@ def predict_scene(
     b = GraphStore.from_graphs([g], robot or "unknown").batch(np.array([0]))
     model.eval()
     out = model(b, mode="predict") if isinstance(model, GRN) else model(b)
+    for name, t in zip(("F", "IK", "GO"), out):
+        if t is not None and not bool(torch.isfinite(t).all()):
+            # never write NaN into a prediction: a non-finite output is an error, not a number
+            raise ModelError(
+                f"{scene.scene_id}: the model's {name} output is not finite (NaN/inf weights or scene values)"
+            )
     f = torch.sigmoid(out.f).numpy()
     ik = torch.sigmoid(out.ik).numpy() if out.ik is not None else None
     go = out.go.numpy() if out.go is not None else None

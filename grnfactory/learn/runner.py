@@ -10,9 +10,9 @@ from typing import Any
 import torch
 
 from grnfactory.errors import ModelError
-from grnfactory.learn.checkpoint import load_checkpoint
+from grnfactory.learn.checkpoint import load_checkpoint, resolve_checkpoint
 from grnfactory.learn.evaluate import evaluate
-from grnfactory.learn.metrics import format_table
+from grnfactory.learn.metrics import format_table, json_safe
 from grnfactory.learn.models import ModelConfig
 from grnfactory.learn.predict import draw_prediction, load_scene_file, predict_scene
 from grnfactory.learn.store import load_store
@@ -20,11 +20,26 @@ from grnfactory.learn.train import BASELINE_STAGES, GRN_STAGES, TrainConfig, Tra
 
 
 def resolve_device(device: str) -> str:
-    if device.startswith("cuda") and not torch.cuda.is_available():
-        raise ModelError("--device cuda: no CUDA device is available (this torch build or machine has none)")
-    if not (device == "cpu" or device.startswith("cuda")):
-        raise ModelError(f"unknown device {device!r}; use cpu or cuda")
+    """``device`` checked: ``cpu``, ``cuda`` or ``cuda:N`` of an existing GPU (ModelError otherwise)."""
+    if not (device == "cpu" or device == "cuda" or (device.startswith("cuda:") and device[5:].isdigit())):
+        raise ModelError(f"unknown device {device!r}; use cpu, cuda or cuda:N")
+    if device.startswith("cuda"):
+        if not torch.cuda.is_available():
+            raise ModelError(f"--device {device}: no CUDA device is available (this torch build or machine has none)")
+        if ":" in device and int(device[5:]) >= torch.cuda.device_count():
+            raise ModelError(f"--device {device}: only {torch.cuda.device_count()} CUDA device(s) exist")
     return device
+
+
+def write_json(path: Path | str, obj: Any) -> None:
+    """Strict JSON (``allow_nan=False``): an undefined metric is written as null (rule: a NaN float,
+    e.g. the GO MAE of a grasp type with no labelled pair, becomes None); '-' means stdout."""
+    text = json.dumps(json_safe(obj), indent=2, default=str, allow_nan=False) + "\n"
+    if str(path) == "-":
+        print(text, end="")
+    else:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(text)
 
 
 def train_command(
@@ -41,7 +56,7 @@ def train_command(
     train_split: str = "train",
     attention: str = "sum",
     augment: bool = True,
-    init: Path | None = None,
+    init: Path | str | None = None,
     limit: int | None = None,
     device: str = "cpu",
     threads: int | None = None,
@@ -60,6 +75,8 @@ def train_command(
     cfg = TrainConfig(model=mcfg, stages=chosen, seed=seed, augment=augment, device=device).with_overrides(
         epochs, batch_size, lr
     )
+    if init is not None:
+        init = resolve_checkpoint(init)
     if init is None and chosen[0] != all_stages[0]:
         prev = all_stages[all_stages.index(chosen[0]) - 1]
         init = Path(out) / f"{model}-{prev}.pt"
@@ -76,7 +93,7 @@ def train_command(
 
 
 def eval_command(
-    checkpoints: list[Path],
+    checkpoints: list[Path | str],
     dataset: Path,
     *,
     split: str = "test",
@@ -89,7 +106,7 @@ def eval_command(
 ) -> str:
     """Evaluate each checkpoint on ``dataset``/``split``; return the text table (and write MD/JSON)."""
     device = resolve_device(device)
-    loaded = [(p, *load_checkpoint(p, device)) for p in checkpoints]
+    loaded = [(resolve_checkpoint(p), *load_checkpoint(p, device)) for p in checkpoints]
     robots = {meta["dataset"].get("robot") for _, _, meta in loaded}
     if robot is None:
         if len(robots) != 1:
@@ -98,7 +115,7 @@ def eval_command(
     store = load_store(dataset, robot, split, progress=progress)
     results: dict[str, dict[str, Any]] = {}
     for (path, model, meta), label in zip(
-        loaded, row_labels(checkpoints, [meta["model_config"].model for _, _, meta in loaded])
+        loaded, row_labels([Path(p) for p in checkpoints], [meta["model_config"].model for _, _, meta in loaded])
     ):
         m = evaluate(model, store, batch_size, device=device, progress=progress)
         m["checkpoint"] = str(path)
@@ -116,20 +133,16 @@ def eval_command(
     if markdown is not None:
         Path(markdown).write_text(format_table(results, markdown=True) + "\n" + foot + "\n")
     if json_out is not None:
-        Path(json_out).write_text(
-            json.dumps(
-                {
-                    "dataset": str(dataset),
-                    "split": split,
-                    "robot": robot,
-                    "fingerprint": fp,
-                    "summary": store.summary(),
-                    "results": results,
-                },
-                indent=2,
-                default=str,
-            )
-            + "\n"
+        write_json(
+            json_out,
+            {
+                "dataset": str(dataset),
+                "split": split,
+                "robot": robot,
+                "fingerprint": fp,
+                "summary": store.summary(),
+                "results": results,
+            },
         )
     return table
 
@@ -151,7 +164,7 @@ def row_labels(paths: list[Path], models: list[str]) -> list[str]:
 
 
 def predict_command(
-    checkpoint: Path,
+    checkpoint: Path | str,
     scene_path: Path,
     out: Path,
     *,
@@ -166,8 +179,7 @@ def predict_command(
     pred = predict_scene(model, scene, robot=robot, obstruction_threshold=obstruction_threshold)
     pred["model"] = meta["model_config"].model
     pred["checkpoint"] = str(checkpoint)
-    Path(out).parent.mkdir(parents=True, exist_ok=True)
-    Path(out).write_text(json.dumps(pred, indent=2) + "\n")
+    write_json(out, pred)
     if png is not None:
         draw_prediction(scene, pred, png, title=f"{scene.scene_id} — {pred['model'].upper()} ({robot})")
     return pred

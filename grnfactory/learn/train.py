@@ -40,6 +40,7 @@ from grnfactory.errors import ModelError
 from grnfactory.learn.augment import random_turns, turn_grasp_labels, turn_nodes
 from grnfactory.learn.checkpoint import load_weights, read_checkpoint, save_checkpoint
 from grnfactory.learn.evaluate import evaluate
+from grnfactory.learn.metrics import json_safe
 from grnfactory.learn.models import GRN, ModelConfig, build_model
 from grnfactory.learn.store import GraphBatch, GraphStore
 
@@ -319,7 +320,10 @@ class Trainer:
         self.save(final, self.cfg.stages[-1])
         (self.out / f"{self.cfg.model.model}-train_log.json").write_text(
             json.dumps(
-                {"config": self.cfg.to_dict(), "dataset": self.dataset, "history": self.history}, indent=2, default=str
+                json_safe({"config": self.cfg.to_dict(), "dataset": self.dataset, "history": self.history}),
+                indent=2,
+                default=str,
+                allow_nan=False,
             )
             + "\n"
         )
