@@ -90,7 +90,7 @@ def test_nan_weights_are_refused_at_load_and_nan_outputs_never_reach_json(tmp_pa
         model.agf.head[0].weight.fill_(3e38)
     from grnfactory.learn.predict import load_scene_file
 
-    with pytest.raises(ModelError, match=r"scene_7: the model's F output is not finite"):
+    with pytest.raises(ModelError, match=r"scene_7: the model.s F output is not finite"):
         predict_scene(model, load_scene_file(scene), robot="panda")
 
 

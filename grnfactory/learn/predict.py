@@ -15,18 +15,17 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from torch import nn
 
 from grnfactory.errors import ModelError, SceneError
 from grnfactory.labels import GRASP_TYPES
-from grnfactory.learn.graph import EDGE_SELF, build_graph, planning_frame
-from grnfactory.learn.models import GRN
-from grnfactory.learn.store import GraphStore
+from grnfactory.learn.fast import Predictor
+from grnfactory.learn.graph import EDGE_SELF
 from grnfactory.scene import BASE_ID, SCENE_ID, WORLD_FRAME, ObjectKind, Pose, Scene, SceneObject
 
 ROOT_FRAMES = (WORLD_FRAME, "odom_combined")
@@ -114,7 +113,6 @@ def load_scene_file(path: Path) -> Scene:
     return scene
 
 
-@torch.no_grad()
 def predict_scene(
     model: nn.Module,
     scene: Scene,
@@ -123,61 +121,81 @@ def predict_scene(
     report_threshold: float = 0.02,
 ) -> dict[str, Any]:
     """Per movable object: action and per-type probabilities, IK and obstruction predictions, causes."""
-    transform = planning_frame(robot) if robot else None
-    g = build_graph(scene, None, transform)
-    b = GraphStore.from_graphs([g], robot or "unknown").batch(np.array([0]))
-    model.eval()
-    out = model(b, mode="predict") if isinstance(model, GRN) else model(b)
-    for name, t in zip(("F", "IK", "GO"), out):
-        if t is not None and not bool(torch.isfinite(t).all()):
+    return predict_scenes(model, [scene], robot, obstruction_threshold, report_threshold)[0]
+
+
+def predict_scenes(
+    model: nn.Module | Predictor,
+    scenes: Sequence[Scene],
+    robot: str | None = None,
+    obstruction_threshold: float = 0.1,
+    report_threshold: float = 0.02,
+) -> list[dict[str, Any]]:
+    """:func:`predict_scene` for many scenes in one batched forward (the fast path for GRN).
+
+    ``model`` may be a :class:`~grnfactory.learn.fast.Predictor` (reuse one across calls: it holds
+    the fused weights). Raises ModelError when an output is not finite (never NaN in the result).
+    """
+    pred = model if isinstance(model, Predictor) else Predictor(model, robot)
+    g, f, ik, go = pred.run(scenes)
+    for name, arr in (("F", f), ("IK", ik), ("GO", go)):
+        if arr is not None and not np.isfinite(arr).all():
             # never write NaN into a prediction: a non-finite output is an error, not a number
-            raise ModelError(
-                f"{scene.scene_id}: the model's {name} output is not finite (NaN/inf weights or scene values)"
-            )
-    f = torch.sigmoid(out.f).numpy()
-    ik = torch.sigmoid(out.ik).numpy() if out.ik is not None else None
-    go = out.go.numpy() if out.go is not None else None
-    src, dst = g.edge_index
-    movable = np.flatnonzero(g.movable)
-    objects = []
-    for row, node in enumerate(movable):
-        types: dict[str, Any] = {}
-        edges = np.flatnonzero((dst == node) & (g.edge_kind != EDGE_SELF))
-        for i, gt in enumerate(GRASP_TYPES):
-            entry: dict[str, Any] = {"p_feasible": float(f[row, 1 + i]), "feasible": bool(f[row, 1 + i] >= 0.5)}
-            if ik is not None and go is not None:
-                entry["p_ik"] = float(ik[row, i])
-                obs = sorted(
-                    ((g.object_ids[src[e]], float(go[e, i])) for e in edges if go[e, i] >= report_threshold),
-                    key=lambda t: (-t[1], t[0]),
-                )
-                entry["obstructors"] = [{"id": oid, "ratio": round(r, 4)} for oid, r in obs]
-                if entry["feasible"]:
-                    entry["cause"] = None
-                elif entry["p_ik"] < 0.5:
-                    entry["cause"] = "no_ik"
-                elif any(r >= obstruction_threshold for _, r in obs):
-                    entry["cause"] = "obstructed"
+            bad = scenes[0].scene_id if len(scenes) == 1 else f"{len(scenes)} scenes"
+            raise ModelError(f"{bad}: the model's {name} output is not finite (NaN/inf weights or scene values)")
+    results = []
+    for k, scene in enumerate(scenes):
+        ids = g.object_ids[k]
+        base = int(g.node_ptr[k])
+        e0, e1 = int(g.edge_ptr[k]), int(g.edge_ptr[k + 1])
+        src, dst, kind = g.src[e0:e1], g.dst[e0:e1], g.kind[e0:e1]
+        objects = []
+        for row in range(int(g.move_ptr[k]), int(g.move_ptr[k + 1])):
+            node = int(g.movable_index[row])
+            types: dict[str, Any] = {}
+            edges = np.flatnonzero((dst == node) & (kind != EDGE_SELF))
+            for i, gt in enumerate(GRASP_TYPES):
+                entry: dict[str, Any] = {"p_feasible": float(f[row, 1 + i]), "feasible": bool(f[row, 1 + i] >= 0.5)}
+                if ik is not None and go is not None:
+                    entry["p_ik"] = float(ik[row, i])
+                    obs = sorted(
+                        (
+                            (ids[src[e] - base], float(go[e0 + e, i]))
+                            for e in edges
+                            if go[e0 + e, i] >= report_threshold
+                        ),
+                        key=lambda t: (-t[1], t[0]),
+                    )
+                    entry["obstructors"] = [{"id": oid, "ratio": round(r, 4)} for oid, r in obs]
+                    if entry["feasible"]:
+                        entry["cause"] = None
+                    elif entry["p_ik"] < 0.5:
+                        entry["cause"] = "no_ik"
+                    elif any(r >= obstruction_threshold for _, r in obs):
+                        entry["cause"] = "obstructed"
+                    else:
+                        entry["cause"] = "other"
                 else:
-                    entry["cause"] = "other"
-            else:
-                entry["cause"] = None if entry["feasible"] else "unknown"
-            types[gt] = entry
-        objects.append(
+                    entry["cause"] = None if entry["feasible"] else "unknown"
+                types[gt] = entry
+            objects.append(
+                {
+                    "id": ids[node - base],
+                    "p_action": float(f[row, 0]),
+                    "action_feasible": bool(f[row, 0] >= 0.5),
+                    "grasps": types,
+                }
+            )
+        results.append(
             {
-                "id": g.object_ids[node],
-                "p_action": float(f[row, 0]),
-                "action_feasible": bool(f[row, 0] >= 0.5),
-                "grasps": types,
+                "scene_id": scene.scene_id,
+                "robot": robot,
+                "threshold": 0.5,
+                "obstruction_threshold": obstruction_threshold,
+                "objects": objects,
             }
         )
-    return {
-        "scene_id": scene.scene_id,
-        "robot": robot,
-        "threshold": 0.5,
-        "obstruction_threshold": obstruction_threshold,
-        "objects": objects,
-    }
+    return results
 
 
 def _corners(o: SceneObject) -> np.ndarray:
