@@ -105,7 +105,9 @@ def test_eval_prints_the_table_side_by_side(trained, tmp_path):
     assert lines[0].split()[:3] == ["Model", "Action", "(F1)"]
     assert [ln.split()[0] for ln in lines[2:6]] == ["GRN", "MLP", "F-GCN", "F-GAT"]
     assert lines[6].startswith(f"6 scenes of {root} split 'test', robot panda")
-    assert md.read_text().startswith("| Model | Action (F1) ↑ | Grasp (F1) ↑ | IK (F1) ↑ | GO (MAE) ↓ | objects |")
+    assert md.read_text().startswith(
+        "| Model | Action (F1) ↑ | Grasp (F1) ↑ | IK (F1) ↑ | GO (MAE) ↓ | GO (MAE, pub.) ↓ | objects |"
+    )
     data = json.loads(js.read_text())
     assert set(data["results"]) == {"GRN", "MLP", "F-GCN", "F-GAT"}
     assert data["results"]["GRN"]["objects"] == 24 and "ik_f1_mean" in data["results"]["GRN"]

@@ -73,4 +73,20 @@ def test_table_formats():
     assert "0.939 (± 0.009)" in text and "0.028 (± 0.003)" in text
     md = format_table({"GRN": m, "MLP": base}, markdown=True).splitlines()
     assert md[0].startswith("| Model | Action (F1)")
-    assert md[3] == "| MLP | 0.800 | 0.700 (± 0.050) | - | - | 10 |"
+    assert md[3] == "| MLP | 0.800 | 0.700 (± 0.050) | - | - | - | 10 |"
+
+
+def test_go_mae_published_form_multiplies_by_kappa_and_zeroes_infeasible_ik():
+    f = np.zeros((1, 6), np.float32)
+    base = {"f_prob": f, "f": f, "f_mask": np.ones((1, 6), bool)}
+    go_pred = np.full((2, 5), 0.4, np.float32)
+    go = np.array([[0.5] * 5, [0.2] * 5], np.float32)
+    kappa = np.array([[0.5] * 5, [1.0] * 5], np.float32)
+    ik = np.array([[0.0] * 5, [1.0] * 5], np.float32)  # edge 0's target has no IK: its ratio counts as 0
+    m = compute_metrics(
+        {**base, "go_pred": go_pred, "go": go, "go_mask": np.ones((2, 5), bool), "go_kappa": kappa, "go_ik": ik}
+    )
+    assert m["go_mae_mean"] == pytest.approx((0.1 + 0.2) / 2)
+    # published: |0.4·0.5 − 0| = 0.2 and |0.4·1 − 0.2| = 0.2
+    assert m["go_mae_published_mean"] == pytest.approx(0.2)
+    assert m["go_mae_published_std"] == pytest.approx(0.0)

@@ -32,6 +32,15 @@ from grnfactory.cli.common import handle_errors
 @click.option(
     "--batch-size", type=click.IntRange(min=1), default=256, show_default=True, help="Scenes per forward pass."
 )
+@click.option(
+    "--noise",
+    default=None,
+    metavar="DIM_STD,ANGLE_STD",
+    help="Test-time Gaussian noise (paper Table 7): std in metres on dimensions and positions, in degrees on yaw, e.g. 0.01,1.",
+)
+@click.option(
+    "--noise-seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the --noise draws."
+)
 @click.option("--device", default="cpu", show_default=True)
 @click.option("--quiet", is_flag=True, help="No progress bars.")
 @handle_errors
@@ -42,11 +51,14 @@ def command(
     markdown: Path | None,
     json_out: Path | None,
     batch_size: int,
+    noise: str | None,
+    noise_seed: int,
     device: str,
     quiet: bool,
 ) -> None:
     """Evaluate CKPT... on DATASET: grnfactory eval CKPT [CKPT...] DATASET. A CKPT is a file or a
     shipped model's name (see `grnfactory models`)."""
+    from grnfactory.learn.graph import Noise
     from grnfactory.learn.runner import eval_command
 
     if len(paths) < 2:
@@ -61,5 +73,6 @@ def command(
         batch_size=batch_size,
         device=device,
         progress=not quiet,
+        noise=Noise.parse(noise, noise_seed) if noise is not None else None,
     )
     click.echo(table, nl=False)

@@ -27,7 +27,7 @@ def predict_store(
     """Concatenated probabilities and labels over every scene of ``store``, in store order.
 
     Keys: f_prob, f, f_mask [T,6]; for GRN in predict mode also ik_prob, ik, ik_mask [T,5] and
-    go_pred, go, go_mask [E_blocking,5].
+    go_pred, go, go_mask, go_kappa (predicted κ of the edge's target), go_ik (its IK label) [E_blocking,5].
     """
     model.eval()
     parts: dict[str, list[np.ndarray]] = {}
@@ -52,6 +52,12 @@ def predict_store(
             add("go_pred", out.go[blocking])
             add("go", b.go[blocking])
             add("go_mask", b.go_mask[blocking])
+            if out.ik is not None:  # the target's predicted κ and IK label, for the published GO MAE
+                row = torch.full((b.x.shape[0],), -1, dtype=torch.long, device=b.x.device)
+                row[mi] = torch.arange(mi.numel(), device=b.x.device)
+                tgt = b.edge_index[1][blocking]
+                add("go_kappa", torch.sigmoid(out.ik)[row[tgt]])
+                add("go_ik", b.ik[tgt])
     return {k: np.concatenate(v) for k, v in parts.items()}
 
 

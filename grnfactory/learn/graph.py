@@ -136,6 +136,52 @@ def node_features(scene: Scene, transform: np.ndarray | None = None) -> np.ndarr
     return x
 
 
+@dataclass(frozen=True)
+class Noise:
+    """Test-time perception noise (paper Table 7): zero-mean Gaussians with std ``dim_std`` (m) on
+    the dimensions l, w, h and the positions x, y, z, and ``angle_std`` (degrees) on the yaw, of
+    every object except ``base`` (the robot's own reference). Dimensions are kept ≥ 1 mm. Each scene
+    draws from its own generator seeded by (``seed``, crc32 of its id), so results do not depend on
+    the scene order or on batching. Applied to the node features before the edges are built: the
+    graph is the one a noisy perception would give; labels stay those of the true scene."""
+
+    dim_std: float
+    angle_std: float
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name, v in (("dimension/position std", self.dim_std), ("angle std", self.angle_std)):
+            if not (math.isfinite(v) and v >= 0):
+                raise ModelError(f"noise {name} must be a finite number >= 0, not {v!r}")
+        if self.seed < 0:
+            raise ModelError(f"noise seed must be >= 0, not {self.seed}")
+
+    @staticmethod
+    def parse(text: str, seed: int = 0) -> Noise:
+        """``"DIM_STD,ANGLE_STD"`` (metres, degrees), e.g. ``"0.01,1"``."""
+        parts = text.split(",")
+        try:
+            if len(parts) != 2:
+                raise ValueError
+            dim, ang = (float(p) for p in parts)
+        except ValueError:
+            raise ModelError(f"--noise wants DIM_STD,ANGLE_STD (metres, degrees), e.g. 0.01,1; not {text!r}") from None
+        return Noise(dim, ang, seed)
+
+    def apply(self, scene_id: str, x: np.ndarray, is_base: np.ndarray) -> np.ndarray:
+        """Noisy copy of node features ``x`` [N,7] (see the class docstring)."""
+        import zlib
+
+        rng = np.random.default_rng([self.seed, zlib.crc32(scene_id.encode())])
+        z = rng.standard_normal((x.shape[0], 7))
+        y = x.copy()
+        k = ~is_base
+        y[k, :6] += self.dim_std * z[k, :6]
+        y[k, :3] = np.maximum(y[k, :3], 1e-3)
+        y[k, 6] = np.mod(y[k, 6] + math.radians(self.angle_std) * z[k, 6], TWO_PI)
+        return y
+
+
 def neighbour_matrix(x: np.ndarray, frame_index: np.ndarray, movable: np.ndarray, is_base: np.ndarray) -> np.ndarray:
     """[N,N] bool, ``m[s, t]`` = s is a proximity neighbour of movable target t (the rule above)."""
     n = x.shape[0]
@@ -184,10 +230,14 @@ def support_edges(frame_index: np.ndarray, movable: np.ndarray) -> tuple[np.ndar
 
 
 def build_graph(
-    scene: Scene, annotations: Mapping[str, ObjectAnnotation] | None = None, transform: np.ndarray | None = None
+    scene: Scene,
+    annotations: Mapping[str, ObjectAnnotation] | None = None,
+    transform: np.ndarray | None = None,
+    noise: Noise | None = None,
 ) -> SceneGraph:
     """The scene graph of ``scene`` with labels from ``annotations`` (object id → record; may be
-    empty or None for an unlabeled scene, then every mask is False).
+    empty or None for an unlabeled scene, then every mask is False); ``noise`` perturbs the node
+    features (and thereby the edges) but not the labels.
 
     Raises DatasetError if an annotation names an object that is not a movable object of the scene.
     """
@@ -203,6 +253,8 @@ def build_graph(
         )
     except KeyError as exc:
         raise DatasetError(f"{scene.scene_id}: unknown support frame {exc.args[0]!r}") from None
+    if noise is not None:
+        x = noise.apply(scene.scene_id, x, is_base)
     edge_index, edge_kind = grn_edges(x, frame_index, movable, is_base)
     sup_index, sup_kind = support_edges(frame_index, movable)
 

@@ -4,6 +4,10 @@ concatenated over the whole evaluated set, masked entries excluded, threshold 0.
 - Action F1; Grasp F1 = mean ± **unbiased** std over the 5 grasp-type F1 scores (torch.std style);
 - IK F1 per type, mean ± std; GO MAE per type over labelled blocking edges, mean ± std;
 - ``feasibility_f1``: F1 of all 6 F outputs flattened (the published checkpoint monitor).
+- ``go_mae_published``: the published code's GO MAE, on GO × σ(IK of the target) against the ratio
+  zeroed where the target's IK label is infeasible (ours, ``go_mae``, is the raw GO output against
+  every ratio). Both are reported, as they measure different things: theirs scores 0 on every pair
+  whose IK the model gets right as infeasible.
 
 F1 = 2·TP / (2·TP + FP + FN); 0 when there is no positive label and no positive prediction
 (torchmetrics' ``zero_division=0``, so numbers compare with the published code).
@@ -72,6 +76,13 @@ def compute_metrics(pred: dict[str, np.ndarray]) -> dict[str, Any]:
         go = {g: float(err[m[:, i], i].mean()) if m[:, i].any() else float("nan") for i, g in enumerate(GRASP_TYPES)}
         out["go_mae"] = go
         out["go_mae_mean"], out["go_mae_std"] = mean_std(list(go.values()))
+        if pred.get("go_kappa") is not None:
+            err_p = np.abs(pred["go_pred"] * pred["go_kappa"] - pred["go"] * (pred["go_ik"] >= 0.5))
+            pub = {
+                g: float(err_p[m[:, i], i].mean()) if m[:, i].any() else float("nan") for i, g in enumerate(GRASP_TYPES)
+            }
+            out["go_mae_published"] = pub
+            out["go_mae_published_mean"], out["go_mae_published_std"] = mean_std(list(pub.values()))
     return out
 
 
@@ -94,7 +105,7 @@ def _pm(mean: float | None, std: float | None) -> str:
 
 def table_rows(results: dict[str, dict[str, Any]]) -> tuple[list[str], list[list[str]]]:
     """Header and rows of the paper-style table, one row per named result."""
-    header = ["Model", "Action (F1) ↑", "Grasp (F1) ↑", "IK (F1) ↑", "GO (MAE) ↓", "objects"]
+    header = ["Model", "Action (F1) ↑", "Grasp (F1) ↑", "IK (F1) ↑", "GO (MAE) ↓", "GO (MAE, pub.) ↓", "objects"]
     rows = []
     for name, m in results.items():
         rows.append(
@@ -104,6 +115,7 @@ def table_rows(results: dict[str, dict[str, Any]]) -> tuple[list[str], list[list
                 _pm(m["grasp_f1_mean"], m["grasp_f1_std"]),
                 _pm(m.get("ik_f1_mean"), m.get("ik_f1_std")),
                 _pm(m.get("go_mae_mean"), m.get("go_mae_std")),
+                _pm(m.get("go_mae_published_mean"), m.get("go_mae_published_std")),
                 str(m["objects"]),
             ]
         )

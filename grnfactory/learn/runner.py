@@ -12,6 +12,7 @@ import torch
 from grnfactory.errors import ModelError
 from grnfactory.learn.checkpoint import load_checkpoint, resolve_checkpoint
 from grnfactory.learn.evaluate import evaluate
+from grnfactory.learn.graph import Noise
 from grnfactory.learn.metrics import format_table, json_safe
 from grnfactory.learn.models import ModelConfig
 from grnfactory.learn.predict import draw_prediction, load_scene_file, predict_scene
@@ -103,6 +104,7 @@ def eval_command(
     batch_size: int = 256,
     device: str = "cpu",
     progress: bool = True,
+    noise: Noise | None = None,
 ) -> str:
     """Evaluate each checkpoint on ``dataset``/``split``; return the text table (and write MD/JSON)."""
     device = resolve_device(device)
@@ -112,7 +114,7 @@ def eval_command(
         if len(robots) != 1:
             raise ModelError(f"checkpoints were trained for different robots {sorted(map(str, robots))}; pass --robot")
         robot = robots.pop()
-    store = load_store(dataset, robot, split, progress=progress)
+    store = load_store(dataset, robot, split, progress=progress, noise=noise)
     results: dict[str, dict[str, Any]] = {}
     for (path, model, meta), label in zip(
         loaded, row_labels([Path(p) for p in checkpoints], [meta["model_config"].model for _, _, meta in loaded])
@@ -125,6 +127,8 @@ def eval_command(
     foot = f"{store.n_scenes} scenes of {dataset} split {split!r}, robot {robot}" + (
         f"; {100 * cov:.1f}% of the labelled obstruction mass lies on graph edges" if cov is not None else ""
     )
+    if noise is not None:
+        foot += f"\nnoise: std {noise.dim_std} m on dimensions and positions, {noise.angle_std} deg on yaw, seed {noise.seed}"
     fp = store.fingerprint()
     seen = [name for name, m in results.items() if m["trained_on_fingerprint"] == fp]
     if seen:
@@ -140,6 +144,7 @@ def eval_command(
                 "split": split,
                 "robot": robot,
                 "fingerprint": fp,
+                "noise": store.info.get("noise"),
                 "summary": store.summary(),
                 "results": results,
             },

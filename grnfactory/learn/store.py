@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from grnfactory.errors import DatasetError
 from grnfactory.labels import ObjectAnnotation
-from grnfactory.learn.graph import EDGE_SELF, SceneGraph, build_graph, planning_frame
+from grnfactory.learn.graph import EDGE_SELF, Noise, SceneGraph, build_graph, planning_frame
 
 
 @dataclass
@@ -197,13 +197,16 @@ class GraphStore:
         }
 
 
-def load_store(root: Path, robot: str, split: str, progress: bool = True, limit: int | None = None) -> GraphStore:
+def load_store(
+    root: Path, robot: str, split: str, progress: bool = True, limit: int | None = None, noise: Noise | None = None
+) -> GraphStore:
     """Read ``split`` of a grnfactory dataset directory and its ``robot`` labels into a GraphStore.
 
     Scenes without any label row are skipped (counted in ``info['unlabelled_scenes']``); movable
     objects without a row are kept as nodes with every mask False. For robots whose planning frame
     differs from the scene frame (PR2 arms) the poses are re-expressed in it (graph.planning_frame).
-    Raises DatasetError for a label row of another robot, or of an object or scene the split lacks.
+    ``noise`` (test-time perception noise, :class:`~grnfactory.learn.graph.Noise`) perturbs the node
+    features before the graphs are built. Raises DatasetError for a label row of another robot, or of an object or scene the split lacks.
     """
     from grnfactory.dataset.labels_io import iter_annotations
     from grnfactory.dataset.scenes_io import iter_scenes
@@ -231,7 +234,7 @@ def load_store(root: Path, robot: str, split: str, progress: bool = True, limit:
         if not labels:
             unlabelled += 1
             continue
-        graphs.append(build_graph(scene, labels, transform))
+        graphs.append(build_graph(scene, labels, transform, noise))
         if limit is not None and len(graphs) >= limit:
             break
     if limit is None:
@@ -250,4 +253,6 @@ def load_store(root: Path, robot: str, split: str, progress: bool = True, limit:
         "unlabelled_scenes": unlabelled,
         "planning_frame": None if transform is None else transform.tolist(),
     }
+    if noise is not None:
+        info["noise"] = {"dim_std_m": noise.dim_std, "angle_std_deg": noise.angle_std, "seed": noise.seed}
     return GraphStore.from_graphs(graphs, robot, info)
