@@ -38,11 +38,18 @@ def _compare(model, scenes, robot):
 
 
 @pytest.mark.parametrize(
-    ("recipe", "robot"), [("panda-3d-4", "panda"), ("panda-3d-20", "panda"), ("pr2-3d-4", "pr2_right")]
+    ("recipe", "robot", "go_output", "go_features"),
+    [
+        ("panda-3d-4", "panda", "hardtanh_st", "raw"),
+        ("panda-3d-4", "panda", "sigmoid", "relative"),
+        ("panda-3d-20", "panda", "hardtanh_st", "relative"),
+        ("pr2-3d-4", "pr2_right", "sigmoid", "raw"),
+    ],
 )
-def test_fast_equals_reference_on_generated_scenes(recipe, robot):
+def test_fast_equals_reference_on_generated_scenes(recipe, robot, go_output, go_features):
     torch.manual_seed(1)
-    model = build_model(ModelConfig(go_hidden=256 if robot.startswith("pr2") else 512)).eval()
+    cfg = ModelConfig(go_hidden=256 if robot.startswith("pr2") else 512, go_output=go_output, go_features=go_features)
+    model = build_model(cfg).eval()
     with torch.no_grad():  # larger weights than at init, so the outputs are not all near 0.5
         for p in model.parameters():
             p.mul_(1.5)

@@ -51,6 +51,12 @@ from grnfactory.cli.common import handle_errors
     show_default=True,
     help="AGF attention: target-aware sum (paper eq. 5) or the published concatenated form.",
 )
+@click.option(
+    "--go-output",
+    type=click.Choice(["sigmoid", "hardtanh_st", "hardtanh"]),
+    default=None,
+    help="GO activation/loss: sigmoid + BCE on the ratio (default), hardtanh_st (HardTanh with a straight-through gradient + MSE, before 0.2), hardtanh (plain, does not train).",
+)
 @click.option("--no-augment", is_flag=True, help="Switch off the dimension-switch / rotation augmentation.")
 @click.option(
     "--init",
@@ -82,6 +88,7 @@ def command(
     val_split: str,
     train_split: str,
     attention: str,
+    go_output: str | None,
     no_augment: bool,
     init: str | None,
     limit: int | None,
@@ -105,6 +112,7 @@ def command(
         val_split=None if val_split == "none" else val_split,
         train_split=train_split,
         attention=attention,
+        go_output=go_output,
         augment=not no_augment,
         init=init,
         limit=limit,

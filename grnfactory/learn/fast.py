@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -30,6 +31,7 @@ from torch import Tensor, nn
 
 from grnfactory.errors import DatasetError, ModelError
 from grnfactory.learn.graph import EDGE_PROXIMITY, EDGE_SELF, EDGE_SUPPORT, NEIGHBOUR_K, TWO_PI
+from grnfactory.learn.layers import relative_pair_features
 from grnfactory.scene import BASE_ID, WORLD_FRAME, Scene
 
 
@@ -91,8 +93,8 @@ def scene_graphs(scenes: Sequence[Scene], transform: np.ndarray | None = None) -
             raise DatasetError(f"{s.scene_id}: unknown support frame {exc.args[0]!r}") from None
         for o in objs:
             dims.append(o.dimensions)
-            p = o.abs_pose
-            pose.append((p.x, p.y, p.z, p.yaw))
+            ap = o.abs_pose
+            pose.append((ap.x, ap.y, ap.z, ap.yaw))
             fixed.append(o.fixed)
         ids.append(oid)
         sizes[k] = len(objs)
@@ -156,21 +158,18 @@ def scene_graphs(scenes: Sequence[Scene], transform: np.ndarray | None = None) -
     )
 
 
-def _linear(mod: nn.Module) -> tuple[Tensor, Tensor | None]:
-    """(weight transposed [in,out], bias or None) of an nn.Linear or a PyG Linear, detached."""
-    w = mod.weight.detach().t().contiguous()
-    b = mod.bias.detach().contiguous() if getattr(mod, "bias", None) is not None else None
-    return w, b
+def _weight(mod: Any) -> Tensor:
+    """The weight of an nn.Linear or a PyG Linear, transposed to [in, out] and detached."""
+    return mod.weight.detach().t().contiguous()
+
+
+def _linear(mod: Any) -> tuple[Tensor, Tensor]:
+    """(weight [in,out], bias [out]) of a linear layer with a bias."""
+    return _weight(mod), mod.bias.detach().contiguous()
 
 
 def _mlp_weights(seq: nn.Sequential) -> list[tuple[Tensor, Tensor]]:
-    out = []
-    for m in seq:
-        if isinstance(m, nn.Linear):
-            w, b = _linear(m)
-            assert b is not None
-            out.append((w, b))
-    return out
+    return [_linear(m) for m in seq if isinstance(m, nn.Linear)]
 
 
 def _run_mlp(h: Tensor, layers: list[tuple[Tensor, Tensor]]) -> Tensor:
@@ -203,11 +202,14 @@ class FastGRN:
         self.ik = _mlp_weights(model.ik.mlp)
         go = _mlp_weights(model.go.mlp)
         w1, b1 = go[0]
-        self.go_w_t, self.go_w_s, self.go_b1 = w1[:7].contiguous(), w1[7:].contiguous(), b1
+        self.go_w1, self.go_b1 = w1, b1
+        self.go_w_t, self.go_w_s = w1[:7].contiguous(), w1[7:].contiguous()  # raw features only
+        self.go_relative = model.go.features == "relative"
         self.go_rest = go[1:]
+        self.go_sigmoid = model.go.output == "sigmoid"
         self.node_enc, self.edge_enc = _linear(agf.node_enc), _linear(agf.edge_enc)
         self.lin_l, self.lin_r = _linear(conv.lin_l), _linear(conv.lin_r)
-        self.lin_e = _linear(conv.lin_e)[0]
+        self.lin_e = _weight(conv.lin_e)
         wo, self.bo = _linear(conv.lin_o)
         c = conv.out_channels
         self.wo_x, self.wo_e = wo[:c].contiguous(), wo[c:].contiguous()
@@ -233,10 +235,15 @@ class FastGRN:
         kappa = torch.sigmoid(ik)
         # GO on blocking edges only; first layer split per node (target part + source part)
         blk = torch.nonzero(~self_loop).squeeze(1)
-        xt = torch.addmm(self.go_b1, x[mi], self.go_w_t)  # [T,512], target role
-        xs = x[src_nodes] @ self.go_w_s  # [U,512], source role
-        z = (xt[tpos[blk]] + xs[src_pos[blk]]).relu_()
-        rho = F.hardtanh(_run_mlp(z, self.go_rest), 0.0, 1.0)
+        if self.go_relative:
+            feats = relative_pair_features(x[mi][tpos[blk]], x[src_nodes][src_pos[blk]])
+            z = torch.addmm(self.go_b1, feats, self.go_w1).relu_()
+        else:
+            xt = torch.addmm(self.go_b1, x[mi], self.go_w_t)  # [T,512], target role
+            xs = x[src_nodes] @ self.go_w_s  # [U,512], source role
+            z = (xt[tpos[blk]] + xs[src_pos[blk]]).relu_()
+        zo = _run_mlp(z, self.go_rest)
+        rho = torch.sigmoid(zo) if self.go_sigmoid else F.hardtanh(zo, 0.0, 1.0)
         go = torch.zeros(e_n, rho.shape[1], dtype=x.dtype, device=dev)
         go[blk] = rho
         # edge features: [one-hot, v], v = 1 − κ on self-loops, ρ·κ(target) on blocking edges

@@ -108,21 +108,60 @@ class EdgeGATv2Conv(MessagePassing):
         return f"{self.__class__.__name__}({self.in_channels}, {self.out_channels}, heads={self.heads}, attention={self.attention})"
 
 
+GO_OUTPUTS: tuple[str, ...] = ("hardtanh_st", "hardtanh", "sigmoid")
+GO_FEATURES: tuple[str, ...] = ("raw", "relative")
+RELATIVE_DIM = 16
+
+
+def relative_pair_features(x_target: Tensor, x_source: Tensor) -> Tensor:
+    """[M,7], [M,7] node features → [M,16] pair features in the target's frame:
+    target ``l, w, h, x, y, z, cos θ, sin θ``; source ``l, w, h``; the source centre relative to the
+    target, rotated into the target's frame (``Δx', Δy', Δz``); the relative yaw ``cos Δθ, sin Δθ``.
+    An obstruction is a relative-geometry fact; raw features make the MLP learn the rotation by itself."""
+    c, s = torch.cos(x_target[:, 6:7]), torch.sin(x_target[:, 6:7])
+    d = x_source[:, 3:6] - x_target[:, 3:6]
+    dx = c * d[:, 0:1] + s * d[:, 1:2]
+    dy = -s * d[:, 0:1] + c * d[:, 1:2]
+    dth = x_source[:, 6:7] - x_target[:, 6:7]
+    return torch.cat([x_target[:, :6], c, s, x_source[:, :3], dx, dy, d[:, 2:3], torch.cos(dth), torch.sin(dth)], dim=1)
+
+
 class GOEdgeRegressor(MessagePassing):
-    r"""Grasp obstruction per edge (paper eq. 4): :math:`\rho(u, v) = \mathrm{HardTanh}_0^1(\mathrm{MLP}([x_u \| x_v]))`
+    r"""Grasp obstruction per edge (paper eq. 4): :math:`\rho(u, v) = a(\mathrm{MLP}([x_u \| x_v]))`
     for every edge :math:`v \to u`, the **target first** (as the published code).
 
-    A 4-layer MLP (4 Linear layers, ReLU between), hidden ``hidden``. In training mode the clamp
-    passes gradients straight through (value clamped, gradient of the identity): a plain HardTanh
-    has zero gradient below 0, and with unnormalised inputs many pairs start there, so a positive
-    ratio could never be learned ("dead" outputs). The forward value is the same in both modes.
+    A 4-layer MLP (4 Linear layers, ReLU between), hidden ``hidden``. The output activation ``a``:
+
+    - ``"hardtanh"``: HardTanh to [0, 1], the paper's. Its gradient is 0 outside (0, 1): an output
+      that starts (or is pushed by the many zero targets) below 0 never receives a gradient again,
+      so positive ratios of such pairs cannot be learned ("dead" outputs; docs/results-panda-3d-4.md).
+    - ``"hardtanh_st"``: the same value, but in training mode the clamp passes gradients straight
+      through (gradient of the identity). Trains, but the gradient is that of an unclamped output.
+    - ``"sigmoid"``: σ(z), whose gradient never vanishes at 0; trained with BCE on the ratio as a soft
+      target (train.py), the proper loss for a ratio in [0, 1]. :meth:`logits` gives z.
+
+    ``features``: ``"raw"`` feeds ``[x_u ‖ x_v]`` (paper, 14 inputs); ``"relative"`` feeds
+    :func:`relative_pair_features` (16 inputs).
 
     Shapes: ``x`` [N, 7], ``edge_index`` [2, E] → [E, 5] in [0, 1]; :meth:`pairs` takes [M,7], [M,7] → [M,5].
     """
 
-    def __init__(self, in_channels: int = 7, hidden: int = 512, out_channels: int = 5) -> None:
+    def __init__(
+        self,
+        in_channels: int = 7,
+        hidden: int = 512,
+        out_channels: int = 5,
+        output: str = "hardtanh_st",
+        features: str = "raw",
+    ) -> None:
         super().__init__()
-        self.mlp = mlp([2 * in_channels, hidden, hidden, hidden, out_channels])
+        if output not in GO_OUTPUTS:
+            raise ValueError(f"GO output must be one of {', '.join(GO_OUTPUTS)}, not {output!r}")
+        if features not in GO_FEATURES:
+            raise ValueError(f"GO features must be one of {', '.join(GO_FEATURES)}, not {features!r}")
+        self.output, self.features = output, features
+        width = 2 * in_channels if features == "raw" else RELATIVE_DIM
+        self.mlp = mlp([width, hidden, hidden, hidden, out_channels])
 
     def forward(self, x: Tensor, edge_index: Tensor) -> Tensor:
         return self.edge_updater(edge_index, x=x)
@@ -130,9 +169,17 @@ class GOEdgeRegressor(MessagePassing):
     def edge_update(self, x_i: Tensor, x_j: Tensor) -> Tensor:
         return self.pairs(x_i, x_j)
 
+    def logits(self, x_target: Tensor, x_source: Tensor) -> Tensor:
+        """The MLP's raw output z [M,5] (before the activation)."""
+        if self.features == "relative":
+            return self.mlp(relative_pair_features(x_target, x_source))
+        return self.mlp(torch.cat([x_target, x_source], dim=-1))
+
     def pairs(self, x_target: Tensor, x_source: Tensor) -> Tensor:
-        z = self.mlp(torch.cat([x_target, x_source], dim=-1))
+        z = self.logits(x_target, x_source)
+        if self.output == "sigmoid":
+            return torch.sigmoid(z)
         clamped = F.hardtanh(z, 0.0, 1.0)
-        if self.training:
+        if self.training and self.output == "hardtanh_st":
             return z + (clamped - z).detach()
         return clamped

@@ -18,7 +18,7 @@ from torch_geometric.nn import GATv2Conv, GCNConv
 
 from grnfactory.errors import ModelError
 from grnfactory.learn.graph import EDGE_SELF, SUP_DOWN, SUP_UP
-from grnfactory.learn.layers import EdgeGATv2Conv, GOEdgeRegressor, mlp
+from grnfactory.learn.layers import GO_FEATURES, GO_OUTPUTS, EdgeGATv2Conv, GOEdgeRegressor, mlp
 
 MODEL_NAMES: tuple[str, ...] = ("grn", "mlp", "fgcn", "fgat")
 
@@ -33,6 +33,11 @@ class ModelConfig:
         agf_hidden, heads: AGF width per head and head count (paper: 256, 4).
         attention: ``"sum"`` (target-aware, eq. 5) or ``"concat"`` (the published form).
         baseline_hidden: width of the MLP / F-GCN / F-GAT baselines (published: 512).
+        go_output: GO activation and loss (layers.GOEdgeRegressor): ``"hardtanh_st"`` (HardTanh,
+            straight-through gradient, MSE; the default of checkpoints that predate the field),
+            ``"hardtanh"`` (plain, MSE) or ``"sigmoid"`` (BCE on the ratio).
+        go_features: GO input, ``"raw"`` ([x_u ‖ x_v], paper; older checkpoints) or ``"relative"``
+            (the pair in the target's frame, layers.relative_pair_features).
     """
 
     model: str = "grn"
@@ -42,10 +47,16 @@ class ModelConfig:
     heads: int = 4
     attention: str = "sum"
     baseline_hidden: int = 512
+    go_output: str = "hardtanh_st"
+    go_features: str = "raw"
 
     def __post_init__(self) -> None:
         if self.model not in MODEL_NAMES:
             raise ModelError(f"unknown model {self.model!r}; known: {', '.join(MODEL_NAMES)}")
+        if self.go_output not in GO_OUTPUTS:
+            raise ModelError(f"unknown GO output {self.go_output!r}; known: {', '.join(GO_OUTPUTS)}")
+        if self.go_features not in GO_FEATURES:
+            raise ModelError(f"unknown GO features {self.go_features!r}; known: {', '.join(GO_FEATURES)}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -123,7 +134,7 @@ class GRN(nn.Module):
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
         self.ik = IKModule(cfg.ik_hidden)
-        self.go = GOEdgeRegressor(7, cfg.go_hidden, 5)
+        self.go = GOEdgeRegressor(7, cfg.go_hidden, 5, cfg.go_output, cfg.go_features)
         self.agf = AGFModule(cfg.agf_hidden, cfg.heads, cfg.attention)
 
     def forward_tensors(

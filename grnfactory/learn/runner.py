@@ -19,6 +19,9 @@ from grnfactory.learn.predict import draw_prediction, load_scene_file, predict_s
 from grnfactory.learn.store import load_store
 from grnfactory.learn.train import BASELINE_STAGES, GRN_STAGES, TrainConfig, Trainer
 
+#: GO activation of new GRN trainings (ModelConfig's own default stays that of older checkpoints)
+DEFAULT_GO_OUTPUT = "sigmoid"
+
 
 def resolve_device(device: str) -> str:
     """``device`` checked: ``cpu``, ``cuda`` or ``cuda:N`` of an existing GPU (ModelError otherwise)."""
@@ -56,6 +59,7 @@ def train_command(
     val_split: str | None = "val",
     train_split: str = "train",
     attention: str = "sum",
+    go_output: str | None = None,
     augment: bool = True,
     init: Path | str | None = None,
     limit: int | None = None,
@@ -72,7 +76,12 @@ def train_command(
     all_stages = GRN_STAGES if model == "grn" else BASELINE_STAGES
     chosen = tuple(s.strip() for s in stages.split(",") if s.strip()) if stages else all_stages
     # the paper uses a 256-wide GO module for PR2 (App. A)
-    mcfg = ModelConfig(model=model, attention=attention, go_hidden=256 if robot.startswith("pr2") else 512)
+    mcfg = ModelConfig(
+        model=model,
+        attention=attention,
+        go_hidden=256 if robot.startswith("pr2") else 512,
+        go_output=go_output or DEFAULT_GO_OUTPUT,
+    )
     cfg = TrainConfig(model=mcfg, stages=chosen, seed=seed, augment=augment, device=device).with_overrides(
         epochs, batch_size, lr
     )
@@ -108,7 +117,7 @@ def eval_command(
 ) -> str:
     """Evaluate each checkpoint on ``dataset``/``split``; return the text table (and write MD/JSON)."""
     device = resolve_device(device)
-    loaded = [(resolve_checkpoint(p), *load_checkpoint(p, device)) for p in checkpoints]
+    loaded = [(p, *load_checkpoint(p, device)) for p in checkpoints]
     robots = {meta["dataset"].get("robot") for _, _, meta in loaded}
     if robot is None:
         if len(robots) != 1:
@@ -120,7 +129,8 @@ def eval_command(
         loaded, row_labels([Path(p) for p in checkpoints], [meta["model_config"].model for _, _, meta in loaded])
     ):
         m = evaluate(model, store, batch_size, device=device, progress=progress)
-        m["checkpoint"] = str(path)
+        m["checkpoint"] = str(path)  # as given: a file or a shipped model's name
+        m["checkpoint_sha256"] = meta.get("content_sha256")
         m["trained_on_fingerprint"] = meta["dataset"].get("fingerprint")
         results[label] = m
     cov = store.summary()["go_coverage"]

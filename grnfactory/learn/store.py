@@ -14,6 +14,7 @@ from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -51,7 +52,9 @@ class GraphBatch:
     scenes: np.ndarray
 
     def to(self, device: str | torch.device) -> GraphBatch:
-        moved = {k: (v.to(device) if isinstance(v, torch.Tensor) else v) for k, v in self.__dict__.items()}
+        moved: dict[str, Any] = {
+            k: (v.to(device) if isinstance(v, torch.Tensor) else v) for k, v in self.__dict__.items()
+        }
         return GraphBatch(**moved)
 
 
@@ -156,6 +159,38 @@ class GraphStore:
             go=t(self.go[edges]),
             go_mask=t(self.go_mask[edges]),
             scenes=sel,
+        )
+
+    def subset(self, rows: np.ndarray | Iterable[int]) -> GraphStore:
+        """A store of the given scene rows (in that order); ``info`` is copied, GO mass not recomputed."""
+        sel = np.asarray(rows, dtype=np.int64)
+        nodes, nlens = _ranges(self.node_ptr, sel)
+        edges, elens = _ranges(self.edge_ptr, sel)
+        sups, blens = _ranges(self.sup_ptr, sel)
+        new_start = np.cumsum(nlens) - nlens
+        shift = new_start - self.node_ptr[sel]
+        ptr = lambda lens: np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)  # noqa: E731
+        return GraphStore(
+            robot=self.robot,
+            scene_ids=[self.scene_ids[i] for i in sel],
+            object_ids=[self.object_ids[i] for i in sel],
+            node_ptr=ptr(nlens),
+            edge_ptr=ptr(elens),
+            sup_ptr=ptr(blens),
+            x=self.x[nodes],
+            movable=self.movable[nodes],
+            is_base=self.is_base[nodes],
+            edge_index=self.edge_index[:, edges] + np.repeat(shift, elens),
+            edge_kind=self.edge_kind[edges],
+            sup_edge_index=self.sup_edge_index[:, sups] + np.repeat(shift, blens),
+            sup_edge_kind=self.sup_edge_kind[sups],
+            f=self.f[nodes],
+            f_mask=self.f_mask[nodes],
+            ik=self.ik[nodes],
+            ik_mask=self.ik_mask[nodes],
+            go=self.go[edges],
+            go_mask=self.go_mask[edges],
+            info=dict(self.info),
         )
 
     def blocking_pairs(self) -> np.ndarray:

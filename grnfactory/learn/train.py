@@ -76,7 +76,7 @@ class TrainConfig:
     specs: dict[str, StageSpec] = field(default_factory=lambda: dict(DEFAULT_SPECS))
     seed: int = 0
     augment: bool = True
-    eta: float = 10.0
+    eta: float | None = None  #: GO loss weight in the joint stage; None: 10 for MSE (paper), 1 for BCE
     device: str = "cpu"
     eval_batch: int = 256
 
@@ -100,11 +100,10 @@ class TrainConfig:
         self, epochs: int | None = None, batch_size: int | None = None, lr: float | None = None
     ) -> TrainConfig:
         specs = {
-            k: replace(
-                v,
-                **{
-                    n: val for n, val in (("epochs", epochs), ("batch_size", batch_size), ("lr", lr)) if val is not None
-                },
+            k: StageSpec(
+                epochs=v.epochs if epochs is None else epochs,
+                batch_size=v.batch_size if batch_size is None else batch_size,
+                lr=v.lr if lr is None else lr,
             )
             for k, v in self.specs.items()
         }
@@ -118,6 +117,17 @@ def _masked_bce(logit: Tensor, label: Tensor, mask: Tensor) -> Tensor:
 
 def _masked_mse(pred: Tensor, label: Tensor, mask: Tensor) -> Tensor:
     return (((pred - label) ** 2) * mask).sum() / mask.sum().clamp(min=1)
+
+
+def _masked_soft_bce(prob: Tensor, label: Tensor, mask: Tensor) -> Tensor:
+    """BCE of a probability against a soft target in [0, 1] (clamped away from 0 and 1 for the log)."""
+    loss = F.binary_cross_entropy(prob.clamp(1e-7, 1 - 1e-7), label, reduction="none")
+    return (loss * mask).sum() / mask.sum().clamp(min=1)
+
+
+def go_loss(output: str) -> Callable[[Tensor, Tensor, Tensor], Tensor]:
+    """The GO loss of a GO activation: BCE on the ratio for ``sigmoid``, MSE otherwise (paper)."""
+    return _masked_soft_bce if output == "sigmoid" else _masked_mse
 
 
 def augment_batch(b: GraphBatch, gen: torch.Generator) -> GraphBatch:
@@ -211,7 +221,7 @@ class Trainer:
                     k = random_turns(len(idx), torch.zeros(len(idx), dtype=torch.bool), gen)
                     xs[0] = turn_nodes(xs[0], k)
                     y, m = turn_grasp_labels(y, k), turn_grasp_labels(m, k)
-                    if len(xs) > 1:  # GO: the source box turns independently (labels unchanged)
+                    if len(xs) > 1 and frozen_src is not None:  # GO: the source box turns independently
                         k2 = random_turns(len(idx), frozen_src[idx], gen)
                         xs[1] = turn_nodes(xs[1], k2)
                 loss = loss_fn(step([t.to(dev) for t in xs]), y.to(dev), m.to(dev).float())
@@ -368,7 +378,7 @@ class Trainer:
             torch.from_numpy(s.go_mask[keep]),
             torch.from_numpy(s.is_base[src]),
             lambda xs: model.go.pairs(xs[0], xs[1]),
-            _masked_mse,
+            go_loss(self.cfg.model.go_output),
             self._val("predict", "go_mae_mean"),
             False,
         )
@@ -385,7 +395,8 @@ class Trainer:
 
     def _stage_joint(self) -> None:
         model: GRN = self.model  # type: ignore[assignment]
-        eta = self.cfg.eta
+        eta = self.cfg.eta if self.cfg.eta is not None else (1.0 if self.cfg.model.go_output == "sigmoid" else 10.0)
+        l_go = go_loss(self.cfg.model.go_output)
 
         def loss_of(b: GraphBatch) -> Tensor:
             out = model(b, mode="predict")
@@ -394,7 +405,7 @@ class Trainer:
             return (
                 _masked_bce(out.f, b.f[mi], b.f_mask[mi].float())
                 + _masked_bce(out.ik, b.ik[mi], b.ik_mask[mi].float())
-                + eta * _masked_mse(out.go, b.go, b.go_mask.float())
+                + eta * l_go(out.go, b.go, b.go_mask.float())
             )
 
         self._scene_stage("joint", list(model.parameters()), loss_of, self._val("predict", "feasibility_f1"))
