@@ -53,9 +53,15 @@ from grnfactory.cli.common import handle_errors
 )
 @click.option(
     "--go-output",
-    type=click.Choice(["sigmoid", "hardtanh_st", "hardtanh"]),
+    type=click.Choice(["hardtanh_st", "sigmoid", "hardtanh"]),
     default=None,
-    help="GO activation/loss: sigmoid + BCE on the ratio (default), hardtanh_st (HardTanh with a straight-through gradient + MSE, before 0.2), hardtanh (plain, does not train).",
+    help="GO activation/loss: hardtanh_st (HardTanh with a straight-through gradient, MSE; default), sigmoid (BCE on the ratio), hardtanh (plain; outputs die, see docs).",
+)
+@click.option(
+    "--go-features",
+    type=click.Choice(["relative", "raw"]),
+    default=None,
+    help="GO input: the pair in the target's frame (relative, default) or [x_u, x_v] as in the paper (raw).",
 )
 @click.option("--no-augment", is_flag=True, help="Switch off the dimension-switch / rotation augmentation.")
 @click.option(
@@ -89,6 +95,7 @@ def command(
     train_split: str,
     attention: str,
     go_output: str | None,
+    go_features: str | None,
     no_augment: bool,
     init: str | None,
     limit: int | None,
@@ -113,6 +120,7 @@ def command(
         train_split=train_split,
         attention=attention,
         go_output=go_output,
+        go_features=go_features,
         augment=not no_augment,
         init=init,
         limit=limit,

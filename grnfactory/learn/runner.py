@@ -19,8 +19,10 @@ from grnfactory.learn.predict import draw_prediction, load_scene_file, predict_s
 from grnfactory.learn.store import load_store
 from grnfactory.learn.train import BASELINE_STAGES, GRN_STAGES, TrainConfig, Trainer
 
-#: GO activation of new GRN trainings (ModelConfig's own default stays that of older checkpoints)
-DEFAULT_GO_OUTPUT = "sigmoid"
+#: GO activation and input of new GRN trainings (ModelConfig's own defaults stay those of older
+#: checkpoints): relative pair features trained GO to a lower MAE, faster (docs/results-panda-3d-4.md)
+DEFAULT_GO_OUTPUT = "hardtanh_st"
+DEFAULT_GO_FEATURES = "relative"
 
 
 def resolve_device(device: str) -> str:
@@ -60,6 +62,7 @@ def train_command(
     train_split: str = "train",
     attention: str = "sum",
     go_output: str | None = None,
+    go_features: str | None = None,
     augment: bool = True,
     init: Path | str | None = None,
     limit: int | None = None,
@@ -81,6 +84,7 @@ def train_command(
         attention=attention,
         go_hidden=256 if robot.startswith("pr2") else 512,
         go_output=go_output or DEFAULT_GO_OUTPUT,
+        go_features=go_features or DEFAULT_GO_FEATURES,
     )
     cfg = TrainConfig(model=mcfg, stages=chosen, seed=seed, augment=augment, device=device).with_overrides(
         epochs, batch_size, lr
