@@ -37,6 +37,7 @@ def test_train_writes_stage_checkpoints_and_logs(trained):
         assert (out / f"{name}.pt").is_file(), name
     blob = read_checkpoint(out / "grn.pt")
     assert blob["stages_done"] == ["ik", "go", "agf", "joint"]
+    assert blob["model_config"]["go_features"] == "relative" and blob["model_config"]["go_output"] == "hardtanh_st"
     assert blob["train_config"]["specs"]["agf"] == {"epochs": 1, "batch_size": 4, "lr": 0.0003}
     assert blob["dataset"]["summary"]["scenes"] == 10
     log = json.loads((out / "fgat-train_log.json").read_text())
