@@ -38,6 +38,7 @@ def test_built_wheel_installs_and_runs_outside_the_source_tree(tmp_path):
     assert any(n.endswith(".data/data/share/grnfactory/recipes/panda-3d-4.toml") for n in names)
     assert any(n.endswith(".data/data/share/grnfactory/schemas/recipe.schema.json") for n in names)
     assert "grnfactory/robots/spheres/panda.json" in names and "grnfactory/robots/spheres/pr2.json" in names
+    assert "grnfactory/learn/pretrained/index.json" in names and "grnfactory/learn/pretrained/panda-3d-4.pt" in names
 
     # install it into a fresh prefix (the wheel unpacked by pip's installer, offline, no dependencies)
     prefix = tmp_path / "prefix"
