@@ -10,7 +10,7 @@ from grnfactory.cli.common import handle_errors, quiet_option, robot_option, wri
 
 
 @click.command("eval")
-@click.argument("paths", nargs=-1, required=True, type=click.Path(exists=True, path_type=Path))
+@click.argument("paths", nargs=-1, required=True)
 @click.option("--split", default="test", show_default=True, help="Split to evaluate (any split or OOD set directory).")
 @robot_option(required=False, help="Labels to score against (default: the robot the checkpoints were trained for).")
 @click.option(
@@ -30,22 +30,35 @@ from grnfactory.cli.common import handle_errors, quiet_option, robot_option, wri
 @click.option(
     "--batch-size", type=click.IntRange(min=1), default=256, show_default=True, help="Scenes per forward pass."
 )
+@click.option(
+    "--noise",
+    default=None,
+    metavar="DIM_STD,ANGLE_STD",
+    help="Test-time Gaussian noise (paper Table 7): std in metres on dimensions and positions, in degrees on yaw, e.g. 0.01,1.",
+)
+@click.option(
+    "--noise-seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the --noise draws."
+)
 @click.option("--device", default="cpu", show_default=True)
 @quiet_option
 @handle_errors
 def command(
-    paths: tuple[Path, ...],
+    paths: tuple[str, ...],
     split: str,
     robot: str | None,
     markdown: Path | None,
     json_out: Path | None,
     batch_size: int,
+    noise: str | None,
+    noise_seed: int,
     device: str,
     quiet: bool,
 ) -> None:
-    """Evaluate CKPT... on DATASET: grnfactory eval CKPT [CKPT...] DATASET."""
+    """Evaluate CKPT... on DATASET: grnfactory eval CKPT [CKPT...] DATASET. A CKPT is a file or a
+    shipped model's name (see `grnfactory models`)."""
     import tempfile
 
+    from grnfactory.learn.graph import Noise
     from grnfactory.learn.runner import eval_command
 
     if len(paths) < 2:
@@ -59,7 +72,7 @@ def command(
         js = Path(tmp) / "metrics.json" if json_out is not None and str(json_out) == "-" else json_out
         table = eval_command(
             list(paths[:-1]),
-            paths[-1],
+            Path(paths[-1]),
             split=split,
             robot=robot,
             markdown=md,
@@ -67,6 +80,7 @@ def command(
             batch_size=batch_size,
             device=device,
             progress=not quiet,
+            noise=Noise.parse(noise, noise_seed) if noise is not None else None,
         )
         click.echo(table, nl=False, err=bool(to_stdout))
         for given, written in ((markdown, md), (json_out, js)):

@@ -10,7 +10,7 @@ from grnfactory.cli.common import handle_errors, quiet_option, write_text_or_std
 
 
 @click.command("predict")
-@click.argument("checkpoint", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.argument("checkpoint")
 @click.argument("scene", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option(
     "--out",
@@ -36,9 +36,10 @@ from grnfactory.cli.common import handle_errors, quiet_option, write_text_or_std
 @quiet_option
 @handle_errors
 def command(
-    checkpoint: Path, scene: Path, out: Path, png: Path | None, obstruction_threshold: float, device: str, quiet: bool
+    checkpoint: str, scene: Path, out: Path, png: Path | None, obstruction_threshold: float, device: str, quiet: bool
 ) -> None:
-    """Predict with CHECKPOINT on SCENE (grnfactory Scene JSON or published GRN scene JSON)."""
+    """Predict with CHECKPOINT (a file, or a shipped model's name: see `grnfactory models`) on SCENE
+    (grnfactory Scene JSON or published GRN scene JSON)."""
     import tempfile
 
     from grnfactory.learn.runner import predict_command

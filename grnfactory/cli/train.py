@@ -58,13 +58,24 @@ from grnfactory.cli.common import (
     show_default=True,
     help="AGF attention: target-aware sum (paper eq. 5) or the published concatenated form.",
 )
+@click.option(
+    "--go-output",
+    type=click.Choice(["hardtanh_st", "sigmoid", "hardtanh"]),
+    default=None,
+    help="GO activation/loss: hardtanh_st (HardTanh with a straight-through gradient, MSE; default), sigmoid (BCE on the ratio), hardtanh (plain; outputs die, see docs).",
+)
+@click.option(
+    "--go-features",
+    type=click.Choice(["relative", "raw"]),
+    default=None,
+    help="GO input: the pair in the target's frame (relative, default) or [x_u, x_v] as in the paper (raw).",
+)
 @click.option("--no-augment", is_flag=True, help="Switch off the dimension-switch / rotation augmentation.")
 @click.option(
     "--init",
     "init",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
     default=None,
-    help="Start from this checkpoint (default when the first stage is not the first one: <out>/<model>-<previous stage>.pt).",
+    help="Start from this checkpoint file or shipped model name (default when the first stage is not the first one: <out>/<model>-<previous stage>.pt).",
 )
 @click.option(
     "--limit", type=click.IntRange(min=1), default=None, help="Use only the first N labelled training scenes."
@@ -89,8 +100,10 @@ def command(
     val_split: str,
     train_split: str,
     attention: str,
+    go_output: str | None,
+    go_features: str | None,
     no_augment: bool,
-    init: Path | None,
+    init: str | None,
     limit: int | None,
     device: str,
     threads: int | None,
@@ -116,6 +129,8 @@ def command(
         val_split=None if val_split == "none" else val_split,
         train_split=train_split,
         attention=attention,
+        go_output=go_output,
+        go_features=go_features,
         augment=not no_augment,
         init=init,
         limit=limit,

@@ -10,21 +10,42 @@ from typing import Any
 import torch
 
 from grnfactory.errors import ModelError
-from grnfactory.learn.checkpoint import load_checkpoint
+from grnfactory.learn.checkpoint import load_checkpoint, resolve_checkpoint
 from grnfactory.learn.evaluate import evaluate
-from grnfactory.learn.metrics import format_table
+from grnfactory.learn.graph import Noise
+from grnfactory.learn.metrics import format_table, json_safe
 from grnfactory.learn.models import ModelConfig
 from grnfactory.learn.predict import draw_prediction, load_scene_file, predict_scene
 from grnfactory.learn.store import load_store
 from grnfactory.learn.train import BASELINE_STAGES, GRN_STAGES, TrainConfig, Trainer
 
+#: GO activation and input of new GRN trainings (ModelConfig's own defaults stay those of older
+#: checkpoints): relative pair features trained GO to a lower MAE, faster (docs/results-panda-3d-4.md)
+DEFAULT_GO_OUTPUT = "hardtanh_st"
+DEFAULT_GO_FEATURES = "relative"
+
 
 def resolve_device(device: str) -> str:
-    if device.startswith("cuda") and not torch.cuda.is_available():
-        raise ModelError("--device cuda: no CUDA device is available (this torch build or machine has none)")
-    if not (device == "cpu" or device.startswith("cuda")):
-        raise ModelError(f"unknown device {device!r}; use cpu or cuda")
+    """``device`` checked: ``cpu``, ``cuda`` or ``cuda:N`` of an existing GPU (ModelError otherwise)."""
+    if not (device == "cpu" or device == "cuda" or (device.startswith("cuda:") and device[5:].isdigit())):
+        raise ModelError(f"unknown device {device!r}; use cpu, cuda or cuda:N")
+    if device.startswith("cuda"):
+        if not torch.cuda.is_available():
+            raise ModelError(f"--device {device}: no CUDA device is available (this torch build or machine has none)")
+        if ":" in device and int(device[5:]) >= torch.cuda.device_count():
+            raise ModelError(f"--device {device}: only {torch.cuda.device_count()} CUDA device(s) exist")
     return device
+
+
+def write_json(path: Path | str, obj: Any) -> None:
+    """Strict JSON (``allow_nan=False``): an undefined metric is written as null (rule: a NaN float,
+    e.g. the GO MAE of a grasp type with no labelled pair, becomes None); '-' means stdout."""
+    text = json.dumps(json_safe(obj), indent=2, default=str, allow_nan=False) + "\n"
+    if str(path) == "-":
+        print(text, end="")
+    else:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(text)
 
 
 def train_command(
@@ -40,8 +61,10 @@ def train_command(
     val_split: str | None = "val",
     train_split: str = "train",
     attention: str = "sum",
+    go_output: str | None = None,
+    go_features: str | None = None,
     augment: bool = True,
-    init: Path | None = None,
+    init: Path | str | None = None,
     limit: int | None = None,
     device: str = "cpu",
     threads: int | None = None,
@@ -56,10 +79,18 @@ def train_command(
     all_stages = GRN_STAGES if model == "grn" else BASELINE_STAGES
     chosen = tuple(s.strip() for s in stages.split(",") if s.strip()) if stages else all_stages
     # the paper uses a 256-wide GO module for PR2 (App. A)
-    mcfg = ModelConfig(model=model, attention=attention, go_hidden=256 if robot.startswith("pr2") else 512)
+    mcfg = ModelConfig(
+        model=model,
+        attention=attention,
+        go_hidden=256 if robot.startswith("pr2") else 512,
+        go_output=go_output or DEFAULT_GO_OUTPUT,
+        go_features=go_features or DEFAULT_GO_FEATURES,
+    )
     cfg = TrainConfig(model=mcfg, stages=chosen, seed=seed, augment=augment, device=device).with_overrides(
         epochs, batch_size, lr
     )
+    if init is not None:
+        init = resolve_checkpoint(init)
     if init is None and chosen[0] != all_stages[0]:
         prev = all_stages[all_stages.index(chosen[0]) - 1]
         init = Path(out) / f"{model}-{prev}.pt"
@@ -76,7 +107,7 @@ def train_command(
 
 
 def eval_command(
-    checkpoints: list[Path],
+    checkpoints: list[Path | str],
     dataset: Path,
     *,
     split: str = "test",
@@ -86,6 +117,7 @@ def eval_command(
     batch_size: int = 256,
     device: str = "cpu",
     progress: bool = True,
+    noise: Noise | None = None,
 ) -> str:
     """Evaluate each checkpoint on ``dataset``/``split``; return the text table (and write MD/JSON)."""
     device = resolve_device(device)
@@ -95,19 +127,22 @@ def eval_command(
         if len(robots) != 1:
             raise ModelError(f"checkpoints were trained for different robots {sorted(map(str, robots))}; pass --robot")
         robot = robots.pop()
-    store = load_store(dataset, robot, split, progress=progress)
+    store = load_store(dataset, robot, split, progress=progress, noise=noise)
     results: dict[str, dict[str, Any]] = {}
     for (path, model, meta), label in zip(
-        loaded, row_labels(checkpoints, [meta["model_config"].model for _, _, meta in loaded])
+        loaded, row_labels([Path(p) for p in checkpoints], [meta["model_config"].model for _, _, meta in loaded])
     ):
         m = evaluate(model, store, batch_size, device=device, progress=progress)
-        m["checkpoint"] = str(path)
+        m["checkpoint"] = str(path)  # as given: a file or a shipped model's name
+        m["checkpoint_sha256"] = meta.get("content_sha256")
         m["trained_on_fingerprint"] = meta["dataset"].get("fingerprint")
         results[label] = m
     cov = store.summary()["go_coverage"]
     foot = f"{store.n_scenes} scenes of {dataset} split {split!r}, robot {robot}" + (
         f"; {100 * cov:.1f}% of the labelled obstruction mass lies on graph edges" if cov is not None else ""
     )
+    if noise is not None:
+        foot += f"\nnoise: std {noise.dim_std} m on dimensions and positions, {noise.angle_std} deg on yaw, seed {noise.seed}"
     fp = store.fingerprint()
     seen = [name for name, m in results.items() if m["trained_on_fingerprint"] == fp]
     if seen:
@@ -116,20 +151,17 @@ def eval_command(
     if markdown is not None:
         Path(markdown).write_text(format_table(results, markdown=True) + "\n" + foot + "\n")
     if json_out is not None:
-        Path(json_out).write_text(
-            json.dumps(
-                {
-                    "dataset": str(dataset),
-                    "split": split,
-                    "robot": robot,
-                    "fingerprint": fp,
-                    "summary": store.summary(),
-                    "results": results,
-                },
-                indent=2,
-                default=str,
-            )
-            + "\n"
+        write_json(
+            json_out,
+            {
+                "dataset": str(dataset),
+                "split": split,
+                "robot": robot,
+                "fingerprint": fp,
+                "noise": store.info.get("noise"),
+                "summary": store.summary(),
+                "results": results,
+            },
         )
     return table
 
@@ -151,7 +183,7 @@ def row_labels(paths: list[Path], models: list[str]) -> list[str]:
 
 
 def predict_command(
-    checkpoint: Path,
+    checkpoint: Path | str,
     scene_path: Path,
     out: Path,
     *,
@@ -166,8 +198,7 @@ def predict_command(
     pred = predict_scene(model, scene, robot=robot, obstruction_threshold=obstruction_threshold)
     pred["model"] = meta["model_config"].model
     pred["checkpoint"] = str(checkpoint)
-    Path(out).parent.mkdir(parents=True, exist_ok=True)
-    Path(out).write_text(json.dumps(pred, indent=2) + "\n")
+    write_json(out, pred)
     if png is not None:
         draw_prediction(scene, pred, png, title=f"{scene.scene_id} — {pred['model'].upper()} ({robot})")
     return pred

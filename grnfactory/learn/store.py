@@ -14,13 +14,14 @@ from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 
 from grnfactory.errors import DatasetError
 from grnfactory.labels import ObjectAnnotation
-from grnfactory.learn.graph import EDGE_SELF, SceneGraph, build_graph, planning_frame
+from grnfactory.learn.graph import EDGE_SELF, Noise, SceneGraph, build_graph, planning_frame
 from grnfactory.progress import tqdm
 
 
@@ -51,7 +52,9 @@ class GraphBatch:
     scenes: np.ndarray
 
     def to(self, device: str | torch.device) -> GraphBatch:
-        moved = {k: (v.to(device) if isinstance(v, torch.Tensor) else v) for k, v in self.__dict__.items()}
+        moved: dict[str, Any] = {
+            k: (v.to(device) if isinstance(v, torch.Tensor) else v) for k, v in self.__dict__.items()
+        }
         return GraphBatch(**moved)
 
 
@@ -158,6 +161,38 @@ class GraphStore:
             scenes=sel,
         )
 
+    def subset(self, rows: np.ndarray | Iterable[int]) -> GraphStore:
+        """A store of the given scene rows (in that order); ``info`` is copied, GO mass not recomputed."""
+        sel = np.asarray(rows, dtype=np.int64)
+        nodes, nlens = _ranges(self.node_ptr, sel)
+        edges, elens = _ranges(self.edge_ptr, sel)
+        sups, blens = _ranges(self.sup_ptr, sel)
+        new_start = np.cumsum(nlens) - nlens
+        shift = new_start - self.node_ptr[sel]
+        ptr = lambda lens: np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)  # noqa: E731
+        return GraphStore(
+            robot=self.robot,
+            scene_ids=[self.scene_ids[i] for i in sel],
+            object_ids=[self.object_ids[i] for i in sel],
+            node_ptr=ptr(nlens),
+            edge_ptr=ptr(elens),
+            sup_ptr=ptr(blens),
+            x=self.x[nodes],
+            movable=self.movable[nodes],
+            is_base=self.is_base[nodes],
+            edge_index=self.edge_index[:, edges] + np.repeat(shift, elens),
+            edge_kind=self.edge_kind[edges],
+            sup_edge_index=self.sup_edge_index[:, sups] + np.repeat(shift, blens),
+            sup_edge_kind=self.sup_edge_kind[sups],
+            f=self.f[nodes],
+            f_mask=self.f_mask[nodes],
+            ik=self.ik[nodes],
+            ik_mask=self.ik_mask[nodes],
+            go=self.go[edges],
+            go_mask=self.go_mask[edges],
+            info=dict(self.info),
+        )
+
     def blocking_pairs(self) -> np.ndarray:
         """[E] bool: the labelled blocking edges, i.e. the GO training pairs."""
         return (self.edge_kind != EDGE_SELF) & self.go_mask.any(axis=1)
@@ -197,13 +232,16 @@ class GraphStore:
         }
 
 
-def load_store(root: Path, robot: str, split: str, progress: bool = True, limit: int | None = None) -> GraphStore:
+def load_store(
+    root: Path, robot: str, split: str, progress: bool = True, limit: int | None = None, noise: Noise | None = None
+) -> GraphStore:
     """Read ``split`` of a grnfactory dataset directory and its ``robot`` labels into a GraphStore.
 
     Scenes without any label row are skipped (counted in ``info['unlabelled_scenes']``); movable
     objects without a row are kept as nodes with every mask False. For robots whose planning frame
     differs from the scene frame (PR2 arms) the poses are re-expressed in it (graph.planning_frame).
-    Raises DatasetError for a label row of another robot, or of an object or scene the split lacks.
+    ``noise`` (test-time perception noise, :class:`~grnfactory.learn.graph.Noise`) perturbs the node
+    features before the graphs are built. Raises DatasetError for a label row of another robot, or of an object or scene the split lacks.
     """
     from grnfactory.dataset.reader import Dataset
 
@@ -227,7 +265,7 @@ def load_store(root: Path, robot: str, split: str, progress: bool = True, limit:
         if not labels:
             unlabelled += 1
             continue
-        graphs.append(build_graph(scene, labels, transform))
+        graphs.append(build_graph(scene, labels, transform, noise))
         if limit is not None and len(graphs) >= limit:
             break
     if limit is None:
@@ -246,4 +284,6 @@ def load_store(root: Path, robot: str, split: str, progress: bool = True, limit:
         "unlabelled_scenes": unlabelled,
         "planning_frame": None if transform is None else transform.tolist(),
     }
+    if noise is not None:
+        info["noise"] = {"dim_std_m": noise.dim_std, "angle_std_deg": noise.angle_std, "seed": noise.seed}
     return GraphStore.from_graphs(graphs, robot, info)
