@@ -1,0 +1,277 @@
+"""The geometric planner of the TAMP layer: picks (the annotator's pipeline), places and carries.
+
+- **Pick**: :class:`grnfactory.annotate.pipeline.ObjectAnnotator` on the current state; its feasible
+  trajectory (home -> pre-grasp -> grasp -> lift) and its labels (per-type feasibility, IK counts,
+  obstructors) are both used: the labels feed back into the GRN planner when a pick fails.
+- **Place** (paper §3: the reversed pick at the placement pose): a free placement pose is sampled in a
+  region (box centre in the rectangle, resting on the support top, the current yaw, no overlap with
+  any other box); the object is moved there and the pick stages are run for the grasp the robot
+  holds it with — IK at that grasp pose, the full robot with the object attached, the straight lift
+  line with the object attached, the straight retreat to the pre-grasp pose, a motion plan pre-grasp
+  -> home — and the result is reversed. The annotator picks its own grasp, so it cannot be reused
+  here: a place must keep the grasp of its pick (no regrasp). A motion plan with the object attached
+  (the carry) joins the pick's lift end to the placement's lift start.
+
+Every pick and every placement attempt counts as one geometric-planner call.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from grnfactory.annotate.params import AnnotateParams, default_params
+from grnfactory.labels import ObjectAnnotation
+from grnfactory.scene import Pose, Scene, SceneObject
+from grnfactory.tamp.problems import Problem, Region, top_of
+
+#: clearance kept between a placed box and every other box (m)
+PLACE_CLEARANCE = 0.015
+
+
+@dataclass
+class Step:
+    """One pick or place (plan file step). trajectory [T, dof]; segments: (name, start, end) index
+    ranges of the trajectory, inclusive, used by the replay."""
+
+    action: str
+    object: str
+    robot: str
+    grasp_type: str
+    grasp_index: int
+    object_pose: tuple[float, float, float, float]
+    support: str
+    trajectory: np.ndarray
+    segments: list[tuple[str, int, int]] = field(default_factory=list)
+
+
+def move_object(scene: Scene, oid: str, pose: Pose, support: str) -> Scene:
+    """``scene`` with ``oid`` at absolute ``pose`` on ``support`` (nothing stands on a movable box here)."""
+    sup = scene.get(support)
+    objs = tuple(
+        replace(o, abs_pose=pose, pose=sup.abs_pose.relative(pose), frame_id=support) if o.id == oid else o
+        for o in scene.objects
+    )
+    return replace(scene, objects=objs)
+
+
+def without(scene: Scene, oid: str) -> Scene:
+    """``scene`` without object ``oid`` (for collision worlds only: ids are no longer contiguous)."""
+    return replace(scene, objects=tuple(o for o in scene.objects if o.id != oid))
+
+
+def _corners(o: SceneObject, pose: Pose | None = None, pad: float = 0.0) -> np.ndarray:
+    p = pose or o.abs_pose
+    l, w = o.dimensions[0] / 2 + pad, o.dimensions[1] / 2 + pad
+    c, s = np.cos(p.yaw), np.sin(p.yaw)
+    local = np.array([[l, w], [-l, w], [-l, -w], [l, -w]])
+    return local @ np.array([[c, s], [-s, c]]) + [p.x, p.y]
+
+
+def _overlap_2d(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating-axis test of two convex quadrilaterals [4,2]."""
+    for poly in (a, b):
+        for k in range(4):
+            e = poly[(k + 1) % 4] - poly[k]
+            n = np.array([-e[1], e[0]])
+            pa, pb = a @ n, b @ n
+            if pa.max() < pb.min() or pb.max() < pa.min():
+                return False
+    return True
+
+
+def pose_is_free(scene: Scene, oid: str, pose: Pose, clearance: float = PLACE_CLEARANCE) -> bool:
+    """True when box ``oid`` at ``pose`` (grown by ``clearance``) overlaps no other box of ``scene``
+    except along the z interval it rests on (oriented boxes standing upright)."""
+    o = scene.get(oid)
+    lo, hi = pose.z - o.dimensions[2] / 2 + 1e-6, pose.z + o.dimensions[2] / 2 + clearance
+    mine = _corners(o, pose, clearance)
+    for other in scene.objects:
+        if other.id == oid:
+            continue
+        olo, ohi = other.abs_pose.z - other.dimensions[2] / 2, top_of(other)
+        if ohi <= lo or olo >= hi:
+            continue
+        if _overlap_2d(mine, _corners(other)):
+            return False
+    return True
+
+
+def sample_placements(
+    scene: Scene, oid: str, regions: tuple[Region, ...], rng: np.random.Generator, n: int, max_draws: int = 200
+) -> list[tuple[Pose, str]]:
+    """Up to ``n`` free placement poses (and their support) for ``oid``: uniform in a random region,
+    resting on its support top, at the object's current yaw."""
+    o = scene.get(oid)
+    out: list[tuple[Pose, str]] = []
+    for _ in range(max_draws):
+        if len(out) >= n or not regions:
+            break
+        r = regions[int(rng.integers(len(regions)))]
+        sup = scene.get(r.support)
+        p = Pose(float(rng.uniform(*r.x)), float(rng.uniform(*r.y)), top_of(sup) + o.dimensions[2] / 2, o.abs_pose.yaw)
+        if pose_is_free(scene, oid, p):
+            out.append((p, r.support))
+    return out
+
+
+class GeometricPlanner:
+    """Pick and place checks on a problem's robots, with call counters.
+
+    Attributes:
+        calls: geometric-planner calls so far (picks + placement attempts).
+        place_tries: placement poses tried per place.
+    """
+
+    def __init__(self, problem: Problem, place_tries: int = 6, params: dict[str, AnnotateParams] | None = None):
+        from grnfactory.robots import get_robot
+
+        self.problem = problem
+        self.robots = {r: get_robot(r) for r in problem.robots}
+        self.params = params or {r: default_params(r) for r in problem.robots}
+        self.place_tries = place_tries
+        self.calls = 0
+        self.time_s = 0.0
+
+    def pick(self, scene: Scene, robot: str, oid: str, rng: np.random.Generator) -> ObjectAnnotation:
+        """The annotator's labels and trajectory for picking ``oid`` with ``robot`` in ``scene``."""
+        from grnfactory.annotate.pipeline import ObjectAnnotator
+
+        t = time.perf_counter()
+        self.calls += 1
+        a = ObjectAnnotator(self.robots[robot], scene, self.params[robot]).annotate(oid, rng)
+        self.time_s += time.perf_counter() - t
+        return a
+
+    def pick_step(self, scene: Scene, robot: str, a: ObjectAnnotation) -> Step:
+        """The plan step of a feasible pick annotation (segments found by FK, as verify does)."""
+        from grnfactory.robots.grasps import sample_grasps
+
+        o = scene.get(a.object_id)
+        gs = sample_grasps(o, self.robots[robot])[a.trajectory_grasp_type]
+        traj = np.asarray(a.trajectory, dtype=np.float64)
+        ig, ip = _grasp_indices(self.robots[robot], traj, gs.poses[a.trajectory_grasp_index],
+                                gs.pregrasp[a.trajectory_grasp_index])  # fmt: skip
+        return Step(
+            "pick",
+            a.object_id,
+            robot,
+            str(a.trajectory_grasp_type),
+            int(a.trajectory_grasp_index or 0),
+            o.abs_pose.as_tuple(),
+            o.frame_id,
+            traj,
+            [("transit", 0, ip), ("approach", ip, ig), ("lift", ig, len(traj) - 1)],
+        )
+
+    def place(
+        self, scene: Scene, pick: Step, regions: tuple[Region, ...], rng: np.random.Generator
+    ) -> tuple[Step, Scene] | None:
+        """Place the object of ``pick`` (held since then) in one of ``regions``; (step, new state) or None."""
+        for pose, support in sample_placements(scene, pick.object, regions, rng, self.place_tries):
+            t = time.perf_counter()
+            self.calls += 1
+            res = self._place_at(scene, pick, pose, support, rng)
+            self.time_s += time.perf_counter() - t
+            if res is not None:
+                return res
+        return None
+
+    def _place_at(
+        self, scene: Scene, pick: Step, pose: Pose, support: str, rng: np.random.Generator
+    ) -> tuple[Step, Scene] | None:
+        from grnfactory.annotate.motion import analytic_jacobian, follow_line
+        from grnfactory.planning import PlanStatus, densify, plan
+        from grnfactory.robots.collision import Attachment, CollisionWorld
+        from grnfactory.robots.grasps import object_pose_matrix, sample_grasps
+        from grnfactory.robots.ik import solve_ik
+
+        robot, p = self.robots[pick.robot], self.params[pick.robot]
+        lo, hi = np.asarray(robot.lower), np.asarray(robot.upper)
+        oid = pick.object
+        new = move_object(scene, oid, pose, support)
+        obj = new.get(oid)
+        gs = sample_grasps(obj, robot)[pick.grasp_type]
+        T, pre = np.asarray(gs.poses[pick.grasp_index]), np.asarray(gs.pregrasp[pick.grasp_index])
+        box_in_tcp = np.linalg.inv(T) @ object_pose_matrix(obj)
+        half = np.asarray(obj.dimensions) / 2
+
+        def att(ignore: tuple[str, ...]) -> Attachment:
+            return Attachment(tcp_T_box=box_in_tcp, half_extents=half, ignore=ignore)
+
+        w_new = CollisionWorld(robot, new)
+        w_carry = CollisionWorld(robot, without(scene, oid))
+        q_from = pick.trajectory[-1]
+        sols = np.asarray(solve_ik(robot, T, max_solutions=p.max_ik), dtype=np.float64).reshape(-1, len(lo))
+        if not len(sols):
+            return None
+        sols = sols[np.argsort(np.linalg.norm(sols - q_from, axis=1), kind="stable")]
+        ok = ~np.asarray(w_new.collides(sols, attached=att((oid, support)), allow_touch=oid), bool)
+        jac = analytic_jacobian(robot)
+        for q in sols[ok][:2]:
+            lift, lok = follow_line(robot.tcp_pose, q[None], np.array([0.0, 0.0, p.lift_height]), lo, hi,
+                                    p.cartesian_step, p.line_pos_tol, p.line_rot_tol, p.line_corrections, jac=jac)  # fmt: skip
+            back, bok = follow_line(robot.tcp_pose, q[None], pre[:3, 3] - T[:3, 3], lo, hi, p.cartesian_step,
+                                    p.line_pos_tol, p.line_rot_tol, p.line_corrections, jac=jac)  # fmt: skip
+            if not (lok[0] and bok[0]):
+                continue
+            lift, back = lift[0], back[0]
+            dl = densify(lift, p.dense_resolution)
+            rise = robot.tcp_pose(dl)[:, 2, 3] - T[2, 3]
+            near = rise < p.lift_support_allowance
+            bad = np.asarray(w_new.collides(dl[~near], attached=att((oid,)), allow_touch=oid), bool).any()
+            bad |= bool(near.any()) and bool(
+                np.asarray(w_new.collides(dl[near], attached=att((oid, support)), allow_touch=oid), bool).any()
+            )
+            if bad or np.asarray(w_new.collides(densify(back, p.dense_resolution), allow_touch=oid), bool).any():
+                continue
+            cfg = _bitrrt_config(p)
+
+            def valid_new(qs: np.ndarray) -> np.ndarray:
+                return ~np.asarray(w_new.collides(np.atleast_2d(qs)), dtype=bool)
+
+            def valid_carry(qs: np.ndarray) -> np.ndarray:
+                return ~np.asarray(w_carry.collides(np.atleast_2d(qs), attached=att((oid,))), dtype=bool)
+
+            home = np.asarray(robot.home, dtype=np.float64)
+            r1 = plan(back[-1], home, lo, hi, valid_new, p.plan_resolution, p.plan_budget_s, rng, p.planner,
+                      dense_resolution=p.dense_resolution, config=cfg)  # fmt: skip
+            if r1.status is not PlanStatus.FEASIBLE:
+                continue
+            r2 = plan(q_from, lift[-1], lo, hi, valid_carry, p.plan_resolution, p.plan_budget_s, rng, p.planner,
+                      dense_resolution=p.dense_resolution, config=cfg)  # fmt: skip
+            if r2.status is not PlanStatus.FEASIBLE:
+                continue
+            carry, down = r2.path, lift[::-1]
+            traj = np.concatenate([carry, down[1:], back[1:], r1.path[1:]])
+            a, b, c = len(carry) - 1, len(carry) - 1 + len(down) - 1, len(carry) - 1 + len(down) - 1 + len(back) - 1
+            segs = [("carry", 0, a), ("lower", a, b), ("retreat", b, c), ("transit", c, len(traj) - 1)]
+            step = Step(
+                "place", oid, pick.robot, pick.grasp_type, pick.grasp_index, pose.as_tuple(), support, traj, segs
+            )
+            return step, new
+        return None
+
+
+def _grasp_indices(robot, traj: np.ndarray, grasp: np.ndarray, pre: np.ndarray) -> tuple[int, int]:
+    """(index of the first configuration at the grasp pose, last one before it at the pre-grasp pose)."""
+    from grnfactory.annotate.motion import pose_error
+
+    tcp = robot.tcp_pose(traj)
+
+    def close(target: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        e = pose_error(np.broadcast_to(target, poses.shape), poses)
+        return (np.linalg.norm(e[..., :3], axis=-1) <= 1e-3) & (np.linalg.norm(e[..., 3:], axis=-1) <= np.radians(0.5))
+
+    at_g = np.flatnonzero(close(np.asarray(grasp), tcp))
+    ig = int(at_g[0]) if len(at_g) else len(traj) - 1
+    at_p = np.flatnonzero(close(np.asarray(pre), tcp[: ig + 1]))
+    return ig, int(at_p[-1]) if len(at_p) else 0
+
+
+def _bitrrt_config(p: AnnotateParams):
+    from grnfactory.planning import BiTRRTConfig
+
+    return BiTRRTConfig(range=p.plan_range, max_iterations=p.plan_max_iterations)

@@ -1,0 +1,285 @@
+"""Planning problems as seeded families (paper §6.4, App. C): ``access``, ``clutter``, ``access-27``, ``handover``.
+
+A :class:`Problem` is pure data: the initial :class:`~grnfactory.scene.Scene` (robot base frame of the
+first robot), the target object, the acting robots with their base poses in that frame, and the
+placement regions (rectangles on support tops where the place sampler may put objects). Instance
+``seed`` of a family is built by :func:`make_problem` from ``numpy.random.default_rng([family code,
+seed])``: rack position, yaw and box sizes jitter and some blocker cells are left empty, so the ≥ 10
+instances of a family differ while keeping its structure.
+
+Families (boxes only; units m, rad):
+
+- ``access`` (Panda): a counter in front of the robot with a rack on it (a back panel and a shelf
+  board over rows 1-2). Movable boxes stand in a 3 × 5 grid (rows along +x, row 0 in front of the
+  shelf); the target is the back-middle box, so its Top is under the shelf, its Front against the
+  back panel and its sides and Rear against other boxes. Buffer regions: the counter's two side ends.
+- ``access-27`` (Panda): the same rack, wider and deeper: a 4 × 7 grid, 27 blockers around the target.
+- ``clutter`` (PR2, arms ``pr2_right`` and ``pr2_left``): a table; a short target in the middle of a
+  3 × 3 cluster of taller boxes (their hands collide above it), plus an outer partial ring. Buffers:
+  the table's left and right ends (each reachable by one arm).
+- ``handover`` (two Pandas ``panda_a`` at the origin and ``panda_b`` 1.0 m away facing it): a wall
+  half-way between them with 3 windows; one object. Used by :mod:`grnfactory.tamp.handover`.
+
+Hand-made problems (tests) are built directly with :class:`Problem` and :func:`box`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from grnfactory.errors import GrnFactoryError
+from grnfactory.scene import BASE_ID, WORLD_FRAME, ObjectKind, Pose, Scene, SceneObject
+
+
+class ProblemError(GrnFactoryError):
+    """Unknown problem family, bad seed, or a malformed problem."""
+
+
+@dataclass(frozen=True)
+class Region:
+    """A placement rectangle on the top face of support ``support`` (robot base frame, axis aligned).
+
+    x, y: (min, max) bounds of the placed box centre (m).
+    """
+
+    support: str
+    x: tuple[float, float]
+    y: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One planning problem instance.
+
+    Attributes:
+        family, seed: where it came from (``"custom"`` for hand-made ones).
+        scene: the initial state; poses in the scene frame (the first robot's base frame).
+        target: the movable object to move (pick and place into a region).
+        robots: robot names (grnfactory.robots registry) that may act.
+        base_poses: per robot, its base pose ``(x, y, z, yaw)`` in the scene frame.
+        regions: where the place sampler may put objects.
+        goal_regions: where the target must end up (defaults to ``regions``).
+    """
+
+    family: str
+    seed: int
+    scene: Scene
+    target: str
+    robots: tuple[str, ...]
+    base_poses: tuple[tuple[float, float, float, float], ...]
+    regions: tuple[Region, ...]
+    goal_regions: tuple[Region, ...] = ()
+
+    def __post_init__(self) -> None:
+        if len(self.robots) != len(self.base_poses) or not self.robots:
+            raise ProblemError("a problem needs one base pose per robot, and at least one robot")
+        if self.target not in {o.id for o in self.scene.movable}:
+            raise ProblemError(f"target {self.target!r} is not a movable object of the scene")
+        ids = {o.id for o in self.scene.objects}
+        for r in self.regions + self.goal_regions:
+            if r.support not in ids or not self.scene.get(r.support).support:
+                raise ProblemError(f"region on {r.support!r}: not a support surface of the scene")
+            if r.x[0] > r.x[1] or r.y[0] > r.y[1]:
+                raise ProblemError(f"region on {r.support!r}: empty bounds {r.x} × {r.y}")
+        self.scene.check_conventions()
+
+    @property
+    def goals(self) -> tuple[Region, ...]:
+        return self.goal_regions or self.regions
+
+
+def box(
+    oid: str,
+    dims: tuple[float, float, float],
+    abs_pose: tuple[float, float, float, float],
+    support: SceneObject,
+    kind: ObjectKind,
+    is_support: bool = False,
+    structure: str | None = None,
+) -> SceneObject:
+    """A box with absolute pose ``abs_pose`` framed on ``support`` (fixed unless kind is MOVABLE)."""
+    a = Pose(*abs_pose)
+    return SceneObject(
+        oid,
+        kind,
+        dims,
+        support.abs_pose.relative(a),
+        a,
+        support.id,
+        kind is not ObjectKind.MOVABLE,
+        is_support,
+        structure,
+    )
+
+
+def floor(size: float = 2.4) -> SceneObject:
+    p = Pose(0.0, 0.0, -0.05, 0.0)
+    return SceneObject(BASE_ID, ObjectKind.BASE, (size, size, 0.1), p, p, WORLD_FRAME, True, True)
+
+
+def top_of(o: SceneObject) -> float:
+    return o.abs_pose.z + o.dimensions[2] / 2
+
+
+def _scene(seed: int, family: str, robot: str, fixed: list[SceneObject], movable: list[SceneObject]) -> Scene:
+    return Scene(f"scene_{seed}", f"problem:{family}", robot, "test", seed, seed, tuple(fixed + movable))
+
+
+def _rack_problem(family: str, seed: int, rows: int, cols: int, keep: float, rng: np.random.Generator) -> Problem:
+    """The rack of ``access`` / ``access-27``: rows × cols cells, target at the back-middle cell."""
+    base = floor()
+    cx = 0.58 + rng.uniform(-0.03, 0.03) + 0.05 * (rows - 3)
+    counter_h = 0.25 + rng.uniform(-0.02, 0.02)
+    counter = box("counter0_top", (0.5 + 0.12 * (rows - 3), 1.3, counter_h), (cx, 0.0, counter_h / 2, 0.0), base,
+                  ObjectKind.STRUCTURE, True, "counter0")  # fmt: skip
+    fx = 0.06 + rng.uniform(-0.005, 0.005)  # box footprint (m)
+    h = 0.12 + rng.uniform(-0.01, 0.01)
+    pitch_x, pitch_y = fx + 0.05, fx + 0.045
+    z0 = top_of(counter)
+    x_rows = [cx - (rows - 1) / 2 * pitch_x + r * pitch_x for r in range(rows)]
+    y_cols = [(c - (cols - 1) / 2) * pitch_y for c in range(cols)]
+    x_back = x_rows[-1] + fx / 2 + 0.025
+    x_front = x_rows[1] - fx / 2 - 0.02  # the shelf covers rows 1..rows-1
+    span_y = (cols - 1) * pitch_y + fx + 0.06
+    shelf_z = z0 + h + 0.08
+    fixed = [
+        base,
+        counter,
+        box(
+            "rack0_back",
+            (0.02, span_y + 0.04, 0.3),
+            (x_back + 0.01, 0.0, z0 + 0.15, 0.0),
+            counter,
+            ObjectKind.STRUCTURE,
+            False,
+            "rack0",
+        ),  # fmt: skip
+        box(
+            "rack0_shelf",
+            (x_back - x_front, span_y + 0.04, 0.02),
+            ((x_back + x_front) / 2, 0.0, shelf_z + 0.01, 0.0),
+            counter,
+            ObjectKind.STRUCTURE,
+            True,
+            "rack0",
+        ),  # fmt: skip
+    ]
+    target_cell = (rows - 1, cols // 2)
+    # cells on the target's row and column are always occupied (the target is always blocked); others
+    # are kept with probability ``keep``, so instances differ
+    cells = [
+        (r, c)
+        for r in range(rows)
+        for c in range(cols)
+        if (r, c) == target_cell or c == target_cell[1] or r == target_cell[0] or rng.random() < keep
+    ]
+    cells.sort(key=lambda rc: rc != target_cell)  # the target is object0
+    movable = []
+    for k, (r, c) in enumerate(cells):
+        d = (fx + rng.uniform(-0.004, 0.004), fx + rng.uniform(-0.004, 0.004), h + rng.uniform(-0.008, 0.0))
+        movable.append(box(f"object{k}", d, (x_rows[r], y_cols[c], z0 + d[2] / 2, rng.uniform(-0.05, 0.05)), counter,
+                           ObjectKind.MOVABLE))  # fmt: skip
+    half_w = 0.65
+    regions = (
+        Region("counter0_top", (cx - 0.12, cx + 0.05), (span_y / 2 + 0.12, half_w - 0.06)),
+        Region("counter0_top", (cx - 0.12, cx + 0.05), (-half_w + 0.06, -span_y / 2 - 0.12)),
+    )
+    scene = _scene(seed, family, "panda", fixed, movable)
+    return Problem(family, seed, scene, "object0", ("panda",), ((0.0, 0.0, 0.0, 0.0),), regions)
+
+
+def _clutter(seed: int, rng: np.random.Generator) -> Problem:
+    base = floor(3.0)
+    cx = 0.72 + rng.uniform(-0.03, 0.03)
+    table_h = 0.72 + rng.uniform(-0.02, 0.02)
+    table = box("table0_top", (0.6, 1.6, table_h), (cx, 0.0, table_h / 2, 0.0), base, ObjectKind.STRUCTURE, True,
+                "table0")  # fmt: skip
+    z0 = top_of(table)
+    fx = 0.06 + rng.uniform(-0.005, 0.005)
+    pitch = fx + 0.05
+    cy = rng.uniform(-0.04, 0.04)
+    cells = [(0, 0)] + [(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1) if (i, j) != (0, 0)]
+    cells += [c for c in ((-2, 0), (2, 0), (0, -2), (0, 2), (-2, 1), (2, -1), (1, 2), (-1, -2)) if rng.random() < 0.6]
+    movable = []
+    for k, (i, j) in enumerate(cells):
+        h = 0.08 if k == 0 else 0.2 + rng.uniform(-0.02, 0.02)
+        d = (fx + rng.uniform(-0.004, 0.004), fx + rng.uniform(-0.004, 0.004), h)
+        movable.append(box(f"object{k}", d, (cx + i * pitch, cy + j * pitch, z0 + h / 2, rng.uniform(-0.05, 0.05)),
+                           table, ObjectKind.MOVABLE))  # fmt: skip
+    regions = (
+        Region("table0_top", (cx - 0.15, cx + 0.05), (0.38, 0.7)),
+        Region("table0_top", (cx - 0.15, cx + 0.05), (-0.7, -0.38)),
+    )
+    scene = _scene(seed, "clutter", "pr2_right", [base, table], movable)
+    pose0 = (0.0, 0.0, 0.0, 0.0)
+    return Problem("clutter", seed, scene, "object0", ("pr2_right", "pr2_left"), (pose0, pose0), regions)
+
+
+#: distance between the two Pandas of ``handover`` (m); panda_b faces panda_a
+HANDOVER_DISTANCE = 1.0
+
+
+def _handover(seed: int, rng: np.random.Generator) -> Problem:
+    base = floor(3.0)
+    xw = HANDOVER_DISTANCE / 2
+    t, top, half_y = 0.04, 0.95, 0.7
+    win_w, win_h = 0.2 + rng.uniform(-0.02, 0.02), 0.22 + rng.uniform(-0.02, 0.02)
+    zc = 0.45 + rng.uniform(-0.04, 0.04)
+    centres = [-0.36 + rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), 0.36 + rng.uniform(-0.03, 0.03)]
+    lo, hi = zc - win_h / 2, zc + win_h / 2
+    parts = [
+        box("wall0_bottom", (t, 2 * half_y, lo), (xw, 0.0, lo / 2, 0.0), base, ObjectKind.STRUCTURE, True, "wall0"),
+        box(
+            "wall0_top",
+            (t, 2 * half_y, top - hi),
+            (xw, 0.0, (hi + top) / 2, 0.0),
+            base,
+            ObjectKind.STRUCTURE,
+            False,
+            "wall0",
+        ),  # fmt: skip
+    ]
+    edges = [-half_y] + [e for c in centres for e in (c - win_w / 2, c + win_w / 2)] + [half_y]
+    for k in range(4):
+        y0, y1 = edges[2 * k], edges[2 * k + 1]
+        parts.append(box(f"wall0_pillar{k}", (t, y1 - y0, win_h), (xw, (y0 + y1) / 2, zc, 0.0), base,
+                         ObjectKind.STRUCTURE, False, "wall0"))  # fmt: skip
+    obj = box("object0", (0.05, 0.05, 0.1), (0.3, 0.0, 0.05, 0.0), base, ObjectKind.MOVABLE)
+    scene = _scene(seed, "handover", "panda", [base, *parts], [obj])
+    return Problem(
+        "handover",
+        seed,
+        scene,
+        "object0",
+        ("panda_a", "panda_b"),
+        ((0.0, 0.0, 0.0, 0.0), (HANDOVER_DISTANCE, 0.0, 0.0, math.pi)),
+        (),
+    )
+
+
+FAMILIES: dict[str, str] = {
+    "access": "Panda; target at the back of a shelved rack among 3 x 5 boxes",
+    "clutter": "PR2, both arms; short target in the middle of a cluster of taller boxes on a table",
+    "access-27": "Panda; the access rack with a 4 x 7 grid: 27 blockers around the target",
+    "handover": "two Pandas across a wall with 3 windows; one object to hand over",
+}
+_CODES = {"access": 1, "clutter": 2, "access-27": 3, "handover": 4}
+
+
+def make_problem(family: str, seed: int) -> Problem:
+    """Instance ``seed`` (>= 0) of ``family`` (one of :data:`FAMILIES`); deterministic."""
+    if family not in FAMILIES:
+        raise ProblemError(f"unknown problem {family!r}; known: {', '.join(FAMILIES)}")
+    if seed < 0:
+        raise ProblemError(f"seed must be >= 0, got {seed}")
+    rng = np.random.default_rng([_CODES[family], seed])
+    if family == "access":
+        return _rack_problem(family, seed, 3, 5, 0.85, rng)
+    if family == "access-27":
+        return _rack_problem(family, seed, 4, 7, 1.0, rng)
+    if family == "clutter":
+        return _clutter(seed, rng)
+    return _handover(seed, rng)
