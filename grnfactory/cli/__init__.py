@@ -34,6 +34,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("train", "Train GRN (IK, GO, AGF) or a baseline."),
     "eval": ("eval", "Evaluate checkpoints: Action/Grasp/IK F1 and GO MAE."),
     "predict": ("predict", "Predict feasibility and causes for one scene (JSON + PNG)."),
+    # planning
+    "plan": ("plan", "Plan with GRN (paper Alg. 1) or the baseline on a seeded problem."),
 }
 
 

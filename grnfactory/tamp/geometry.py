@@ -100,18 +100,33 @@ def pose_is_free(scene: Scene, oid: str, pose: Pose, clearance: float = PLACE_CL
 
 
 def sample_placements(
-    scene: Scene, oid: str, regions: tuple[Region, ...], rng: np.random.Generator, n: int, max_draws: int = 200
+    scene: Scene,
+    oid: str,
+    regions: tuple[Region, ...],
+    rng: np.random.Generator,
+    n: int,
+    grasp_type: str = "Top",
+    max_draws: int = 200,
 ) -> list[tuple[Pose, str]]:
     """Up to ``n`` free placement poses (and their support) for ``oid``: uniform in a random region,
-    resting on its support top, at the object's current yaw."""
+    resting on its support top. The yaw keeps the held grasp reachable: for a side grasp the
+    approach direction points away from the robot base (radially, ± 0.3 rad); for Top the yaw is
+    the object's current one."""
+    from grnfactory.robots.grasps import GRASP_AXES
+
     o = scene.get(oid)
+    ax, sign = GRASP_AXES[grasp_type]
+    # angle of the approach direction (-sign * e_ax) in the object frame
+    local = (0.0 if ax == 0 else np.pi / 2) + (np.pi if sign > 0 else 0.0)
     out: list[tuple[Pose, str]] = []
     for _ in range(max_draws):
         if len(out) >= n or not regions:
             break
         r = regions[int(rng.integers(len(regions)))]
         sup = scene.get(r.support)
-        p = Pose(float(rng.uniform(*r.x)), float(rng.uniform(*r.y)), top_of(sup) + o.dimensions[2] / 2, o.abs_pose.yaw)
+        x, y = float(rng.uniform(*r.x)), float(rng.uniform(*r.y))
+        yaw = o.abs_pose.yaw if ax == 2 else float(np.arctan2(y, x) - local + rng.uniform(-0.3, 0.3))
+        p = Pose(x, y, top_of(sup) + o.dimensions[2] / 2, yaw)
         if pose_is_free(scene, oid, p):
             out.append((p, r.support))
     return out
@@ -170,7 +185,7 @@ class GeometricPlanner:
         self, scene: Scene, pick: Step, regions: tuple[Region, ...], rng: np.random.Generator
     ) -> tuple[Step, Scene] | None:
         """Place the object of ``pick`` (held since then) in one of ``regions``; (step, new state) or None."""
-        for pose, support in sample_placements(scene, pick.object, regions, rng, self.place_tries):
+        for pose, support in sample_placements(scene, pick.object, regions, rng, self.place_tries, pick.grasp_type):
             t = time.perf_counter()
             self.calls += 1
             res = self._place_at(scene, pick, pose, support, rng)

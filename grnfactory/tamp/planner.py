@@ -144,28 +144,31 @@ def alg1(
             rho = vr.rho[g]
             if any(o in fixed and ratio > t_fixed for o, ratio in rho.items()):
                 continue
-            blockers = sorted((o for o, ratio in rho.items() if o not in fixed and o != target and ratio > t_go),
-                              key=lambda o: (-rho[o], o))  # fmt: skip
+            movable = sorted((o for o, ratio in rho.items() if o not in fixed and o != target and ratio > 0),
+                             key=lambda o: (-rho[o], o))  # fmt: skip
+            blockers = [o for o in movable if rho[o] > t_go]
+            soft = False
             if vr.geometric and not blockers:
-                # labels are exact: a type infeasible with no movable obstructor above T_GO is freed by
-                # moving the smaller ones, and proven unfreeable here when there is none at all
-                blockers = sorted((o for o, ratio in rho.items() if o not in fixed and o != target and ratio > 0),
-                                  key=lambda o: (-rho[o], o))  # fmt: skip
-                if not blockers:
+                # labels are exact but marginal: no movable obstructor above T_GO, yet the type failed;
+                # the smaller ones are moved, as many as can be (the verification decides), and the
+                # type is proven unfreeable here when there is none at all
+                if not movable:
                     continue
-            options.append((len(blockers), -vr.p_ik[g], r, g, blockers))
+                blockers, soft = movable, True
+            options.append((len(blockers), -vr.p_ik[g], r, g, blockers, soft))
     options.sort(key=lambda t: (t[0], t[1], robots.index(t[2]), GRASP_TYPES.index(t[3])))
-    for _, _, r, g, blockers in options:
+    for _, _, r, g, blockers, soft in options:
         sub: list[Move] = []
+        freed = True
         for b in blockers:
             if any(m.object == b for m in sub):
                 continue
             res = alg1(b, verdicts, fixed, t_f, t_go, t_fixed, visited, stack | {target})
             if res is None:
-                sub = []
+                freed = soft and bool(sub)
                 break
             sub += [m for m in res if not any(m.object == s.object for s in sub)]
-        else:
+        if freed:
             return sub + [Move(target, r, (g,))]
     return None
 
@@ -178,19 +181,31 @@ class Settings:
     budget_s: float = 120.0
     max_queries: int = 20
     max_actions: int = 40
-    place_tries: int = 6
+    place_tries: int = 8
+    retries: int = 1
 
 
 def _move(
-    geo: GeometricPlanner, problem: Problem, state: Scene, oid: str, robot: str, rng: np.random.Generator
+    geo: GeometricPlanner,
+    problem: Problem,
+    state: Scene,
+    oid: str,
+    robot: str,
+    rng: np.random.Generator,
+    rounds: int = 3,
 ) -> tuple[ObjectAnnotation, list[Step] | None, Scene]:
-    """Pick ``oid`` and place it (the target into its goal regions); (labels, steps or None, new state)."""
+    """Pick ``oid`` and place it (the target into its goal regions), trying ``rounds`` × place_tries
+    placement poses; (labels, steps or None, new state)."""
     a = geo.pick(state, robot, oid, rng)
     if not a.action_feasible or a.trajectory is None:
         return a, None, state
     pick = geo.pick_step(state, robot, a)
     regions = problem.goals if oid == problem.target else problem.regions
-    res = geo.place(state, pick, regions, rng)
+    res = None
+    for _ in range(rounds):  # fresh placement samples each round
+        res = geo.place(state, pick, regions, rng)
+        if res is not None:
+            break
     if res is None:
         return a, None, state
     place, new = res
@@ -210,6 +225,8 @@ def grn_plan(problem: Problem, oracle: GrnOracle, settings: Settings | None = No
     preds = {r: oracle.query(state, r) for r in problem.robots}
     fresh = True  # preds were made on the current state
     labels: dict[tuple[str, str], ObjectAnnotation] = {}
+    retries: dict[tuple[str, str], int] = {}
+    tried_clear: set[tuple] = set()
     n_moves = 0
 
     def result(status: str, msg: str = "") -> PlanResult:
@@ -231,8 +248,24 @@ def grn_plan(problem: Problem, oracle: GrnOracle, settings: Settings | None = No
                 preds, fresh = {r: oracle.query(state, r) for r in problem.robots}, True
                 continue
             todo = [(r, o) for o in visited for r in problem.robots if (r, o) not in labels]
+            # a label with undecided types (planner timeouts, or a pick whose place failed) is no
+            # proof: such objects get one more geometric check in this state
+            todo += [(r, o) for o in visited for r in problem.robots
+                     if (r, o) in labels and _unproven(labels[(r, o)]) and retries.get((r, o), 0) < s.retries]  # fmt: skip
+            if todo and todo[0] in labels:
+                retries[todo[0]] = retries.get(todo[0], 0) + 1
             if not todo:
-                return result("no_plan", "every object the plan depends on was checked geometrically: no plan")
+                # Alg. 1 is stuck on exact (marginal) labels: clear the pickable obstructor that
+                # obstructs the visited objects most, then re-query (bounded by max_actions)
+                step = _clear_one(geo, problem, state, labels, visited, fixed, tried_clear, rng)
+                if step is None:
+                    return result("no_plan", "every object the plan depends on was checked geometrically: no plan")
+                steps += step[0]
+                state, labels, retries, fresh = step[1], {}, {}, False
+                n_moves += 1
+                if oracle.queries - q0 < s.max_queries:
+                    preds, fresh = {r: oracle.query(state, r) for r in problem.robots}, True
+                continue
             r, o = todo[0]
             labels[(r, o)] = geo.pick(state, r, o, rng)
             continue
@@ -245,7 +278,7 @@ def grn_plan(problem: Problem, oracle: GrnOracle, settings: Settings | None = No
                 a, new_steps, new_state = _move(geo, problem, state, m.object, r, rng)
                 if new_steps is not None:
                     steps += new_steps
-                    state, labels, fresh, done = new_state, {}, False, True
+                    state, labels, retries, fresh, done = new_state, {}, {}, False, True
                     n_moves += 1
                     break
                 labels[(r, m.object)] = a
@@ -265,14 +298,52 @@ def grn_plan(problem: Problem, oracle: GrnOracle, settings: Settings | None = No
     return result("no_plan", "budget spent")
 
 
+def _clear_one(
+    geo: GeometricPlanner,
+    problem: Problem,
+    state: Scene,
+    labels: dict[tuple[str, str], ObjectAnnotation],
+    visited: list[str],
+    fixed: set[str],
+    tried: set[tuple],
+    rng: np.random.Generator,
+) -> tuple[list[Step], Scene] | None:
+    """Move the labelled-pickable object with the largest obstruction mass on the visited objects'
+    labels (never the target; each (state, object) once); (steps, new state) or None."""
+    mass: dict[str, float] = {}
+    for (_r, o), a in labels.items():
+        if o not in visited:
+            continue
+        for t in a.types:
+            for ob, c in t.obstructors:
+                if ob not in fixed and ob != problem.target:
+                    mass[ob] = mass.get(ob, 0.0) + c / max(t.grasps_tried, 1)
+    key = tuple(tuple(np.round(o.abs_pose.as_tuple(), 4).tolist()) for o in state.movable)
+    for ob in sorted(mass, key=lambda o: (-mass[o], o)):
+        for r in problem.robots:
+            if (key, ob, r) in tried or ((r, ob) in labels and not labels[(r, ob)].action_feasible):
+                continue
+            tried.add((key, ob, r))
+            a, st, new = _move(geo, problem, state, ob, r, rng)
+            labels[(r, ob)] = a if st is not None or not a.action_feasible else _as_infeasible(a)
+            if st is not None:
+                return st, new
+    return None
+
+
 def _as_infeasible(a: ObjectAnnotation) -> ObjectAnnotation:
-    """``a`` with every type made infeasible and no obstructors (a pick whose place failed)."""
+    """``a`` with every type undecided and no obstructors (a pick whose place failed: not a proof)."""
     from dataclasses import replace
 
     from grnfactory.labels import Outcome
 
-    types = tuple(replace(t, outcomes={Outcome.MOTION_PLANNING.value: t.grasps_tried}, obstructors=()) for t in a.types)
+    types = tuple(replace(t, outcomes={Outcome.PLANNER_TIMEOUT.value: t.grasps_tried}, obstructors=()) for t in a.types)
     return replace(a, types=types, trajectory=None)
+
+
+def _unproven(a: ObjectAnnotation) -> bool:
+    """True when some infeasible-looking type of ``a`` is undecided (no proof)."""
+    return not a.action_feasible and any(t.undecided for t in a.types)
 
 
 def baseline_plan(problem: Problem, settings: Settings | None = None, seed: int = 0, max_depth: int = 30) -> PlanResult:
@@ -284,7 +355,7 @@ def baseline_plan(problem: Problem, settings: Settings | None = None, seed: int 
     cache: dict[tuple[Any, str, str], tuple[ObjectAnnotation, list[Step] | None, Scene]] = {}
 
     def key(scene: Scene) -> tuple:
-        return tuple(np.round(o.abs_pose.as_tuple(), 4).tolist() for o in scene.movable)
+        return tuple(tuple(np.round(o.abs_pose.as_tuple(), 4).tolist()) for o in scene.movable)
 
     def out_of_time() -> bool:
         return time.perf_counter() - t0 > s.budget_s

@@ -10,13 +10,13 @@ instances of a family differ while keeping its structure.
 Families (boxes only; units m, rad):
 
 - ``access`` (Panda): a counter in front of the robot with a rack on it (a back panel and a shelf
-  board over rows 1-2). Movable boxes stand in a 3 × 5 grid (rows along +x, row 0 in front of the
+  board over rows 1-2). Movable boxes stand in a 3 × 3 grid (rows along +x, row 0 in front of the
   shelf); the target is the back-middle box, so its Top is under the shelf, its Front against the
-  back panel and its sides and Rear against other boxes. Buffer regions: the counter's two side ends.
+  back panel and its sides and Rear against other boxes. Buffer regions: the counter's free +y end and two side tables beside the robot.
 - ``access-27`` (Panda): the same rack, wider and deeper: a 4 × 7 grid, 27 blockers around the target.
 - ``clutter`` (PR2, arms ``pr2_right`` and ``pr2_left``): a table; a short target in the middle of a
   3 × 3 cluster of taller boxes (their hands collide above it), plus an outer partial ring. Buffers:
-  the table's left and right ends (each reachable by one arm).
+  the table's left and right ends (|y| 0.5-0.75 m, each mostly reachable by one arm).
 - ``handover`` (two Pandas ``panda_a`` at the origin and ``panda_b`` 1.0 m away facing it): a wall
   half-way between them with 3 windows; one object. Used by :mod:`grnfactory.tamp.handover`.
 
@@ -26,7 +26,7 @@ Hand-made problems (tests) are built directly with :class:`Problem` and :func:`b
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -128,30 +128,57 @@ def _scene(seed: int, family: str, robot: str, fixed: list[SceneObject], movable
     return Scene(f"scene_{seed}", f"problem:{family}", robot, "test", seed, seed, tuple(fixed + movable))
 
 
+#: the buffer of the Panda problems: two side tables beside the robot, away from the blocked objects
+SIDE_REGIONS = (
+    Region("table1_top", (-0.05, 0.2), (0.42, 0.62)),
+    Region("table2_top", (-0.05, 0.2), (-0.62, -0.42)),
+)
+
+
+def side_tables(base: SceneObject) -> list[SceneObject]:
+    """Two tables (top z 0.25 m) beside the Panda at y = ±0.52 m, the place buffers."""
+    return [
+        box(
+            f"table{k}_top",
+            (0.4, 0.3, 0.25),
+            (0.07, sgn * 0.52, 0.125, 0.0),
+            base,
+            ObjectKind.STRUCTURE,
+            True,
+            f"table{k}",
+        )  # fmt: skip
+        for k, sgn in ((1, 1), (2, -1))
+    ]
+
+
 def _rack_problem(family: str, seed: int, rows: int, cols: int, keep: float, rng: np.random.Generator) -> Problem:
     """The rack of ``access`` / ``access-27``: rows × cols cells, target at the back-middle cell."""
     base = floor()
-    cx = 0.58 + rng.uniform(-0.03, 0.03) + 0.05 * (rows - 3)
+    cx = 0.52 + rng.uniform(-0.02, 0.02) + 0.05 * (rows - 3)
     counter_h = 0.25 + rng.uniform(-0.02, 0.02)
     counter = box("counter0_top", (0.5 + 0.12 * (rows - 3), 1.3, counter_h), (cx, 0.0, counter_h / 2, 0.0), base,
                   ObjectKind.STRUCTURE, True, "counter0")  # fmt: skip
     fx = 0.06 + rng.uniform(-0.005, 0.005)  # box footprint (m)
     h = 0.12 + rng.uniform(-0.01, 0.01)
-    pitch_x, pitch_y = fx + 0.05, fx + 0.045
+    pitch_x, pitch_y = fx + 0.08, fx + 0.07
     z0 = top_of(counter)
     x_rows = [cx - (rows - 1) / 2 * pitch_x + r * pitch_x for r in range(rows)]
-    y_cols = [(c - (cols - 1) / 2) * pitch_y for c in range(cols)]
+    # the target column sits off the robot's x axis: a Panda Rear grasp straight ahead at counter
+    # height has no IK solution (geofik), beside it it has
+    yc = -0.15 + rng.uniform(-0.02, 0.02)
+    y_cols = [yc + (c - cols // 2) * pitch_y for c in range(cols)]
     x_back = x_rows[-1] + fx / 2 + 0.025
-    x_front = x_rows[1] - fx / 2 - 0.02  # the shelf covers rows 1..rows-1
+    x_front = x_rows[-1] - fx / 2 - 0.02  # the shelf covers the back row only (an arm lifting under it hits it)
     span_y = (cols - 1) * pitch_y + fx + 0.06
-    shelf_z = z0 + h + 0.08
+    shelf_z = z0 + h + 0.155
+    yc_mid = (y_cols[0] + y_cols[-1]) / 2
     fixed = [
         base,
         counter,
         box(
             "rack0_back",
             (0.02, span_y + 0.04, 0.3),
-            (x_back + 0.01, 0.0, z0 + 0.15, 0.0),
+            (x_back + 0.01, yc_mid, z0 + 0.15, 0.0),
             counter,
             ObjectKind.STRUCTURE,
             False,
@@ -160,7 +187,7 @@ def _rack_problem(family: str, seed: int, rows: int, cols: int, keep: float, rng
         box(
             "rack0_shelf",
             (x_back - x_front, span_y + 0.04, 0.02),
-            ((x_back + x_front) / 2, 0.0, shelf_z + 0.01, 0.0),
+            ((x_back + x_front) / 2, yc_mid, shelf_z + 0.01, 0.0),
             counter,
             ObjectKind.STRUCTURE,
             True,
@@ -182,11 +209,9 @@ def _rack_problem(family: str, seed: int, rows: int, cols: int, keep: float, rng
         d = (fx + rng.uniform(-0.004, 0.004), fx + rng.uniform(-0.004, 0.004), h + rng.uniform(-0.008, 0.0))
         movable.append(box(f"object{k}", d, (x_rows[r], y_cols[c], z0 + d[2] / 2, rng.uniform(-0.05, 0.05)), counter,
                            ObjectKind.MOVABLE))  # fmt: skip
-    half_w = 0.65
-    regions = (
-        Region("counter0_top", (cx - 0.12, cx + 0.05), (span_y / 2 + 0.12, half_w - 0.06)),
-        Region("counter0_top", (cx - 0.12, cx + 0.05), (-half_w + 0.06, -span_y / 2 - 0.12)),
-    )
+    fixed += side_tables(base)
+    # the counter's free +y end (the rack stands at y < 0.05) and the side tables
+    regions = (Region("counter0_top", (cx - 0.2, cx + 0.0), (0.28, 0.55)), *SIDE_REGIONS)
     scene = _scene(seed, family, "panda", fixed, movable)
     return Problem(family, seed, scene, "object0", ("panda",), ((0.0, 0.0, 0.0, 0.0),), regions)
 
@@ -195,7 +220,7 @@ def _clutter(seed: int, rng: np.random.Generator) -> Problem:
     base = floor(3.0)
     cx = 0.72 + rng.uniform(-0.03, 0.03)
     table_h = 0.72 + rng.uniform(-0.02, 0.02)
-    table = box("table0_top", (0.6, 1.6, table_h), (cx, 0.0, table_h / 2, 0.0), base, ObjectKind.STRUCTURE, True,
+    table = box("table0_top", (0.6, 1.8, table_h), (cx, 0.0, table_h / 2, 0.0), base, ObjectKind.STRUCTURE, True,
                 "table0")  # fmt: skip
     z0 = top_of(table)
     fx = 0.06 + rng.uniform(-0.005, 0.005)
@@ -210,8 +235,8 @@ def _clutter(seed: int, rng: np.random.Generator) -> Problem:
         movable.append(box(f"object{k}", d, (cx + i * pitch, cy + j * pitch, z0 + h / 2, rng.uniform(-0.05, 0.05)),
                            table, ObjectKind.MOVABLE))  # fmt: skip
     regions = (
-        Region("table0_top", (cx - 0.15, cx + 0.05), (0.38, 0.7)),
-        Region("table0_top", (cx - 0.15, cx + 0.05), (-0.7, -0.38)),
+        Region("table0_top", (cx - 0.2, cx + 0.0), (0.5, 0.75)),
+        Region("table0_top", (cx - 0.2, cx + 0.0), (-0.75, -0.5)),
     )
     scene = _scene(seed, "clutter", "pr2_right", [base, table], movable)
     pose0 = (0.0, 0.0, 0.0, 0.0)
@@ -261,25 +286,109 @@ def _handover(seed: int, rng: np.random.Generator) -> Problem:
 
 
 FAMILIES: dict[str, str] = {
-    "access": "Panda; target at the back of a shelved rack among 3 x 5 boxes",
+    "access": "Panda; target at the back of a shelved rack among 3 x 3 boxes",
     "clutter": "PR2, both arms; short target in the middle of a cluster of taller boxes on a table",
     "access-27": "Panda; the access rack with a 4 x 7 grid: 27 blockers around the target",
     "handover": "two Pandas across a wall with 3 windows; one object to hand over",
 }
 _CODES = {"access": 1, "clutter": 2, "access-27": 3, "handover": 4}
+#: hand-made families (tests, docs): ``corridor`` seed n = :func:`corridor_problem` with n blockers
+#: (seed 0..4); ``corridor-extra`` adds an unrelated box; ``corridor-closed`` is unsolvable
+TEST_FAMILIES: dict[str, str] = {
+    "corridor": "Panda; target at the back of a corridor, seed = number of boxes in a row in front of it",
+    "corridor-extra": "corridor with one blocker and an unrelated box (seed ignored)",
+    "corridor-closed": "corridor with a fixed door: no plan exists (seed = blockers)",
+}
 
 
 def make_problem(family: str, seed: int) -> Problem:
     """Instance ``seed`` (>= 0) of ``family`` (one of :data:`FAMILIES`); deterministic."""
-    if family not in FAMILIES:
-        raise ProblemError(f"unknown problem {family!r}; known: {', '.join(FAMILIES)}")
+    if family not in FAMILIES and family not in TEST_FAMILIES:
+        raise ProblemError(f"unknown problem {family!r}; known: {', '.join([*FAMILIES, *TEST_FAMILIES])}")
     if seed < 0:
         raise ProblemError(f"seed must be >= 0, got {seed}")
+    if family in TEST_FAMILIES:
+        if family == "corridor-extra":
+            return replace(corridor_problem(1, extra=True), family=family)
+        if seed > 4:
+            raise ProblemError(f"{family}: seed (number of blockers) must be 0..4")
+        return replace(corridor_problem(seed, closed=family == "corridor-closed"), family=family, seed=seed)
     rng = np.random.default_rng([_CODES[family], seed])
     if family == "access":
-        return _rack_problem(family, seed, 3, 5, 0.85, rng)
+        return _rack_problem(family, seed, 3, 3, 0.85, rng)
     if family == "access-27":
         return _rack_problem(family, seed, 4, 7, 1.0, rng)
     if family == "clutter":
         return _clutter(seed, rng)
     return _handover(seed, rng)
+
+
+def corridor_problem(n_blockers: int = 2, closed: bool = False, extra: bool = False) -> Problem:
+    """A hand-made Panda problem (tests, docs): the target at the back of a corridor on a counter —
+    back panel (Front), two side walls (Left, Right) and a shelf (Top) are fixed — with
+    ``n_blockers`` boxes in a row in front of it (each blocks the Rear, the only free side, of the
+    one behind). ``closed`` adds a fixed wall at the corridor mouth (no plan exists); ``extra`` adds
+    an unrelated box on the counter. object0 is the target, object1 the box next to it, and so on."""
+    base = floor()
+    counter = box("counter0_top", (0.7, 1.2, 0.25), (0.55, 0.0, 0.125, 0.0), base, ObjectKind.STRUCTURE, True,
+                  "counter0")  # fmt: skip
+    z0, yc, h, fx, pitch = top_of(counter), -0.15, 0.12, 0.05, 0.11
+    x_t = 0.66
+    xs = [x_t - k * pitch for k in range(n_blockers + 1)]
+    x_lo, x_hi = xs[-1] - fx / 2 - (0.0 if n_blockers == 0 else 0.0), x_t + fx / 2
+    if n_blockers:
+        x_lo = xs[-2] - fx / 2 - 0.02  # the front box stands outside the corridor
+    shelf_z = z0 + h + 0.155
+    mid, length = (x_lo + x_hi) / 2, x_hi - x_lo
+    fixed = [
+        base,
+        counter,
+        box(
+            "rack0_back",
+            (0.02, 0.3, 0.3),
+            (x_hi + 0.035, yc, z0 + 0.15, 0.0),
+            counter,
+            ObjectKind.STRUCTURE,
+            False,
+            "rack0",
+        ),  # fmt: skip
+        box(
+            "rack0_shelf",
+            (length, 0.3, 0.02),
+            (mid, yc, shelf_z + 0.01, 0.0),
+            counter,
+            ObjectKind.STRUCTURE,
+            True,
+            "rack0",
+        ),  # fmt: skip
+        box(
+            "rack0_left",
+            (length, 0.02, shelf_z - z0),
+            (mid, yc + 0.13, (z0 + shelf_z) / 2, 0.0),
+            counter,
+            ObjectKind.STRUCTURE,
+            False,
+            "rack0",
+        ),  # fmt: skip
+        box(
+            "rack0_right",
+            (length, 0.02, shelf_z - z0),
+            (mid, yc - 0.13, (z0 + shelf_z) / 2, 0.0),
+            counter,
+            ObjectKind.STRUCTURE,
+            False,
+            "rack0",
+        ),  # fmt: skip
+    ]
+    if closed:
+        fixed.append(box("rack0_door", (0.02, 0.28, shelf_z - z0), (x_lo - 0.03, yc, (z0 + shelf_z) / 2, 0.0),
+                         counter, ObjectKind.STRUCTURE, False, "rack0"))  # fmt: skip
+    movable = [box(f"object{k}", (fx, fx, h), (x, yc, z0 + h / 2, 0.0), counter, ObjectKind.MOVABLE)
+               for k, x in enumerate(xs)]  # fmt: skip
+    if extra:
+        movable.append(box(f"object{len(movable)}", (fx, fx, h), (0.45, 0.3, z0 + h / 2, 0.0), counter,
+                           ObjectKind.MOVABLE))  # fmt: skip
+    fixed += side_tables(base)
+    scene = _scene(0, "custom", "panda", fixed, movable)
+    regions = (Region("counter0_top", (0.35, 0.55), (0.2, 0.5)), *SIDE_REGIONS)
+    return Problem("custom", 0, scene, "object0", ("panda",), ((0.0, 0.0, 0.0, 0.0),), regions)

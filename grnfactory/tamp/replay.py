@@ -79,13 +79,23 @@ def replay_plan(problem: Problem, steps: list[Step]) -> list[str]:
                            g1.poses[place.grasp_index], atol=1e-3):  # fmt: skip
             out.append(f"{tag}: the place grasp configuration does not hold the object at the placement pose")
 
-        def check(name: str, ex, seg: np.ndarray, attach=None, touch: str | None = None, base: float = 0.0) -> None:
+        def check(
+            name: str,
+            ex,
+            seg: np.ndarray,
+            attach=None,
+            touch: str | None = None,
+            base: float = 0.0,
+            robot=robot,
+            allowance: float = p.lift_support_allowance,
+            tag: str = tag,
+        ) -> None:
             if attach is None:
                 bad = np.asarray(ex.check(seg, allow_touch=touch).in_collision, bool)
             else:
                 o, grasp, sup_id = attach
                 rise = robot.tcp_pose(seg)[:, 2, 3] - base
-                near = rise < p.lift_support_allowance
+                near = rise < allowance
                 bad = np.zeros(len(seg), bool)
                 for mask, ignore in ((near, (o.id, sup_id)), (~near, (o.id,))):
                     if mask.any():
