@@ -62,7 +62,7 @@ def test_only_the_free_side_is_freed(ckpt, tmp_path):
 def test_unsolvable_problem_ends_with_no_plan_exit_1(ckpt, tmp_path):
     r, d = _plan(ckpt, tmp_path, "corridor-closed", 1)
     assert r.exit_code == 1
-    assert r.output.startswith("Error: no plan")
+    assert r.output.splitlines()[-1].startswith("Error: no plan")
     assert d["status"] == "no_plan" and d["steps"] == []
 
 

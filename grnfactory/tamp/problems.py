@@ -251,9 +251,9 @@ def _handover(seed: int, rng: np.random.Generator) -> Problem:
     base = floor(3.0)
     xw = HANDOVER_DISTANCE / 2
     t, top, half_y = 0.04, 0.95, 0.7
-    win_w, win_h = 0.2 + rng.uniform(-0.02, 0.02), 0.22 + rng.uniform(-0.02, 0.02)
+    win_w, win_h = 0.3 + rng.uniform(-0.02, 0.02), 0.3 + rng.uniform(-0.02, 0.02)
     zc = 0.45 + rng.uniform(-0.04, 0.04)
-    centres = [-0.36 + rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), 0.36 + rng.uniform(-0.03, 0.03)]
+    centres = [-0.42 + rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), 0.42 + rng.uniform(-0.03, 0.03)]
     lo, hi = zc - win_h / 2, zc + win_h / 2
     parts = [
         box("wall0_bottom", (t, 2 * half_y, lo), (xw, 0.0, lo / 2, 0.0), base, ObjectKind.STRUCTURE, True, "wall0"),
