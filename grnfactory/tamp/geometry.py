@@ -23,6 +23,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from grnfactory.annotate.params import AnnotateParams, default_params
+from grnfactory.errors import GrnFactoryError
 from grnfactory.labels import ObjectAnnotation
 from grnfactory.scene import Pose, Scene, SceneObject
 from grnfactory.tamp.problems import Problem, Region, top_of
@@ -165,6 +166,8 @@ class GeometricPlanner:
         from grnfactory.robots.grasps import sample_grasps
 
         o = scene.get(a.object_id)
+        if a.trajectory is None or a.trajectory_grasp_type is None or a.trajectory_grasp_index is None:
+            raise GrnFactoryError(f"{a.object_id}: pick_step needs a feasible annotation")
         gs = sample_grasps(o, self.robots[robot])[a.trajectory_grasp_type]
         traj = np.asarray(a.trajectory, dtype=np.float64)
         ig, ip = _grasp_indices(self.robots[robot], traj, gs.poses[a.trajectory_grasp_index],
@@ -258,6 +261,8 @@ class GeometricPlanner:
             r2 = plan(q_from, lift[-1], lo, hi, valid_carry, p.plan_resolution, p.plan_budget_s, rng, p.planner,
                       dense_resolution=p.dense_resolution, config=cfg)  # fmt: skip
             if r2.status is not PlanStatus.FEASIBLE:
+                continue
+            if r1.path is None or r2.path is None:
                 continue
             carry, down = r2.path, lift[::-1]
             traj = np.concatenate([carry, down[1:], back[1:], r1.path[1:]])
