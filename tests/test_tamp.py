@@ -4,6 +4,7 @@ planner verifies everything geometrically, so these results must hold whatever t
 
 import json
 
+import numpy as np
 import pytest
 import torch
 from click.testing import CliRunner
@@ -112,3 +113,30 @@ def test_plan_cli_errors(ckpt, tmp_path):
     assert r.exit_code == 1 and r.output.startswith("Error: no checkpoint for robot(s) pr2_right, pr2_left")
     r = CliRunner().invoke(main, ["plan", str(ckpt), "--problem", "nope", "--out", str(tmp_path / "p.json")])
     assert r.exit_code == 1 and "unknown problem" in r.output and "Traceback" not in r.output
+
+
+def test_handover_one_query_equals_one_query_per_candidate(ckpt, tmp_path):
+    from grnfactory.learn.checkpoint import load_checkpoint
+    from grnfactory.tamp.handover import (
+        candidates_scene,
+        draw_handover,
+        grn_candidate_probs,
+        handover_query,
+        in_robot_frame,
+        sample_positions,
+    )
+
+    problem = make_problem("handover", 1)
+    model, _ = load_checkpoint(ckpt)
+    pos = sample_positions(problem, 6, np.random.default_rng(0))
+    for bp in problem.base_poses:
+        together = grn_candidate_probs(model, in_robot_frame(candidates_scene(problem, pos), bp), "panda")
+        alone = [grn_candidate_probs(model, in_robot_frame(candidates_scene(problem, pos[k : k + 1]), bp), "panda")[0]
+                 for k in range(len(pos))]  # fmt: skip
+        np.testing.assert_allclose(together, alone, rtol=1e-5, atol=1e-6)
+    # panda_b stands at x = 1.0 facing -x: the wall plane is 0.5 m in front of it as well
+    b = in_robot_frame(candidates_scene(problem, pos[:1]), problem.base_poses[1]).get("object0").abs_pose
+    assert b.x == pytest.approx(0.5) and b.y == pytest.approx(-pos[0, 1]) and b.z == pytest.approx(pos[0, 2])
+    res = handover_query(problem, ckpt, n=4, seed=0)
+    assert res["grn_queries"] == 2 and len(res["truth"]) == 4 and 0.0 <= res["recall"] <= 1.0
+    assert draw_handover(problem, res, tmp_path / "h.png").stat().st_size > 0
