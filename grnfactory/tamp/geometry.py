@@ -155,9 +155,14 @@ class GeometricPlanner:
         """The annotator's labels and trajectory for picking ``oid`` with ``robot`` in ``scene``."""
         from grnfactory.annotate.pipeline import ObjectAnnotator
 
+        from grnfactory.annotate.pipeline import error_annotation
+
         t = time.perf_counter()
         self.calls += 1
-        a = ObjectAnnotator(self.robots[robot], scene, self.params[robot]).annotate(oid, rng)
+        try:
+            a = ObjectAnnotator(self.robots[robot], scene, self.params[robot]).annotate(oid, rng)
+        except (OverflowError, FloatingPointError, ZeroDivisionError) as exc:  # a backend's arithmetic error
+            a = error_annotation(scene, oid, robot, self.params[robot], f"{type(exc).__name__}: {exc}")
         self.time_s += time.perf_counter() - t
         return a
 
@@ -201,7 +206,7 @@ class GeometricPlanner:
         self, scene: Scene, pick: Step, pose: Pose, support: str, rng: np.random.Generator
     ) -> tuple[Step, Scene] | None:
         from grnfactory.annotate.motion import analytic_jacobian, follow_line
-        from grnfactory.planning import PlanStatus, densify, plan
+        from grnfactory.planning import PlanStatus, densify
         from grnfactory.robots.collision import Attachment, CollisionWorld
         from grnfactory.robots.grasps import object_pose_matrix, sample_grasps
         from grnfactory.robots.ik import solve_ik
@@ -254,13 +259,11 @@ class GeometricPlanner:
                 return ~np.asarray(w_carry.collides(np.atleast_2d(qs), attached=att((oid,))), dtype=bool)
 
             home = np.asarray(robot.home, dtype=np.float64)
-            r1 = plan(back[-1], home, lo, hi, valid_new, p.plan_resolution, p.plan_budget_s, rng, p.planner,
-                      dense_resolution=p.dense_resolution, config=cfg)  # fmt: skip
-            if r1.status is not PlanStatus.FEASIBLE:
+            r1 = _safe_plan(back[-1], home, lo, hi, valid_new, p, rng, cfg)
+            if r1 is None or r1.status is not PlanStatus.FEASIBLE:
                 continue
-            r2 = plan(q_from, lift[-1], lo, hi, valid_carry, p.plan_resolution, p.plan_budget_s, rng, p.planner,
-                      dense_resolution=p.dense_resolution, config=cfg)  # fmt: skip
-            if r2.status is not PlanStatus.FEASIBLE:
+            r2 = _safe_plan(q_from, lift[-1], lo, hi, valid_carry, p, rng, cfg)
+            if r2 is None or r2.status is not PlanStatus.FEASIBLE:
                 continue
             if r1.path is None or r2.path is None:
                 continue
@@ -289,6 +292,18 @@ def _grasp_indices(robot, traj: np.ndarray, grasp: np.ndarray, pre: np.ndarray) 
     ig = int(at_g[0]) if len(at_g) else len(traj) - 1
     at_p = np.flatnonzero(close(np.asarray(pre), tcp[: ig + 1]))
     return ig, int(at_p[-1]) if len(at_p) else 0
+
+
+def _safe_plan(start, goal, lo, hi, valid, p: AnnotateParams, rng: np.random.Generator, cfg):
+    """``planning.plan`` of a place query; None when the backend raised an arithmetic error (seen:
+    an OverflowError in BiTRRT's transition test) -- no plan, never a proof."""
+    from grnfactory.planning import plan
+
+    try:
+        return plan(start, goal, lo, hi, valid, p.plan_resolution, p.plan_budget_s, rng, p.planner,
+                    dense_resolution=p.dense_resolution, config=cfg)  # fmt: skip
+    except (OverflowError, FloatingPointError, ZeroDivisionError):
+        return None
 
 
 def _bitrrt_config(p: AnnotateParams):

@@ -78,6 +78,9 @@ def verdict_from_prediction(obj: dict[str, Any]) -> Verdict:
 
 
 def verdict_from_labels(a: ObjectAnnotation) -> Verdict:
+    if not a.types:  # an error row: nothing known, nothing to free in this state
+        zero = dict.fromkeys(GRASP_TYPES, 0.0)
+        return Verdict(0.0, zero, dict(zero), {g: {} for g in GRASP_TYPES}, geometric=True)
     return Verdict(
         1.0 if a.action_feasible else 0.0,
         {t.grasp_type: 1.0 if t.feasible else 0.0 for t in a.types},
