@@ -153,9 +153,7 @@ class GeometricPlanner:
 
     def pick(self, scene: Scene, robot: str, oid: str, rng: np.random.Generator) -> ObjectAnnotation:
         """The annotator's labels and trajectory for picking ``oid`` with ``robot`` in ``scene``."""
-        from grnfactory.annotate.pipeline import ObjectAnnotator
-
-        from grnfactory.annotate.pipeline import error_annotation
+        from grnfactory.annotate.pipeline import ObjectAnnotator, error_annotation
 
         t = time.perf_counter()
         self.calls += 1
