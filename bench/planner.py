@@ -29,6 +29,7 @@ def main() -> int:
     ap.add_argument("--pr2-right", type=Path, required=True)
     ap.add_argument("--pr2-left", type=Path, required=True)
     ap.add_argument("--instances", type=int, default=10)
+    ap.add_argument("--first-seed", type=int, default=0, help="first instance (to resume a run)")
     ap.add_argument("--runs", type=int, default=1)
     ap.add_argument("--budget", type=float, default=120.0, help="GRN planner budget per run (s)")
     ap.add_argument("--baseline-budget", type=float, default=60.0, help="baseline cap per run (s)")
@@ -78,7 +79,7 @@ def main() -> int:
     for family in ("access", "clutter"):
         if family not in families:
             continue
-        for seed in range(a.instances):
+        for seed in range(a.first_seed, a.first_seed + a.instances):
             for rep in range(a.runs):
                 run(family, seed, rep, "grn", a.budget)
                 run(family, seed, rep, "baseline", a.baseline_budget)
