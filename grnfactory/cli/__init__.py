@@ -36,6 +36,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "eval": ("eval", "Evaluate checkpoints: Action/Grasp/IK F1 and GO MAE."),
     "predict": ("predict", "Predict feasibility and causes for one scene (JSON + PNG)."),
     "models": ("models", "List the trained models shipped with grnfactory (usable by name)."),
+    # planning
+    "plan": ("plan", "Plan with GRN (paper Alg. 1) or the baseline on a seeded problem."),
 }
 
 
