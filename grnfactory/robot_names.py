@@ -5,3 +5,6 @@ A module of its own, importable without numpy or the robot backends, so that loa
 """
 
 ROBOT_NAMES: tuple[str, ...] = ("panda", "pr2_left", "pr2_right")
+
+#: the two arms of the one PR2 (they share its base; a two-arm problem uses both)
+PR2_ARMS: tuple[str, ...] = ("pr2_right", "pr2_left")

@@ -11,7 +11,7 @@ from grnfactory.cli.common import handle_errors
 
 @click.command("models")
 @click.option("--json", "as_json", is_flag=True, help="Print the index as JSON on stdout.")
-@click.option("--quiet", is_flag=True, help="Names only.")
+@click.option("--quiet", "-q", is_flag=True, help="Names only, one per line.")
 @handle_errors
 def command(as_json: bool, quiet: bool) -> None:
     """List the shipped models: name, robot, model, training set, validation/test figures. Pass a name

@@ -7,11 +7,11 @@ from pathlib import Path
 
 import click
 
-from grnfactory.cli.common import handle_errors
+from grnfactory.cli.common import handle_errors, quiet_option
 
 
 @click.command("plan")
-@click.argument("checkpoints", nargs=-1, type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.argument("checkpoints", nargs=-1)
 @click.option("--problem", "family", required=True, help="Problem family: access, clutter, access-27.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Problem instance.")
 @click.option("--out", required=True, type=click.Path(dir_okay=False, path_type=Path), help="Plan JSON to write.")
@@ -21,9 +21,10 @@ from grnfactory.cli.common import handle_errors
 @click.option("--t-f", type=click.FloatRange(0, 1), default=0.5, show_default=True, help="Feasibility threshold.")
 @click.option("--t-go", type=click.FloatRange(0, 1), default=0.5, show_default=True, help="Obstruction threshold.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary instead of a line.")
+@quiet_option
 @handle_errors
 def command(
-    checkpoints: tuple[Path, ...],
+    checkpoints: tuple[str, ...],
     family: str,
     seed: int,
     out: Path,
@@ -33,12 +34,25 @@ def command(
     t_f: float,
     t_go: float,
     as_json: bool,
+    quiet: bool,  # accepted for the shared convention: plan draws no progress bar
 ) -> None:
     """Plan with GRN CHECKPOINTS (one per robot of the problem; PR2 problems need pr2_right and
-    pr2_left ones). Exit 1 with "no plan" when none was found; the plan file is written either way."""
+    pr2_left ones); each a file or a shipped model's name (`grnfactory models`). Exit 1 with "no plan"
+    when none was found; the plan file is written either way."""
+    from grnfactory.learn.checkpoint import resolve_checkpoint
     from grnfactory.tamp.runner import run_plan
 
-    d = run_plan(list(checkpoints), family, seed, out, png=png, baseline=baseline, budget_s=budget, t_f=t_f, t_go=t_go)
+    d = run_plan(
+        [resolve_checkpoint(c) for c in checkpoints],
+        family,
+        seed,
+        out,
+        png=png,
+        baseline=baseline,
+        budget_s=budget,
+        t_f=t_f,
+        t_go=t_go,
+    )
     summary = {
         "problem": family,
         "seed": seed,

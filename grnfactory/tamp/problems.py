@@ -31,6 +31,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from grnfactory.errors import GrnFactoryError
+from grnfactory.robot_names import PR2_ARMS
 from grnfactory.scene import BASE_ID, WORLD_FRAME, ObjectKind, Pose, Scene, SceneObject
 
 
@@ -240,7 +241,7 @@ def _clutter(seed: int, rng: np.random.Generator) -> Problem:
     )
     scene = _scene(seed, "clutter", "pr2_right", [base, table], movable)
     pose0 = (0.0, 0.0, 0.0, 0.0)
-    return Problem("clutter", seed, scene, "object0", ("pr2_right", "pr2_left"), (pose0, pose0), regions)
+    return Problem("clutter", seed, scene, "object0", PR2_ARMS, (pose0, pose0), regions)
 
 
 #: distance between the two Pandas of ``handover`` (m); panda_b faces panda_a
