@@ -24,6 +24,7 @@ import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -122,18 +123,16 @@ def sphere_model(robot: Robot) -> SphereModel:
     except OSError as exc:
         raise RobotError(f"cannot read collision triangles {tri_path}: {exc}") from None
     tree = robot.tree
-    links, l_first, l_count, s_frame, s_local, s_rad, l_bc, l_br, l_frame, per_link = (
-        [],
-        [],
-        [],
-        [],
-        [],
-        [],
-        [],
-        [],
-        [],
-        [],
-    )
+    links: list[Any] = []
+    l_first: list[Any] = []
+    l_count: list[Any] = []
+    s_frame: list[Any] = []
+    s_local: list[Any] = []
+    s_rad: list[Any] = []
+    l_bc: list[Any] = []
+    l_br: list[Any] = []
+    l_frame: list[Any] = []
+    per_link: list[Any] = []
     s_tfirst, s_tcount, tris, per_link_tris, tids = [], [], [], [], []
     n_tri = 0
     face_base = 0
@@ -274,7 +273,13 @@ class CollisionWorld:
         Ph = robot.link_poses(robot.home[None], list(self.model.links))[0]
         Tt = robot.tcp_pose(robot.home[None])[0]
         inv = np.linalg.inv(Tt)
-        hs_local, hs_rad, hl_first, hl_count, hl_bc, hl_br, self._hand_links = [], [], [], [], [], [], []
+        hs_local: list[Any] = []
+        hs_rad: list[Any] = []
+        hl_first: list[Any] = []
+        hl_count: list[Any] = []
+        hl_bc: list[Any] = []
+        hl_br: list[Any] = []
+        self._hand_links = []
         ht_first, ht_count, h_tris = [], [], []
         n_t = 0
         for i, link in enumerate(self.model.links):
