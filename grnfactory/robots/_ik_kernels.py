@@ -2,7 +2,7 @@
 
 Both kernels evaluate P (target, free-parameter) pairs and write, per pair, the 8 raw branches
 ``q [P, 8, dof]`` (NaN where the branch does not exist: an acos/quadratic argument out of its
-domain) and ``margin [P, 8]``: >= 0 where the branch exists, else minus the amount by which its
+domain by more than CLAMP) and ``margin [P, 8]``: >= 0 where the branch exists, else minus the amount by which its
 domain argument is out of range. Joint values are NOT wrapped into limits here (ik.py does).
 The robot geometry is passed in ``c`` (a float64 vector built by ik.py from the URDF tree).
 
@@ -22,6 +22,12 @@ import math
 
 import numpy as np
 from numba import njit
+
+#: branches whose domain argument is out of range by less than this (acos argument beyond +-1,
+#: negative discriminant, relative) are still evaluated with the argument clamped: near a fold
+#: such a clamped branch can reach the target within the FK tolerances (1 mm, 0.5 deg), as the
+#: libraries' clamped solutions do; FK verification decides.
+CLAMP = 0.02
 
 
 @njit(cache=True, inline="always")
@@ -104,7 +110,7 @@ def panda_ik(T, tidx, free, c, q_out, m_out):  # pragma: no cover - compiled
             q_out[p, b, 6] = q7
         x4 = (D2 - C0) / R4n
         m4 = 1.0 - abs(x4)
-        if m4 < 0.0:
+        if m4 < -CLAMP:
             for b in range(8):
                 m_out[p, b] = m4
             continue
@@ -131,7 +137,7 @@ def panda_ik(T, tidx, free, c, q_out, m_out):  # pragma: no cover - compiled
             m6 = 1.0 - abs(x6)
             for i6 in range(2):
                 base = 4 * i4 + 2 * i6
-                if m6 < 0.0:
+                if m6 < -CLAMP:
                     m_out[p, base] = m6
                     m_out[p, base + 1] = m6
                     continue
@@ -200,17 +206,17 @@ def pr2_ik(T, tidx, free, c, q_out, m_out):  # pragma: no cover - compiled
         qc = K * K / (4.0 * a * a) + d[2] * d[2] - A + L2 * L2 * sr * sr
         disc = qb * qb - 4.0 * qa * qc
         scale = qb * qb + abs(4.0 * qa * qc) + 1e-300
-        if disc < 0.0:
+        if disc < -CLAMP * scale:
             for b in range(8):
                 m_out[p, b] = disc / scale
             continue
-        sq = math.sqrt(disc)
+        sq = math.sqrt(max(disc, 0.0))
         for ir in range(2):
             cc = (-qb + sq) / (2.0 * qa) if ir == 0 else (-qb - sq) / (2.0 * qa)
             mc = 1.0 - abs(cc)
             for ie in range(2):
                 base = 4 * ir + 2 * ie
-                if mc < -1e-12:
+                if mc < -CLAMP:
                     m_out[p, base] = mc
                     m_out[p, base + 1] = mc
                     continue

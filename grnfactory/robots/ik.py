@@ -62,6 +62,12 @@ REFINE_LEVELS = {"geofik": 7, "ikfast": 5}
 REFINE_SLOPE = {"geofik": (1.0,), "ikfast": (3.0, 1.0)}
 N_BRANCHES = 8
 MARGIN_FLOOR = 1e-3  # slack of the domain-margin rule (dimensionless)
+#: targets the refinement leaves unsolved: the POLISH_SEEDS nearest misses (violation + domain
+#: overshoot < POLISH_SCORE) are polished by damped least squares on our FK, in limits
+POLISH_SCORE = 0.05
+POLISH_SEEDS = 8
+POLISH_ITERATIONS = 30
+POLISH_DAMPING = 0.02
 
 
 @dataclass(frozen=True)
@@ -143,7 +149,12 @@ def _geometry(robot: Robot) -> _Geometry:
         )
         dmin2, dmax2 = _range_of(lambda x: C0 + C1 * np.cos(x) + C2 * np.sin(x), lo[3] - tol, hi[3] + tol)
         v = off[6, :3, :3].T @ off[6, :3, 3]
-        reach = (math.sqrt(max(dmin2, 0.0)), math.sqrt(dmax2), float(np.hypot(v[0], v[1])), float(v[2]))
+        reach: tuple[float, ...] = (
+            math.sqrt(max(dmin2, 0.0)),
+            math.sqrt(dmax2),
+            float(np.hypot(v[0], v[1])),
+            float(v[2]),
+        )
         return _Geometry(K.panda_ik, consts, (6,), lo[[6]], hi[[6]], wrap, limited, (4, 2), reach, lo, hi)
     for k in range(robot.dof):
         assert np.allclose(off[k, :3, :3], np.eye(3))
@@ -151,8 +162,8 @@ def _geometry(robot: Robot) -> _Geometry:
     a, L1, L2 = float(off[2, 0, 3]), float(off[4, 0, 3]), float(off[6, 0, 3])
     consts = np.array(_row(_tcp_to_last(robot)) + _row(base) + [a, L1, L2])
     dmin2, dmax2 = _range_of(lambda x: L1 * L1 + L2 * L2 + 2 * L1 * L2 * np.cos(x), lo[4] - tol, hi[4] + tol)
-    reach = (math.sqrt(max(dmin2, 0.0)), math.sqrt(dmax2), a, float(lo[0]), float(hi[0]))
-    return _Geometry(K.pr2_ik, consts, (0, 3), lo[[0, 3]], hi[[0, 3]], wrap, limited, (4, 2), reach, lo, hi)
+    reach2: tuple[float, ...] = (math.sqrt(max(dmin2, 0.0)), math.sqrt(dmax2), a, float(lo[0]), float(hi[0]))
+    return _Geometry(K.pr2_ik, consts, (0, 3), lo[[0, 3]], hi[[0, 3]], wrap, limited, (4, 2), reach2, lo, hi)
 
 
 def free_columns(robot: Robot) -> tuple[int, ...]:
@@ -275,7 +286,9 @@ def reach_excluded(robot: Robot, targets: np.ndarray) -> np.ndarray:
     targets = np.asarray(targets, dtype=np.float64).reshape(-1, 4, 4)
     F = targets @ _tcp_to_last(robot)
     p = F[:, :3, 3]
-    eps = 1e-6
+    # an FK-verified solution may miss the target by POS_TOL and ROT_TOL: the wrist point then
+    # moves by <= POS_TOL + ROT_TOL x its distance from the TCP (< 0.5 m on both robots)
+    eps = POS_TOL + ROT_TOL * 0.5
     if robot.ik_backend == "geofik":
         dmin, dmax, r, z = g.reach
         c = p - z * F[:, :3, 2]  # centre of the circle the wrist point p6 describes as q7 turns
@@ -324,6 +337,9 @@ def _refine(robot: Robot, targets: np.ndarray, todo: np.ndarray) -> list[np.ndar
     ct = np.repeat(np.arange(len(todo)), len(lower))
     cl = np.tile(lower, (len(todo), 1))
     size = scale
+    near_t: list[np.ndarray] = []
+    near_s: list[np.ndarray] = []
+    near_q: list[np.ndarray] = []
     while len(ct):
         corners = cl[:, None, :] + size * offs[None]  # [C, 2^nd, nd]
         # one int64 key per (target, lattice point): evaluate each point once per level
@@ -341,6 +357,12 @@ def _refine(robot: Robot, targets: np.ndarray, todo: np.ndarray) -> list[np.ndar
         free = g.free_lo + pts * step
         q, v, m = branches(robot, targets, todo[rest], free)
         qs, ti = _verified(robot, targets, rest, q, v)
+        # nearest misses (small violation, or a clamped domain argument) seed the final polish
+        score = v + np.maximum(-m, 0.0)
+        pi, bi = np.nonzero(score < POLISH_SCORE)
+        near_t.append(rest[pi])
+        near_s.append(score[pi, bi])
+        near_q.append(q[pi, bi])
         for i in np.unique(ti):
             found[i].append(qs[ti == i])
             solved[i] = True
@@ -354,7 +376,35 @@ def _refine(robot: Robot, targets: np.ndarray, todo: np.ndarray) -> list[np.ndar
         # children: 2^nd per cell
         ct = np.repeat(ct, len(offs))
         cl = (cl[:, None, :] + size * offs[None]).reshape(-1, nd)
+    if not solved.all() and near_t:
+        nt, ns, nq = np.concatenate(near_t), np.concatenate(near_s), np.concatenate(near_q)
+        order = np.lexsort((ns, nt))  # per target, best score first (stable: deterministic)
+        nt, nq = nt[order], nq[order]
+        first_of = np.searchsorted(nt, np.arange(len(todo)))
+        rank = np.arange(len(nt)) - first_of[nt]
+        sel = (rank < POLISH_SEEDS) & ~solved[nt]
+        if sel.any():
+            qp, ok = _polish(robot, targets[todo[nt[sel]]], nq[sel])
+            for i in np.unique(nt[sel][ok]):
+                found[i].append(qp[ok][nt[sel][ok] == i])
     return [np.concatenate(f) if f else np.zeros((0, robot.dof)) for f in found]
+
+
+def _polish(robot: Robot, targets: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Damped least squares on our FK from seeds q0 [K,dof] (clipped into the limits) towards
+    targets [K,4,4], staying in the limits; deterministic. Returns (q [K,dof], FK-verified [K])."""
+    from grnfactory.annotate.motion import analytic_jacobian, pose_error
+
+    jac = analytic_jacobian(robot)
+    q = np.clip(q0, robot.lower, robot.upper)
+    eye = np.eye(6)[None]
+    for _ in range(POLISH_ITERATIONS):
+        pose, j = jac(q)
+        err = pose_error(targets, pose)
+        jjt = j @ np.swapaxes(j, 1, 2) + POLISH_DAMPING**2 * eye
+        dq = np.einsum("mji,mj->mi", j, np.linalg.solve(jjt, err[..., None])[..., 0])
+        q = np.clip(q + np.clip(dq, -0.1, 0.1), robot.lower, robot.upper)
+    return q, _fk_ok(robot, q, targets)
 
 
 # --- solutions ------------------------------------------------------------------------------------------

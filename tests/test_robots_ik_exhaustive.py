@@ -1,0 +1,127 @@
+"""Exhaustive IK: closed forms against FK and the libraries, the reach proof, adaptive refinement."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from grnfactory.robots import get_robot, ik
+from grnfactory.robots._ik_kernels import CLAMP
+
+ROBOTS = ["panda", "pr2_right", "pr2_left"]
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def robot(request):
+    return get_robot(request.param)
+
+
+def _near_limits(robot, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Configurations with several joints within 2 % of a limit: their targets' in-limit solution
+    sets are narrow in the free parameters (what a coarse grid misses)."""
+    q = robot.sample_configurations(n, rng)
+    lo, hi = np.asarray(robot.lower), np.asarray(robot.upper)
+    for row in q:
+        for j in rng.choice(robot.dof, size=3, replace=False):
+            f = rng.uniform(0.0, 0.02)
+            row[j] = lo[j] + f * (hi[j] - lo[j]) if rng.random() < 0.5 else hi[j] - f * (hi[j] - lo[j])
+    return q
+
+
+def test_closed_form_reproduces_fk_configurations(robot):
+    rng = np.random.default_rng(3)
+    q = robot.sample_configurations(300, rng)
+    T = robot.tcp_pose(q)
+    Q, v, m = ik.branches(robot, T, np.arange(len(q)), q[:, list(ik.free_columns(robot))])
+    d = np.nan_to_num(np.abs(Q - q[:, None, :]), nan=9.0).max(axis=-1)
+    assert np.all(d.min(axis=1) < 1e-6)  # the configuration itself is one of the 8 branches
+    assert np.all(v[np.arange(len(q)), d.argmin(axis=1)] == 0.0)
+    fin = np.isfinite(Q[..., 1])
+    assert np.all(m[~fin] < -CLAMP) and np.all(m[fin] >= -CLAMP)
+    exact = fin & (m >= 0)  # (branches with a clamped domain argument are only near the target)
+    Tq = robot.tcp_pose(Q[exact])  # every exact branch reaches the target, in limits or not
+    tg = np.repeat(T[:, None], 8, axis=1)[exact]
+    assert np.linalg.norm(Tq[:, :3, 3] - tg[:, :3, 3], axis=1).max() < 1e-9
+    assert ik.rotation_angle(Tq[:, :3, :3], tg[:, :3, :3]).max() < 1e-6
+
+
+def test_closed_form_finds_every_library_solution(robot):
+    rng = np.random.default_rng(4)
+    T = robot.tcp_pose(robot.sample_configurations(40, rng))
+    n_lib = 0
+    for t in T:
+        lib = ik.library_raw_solutions(robot, t)
+        ours = ik.raw_solutions(robot, t)
+        n_lib += len(lib)
+        err = np.linalg.norm(robot.tcp_pose(lib)[:, :3, 3] - t[:3, 3], axis=1) if len(lib) else []
+        for x, e in zip(lib, err, strict=True):
+            # exact library solutions are among ours (approximate ones, a clamped acos near a fold
+            # within the 1 mm tolerance, are not: the target is then still solved, below)
+            if e < 1e-7:
+                assert len(ours) and np.abs(ours - x).max(axis=1).min() < 1e-6
+        if len(lib):
+            assert len(ik.solve_ik(robot, t)) > 0
+    assert n_lib > 40
+
+
+def test_reach_proof_never_rejects_a_reachable_target(robot):
+    rng = np.random.default_rng(5)
+    q = np.concatenate([robot.sample_configurations(2000, rng), _near_limits(robot, 500, rng)])
+    assert not ik.reach_excluded(robot, robot.tcp_pose(q)).any()
+    far = robot.tcp_pose(robot.sample_configurations(50, rng))
+    u = rng.normal(size=(50, 3))
+    far[:, :3, 3] = 3.0 * u / np.linalg.norm(u, axis=1)[:, None]  # 3 m from the base: out of reach
+    assert ik.reach_excluded(robot, far).all()
+
+
+def test_every_fk_target_is_solved_including_narrow_ones(robot):
+    """A target made by FK of an in-limit configuration has a solution, so the exhaustive search
+    must never say no_ik for it; near-limit configurations give narrow solution intervals, and
+    for some of them the old fixed grid (the libraries at 48 / 6 x 16 samples) finds nothing."""
+    rng = np.random.default_rng(6)
+    q = _near_limits(robot, 300, rng)
+    T = robot.tcp_pose(q)
+    sols = ik.solve_ik_batch(robot, T)
+    assert all(len(s) >= 1 for s in sols)
+    for s, t in zip(sols, T, strict=True):
+        assert len(s) <= 8 and ik.verify_solutions(robot, s, t).all()
+    grid = np.array([len(ik.raw_solutions(robot, t)) for t in T])  # the coarse grid alone
+    assert (grid == 0).any(), "no narrow case in the sample: the refinement is not exercised"
+
+
+def test_issue_case_missed_by_the_48_grid_is_found():
+    """panda-3d-4 test scene_11/object0 Left candidate 5 (issue 9): the old 48-value q7 grid left it
+    no_ik; it has the solution quoted in the issue."""
+    panda = get_robot("panda")
+    q = np.array([-0.031, -1.59363, 2.08091, -0.42853, -2.88083, 2.80777, 1.6051])
+    T = panda.tcp_pose(q[None])[0]
+    assert len(ik.solve_ik_library(panda, T)) == 0
+    s = ik.solve_ik(panda, T)
+    assert len(s) >= 1 and ik.verify_solutions(panda, s, T).all()
+
+
+def test_deterministic_and_batch_equals_single(robot):
+    rng = np.random.default_rng(7)
+    T = robot.tcp_pose(np.concatenate([robot.sample_configurations(20, rng), _near_limits(robot, 20, rng)]))
+    T[::3, :3, 3] += 0.2  # some unreachable / refined ones
+    a = ik.solve_ik_batch(robot, T)
+    b = ik.solve_ik_batch(robot, T)
+    for x, y, t in zip(a, b, T, strict=True):
+        np.testing.assert_array_equal(x, y)
+        np.testing.assert_array_equal(x, ik.solve_ik(robot, t))
+        assert x.shape[1] == robot.dof
+        if len(x) > 1:
+            d = np.linalg.norm(x[:, None] - x[None], axis=-1)[np.triu_indices(len(x), 1)]
+            assert d.min() >= ik.DISTINCT_DIST
+
+
+def test_raw_solutions_batch_matches_single(robot):
+    rng = np.random.default_rng(8)
+    T = robot.tcp_pose(robot.sample_configurations(15, rng))
+    free = ik.free_parameters(robot, rng, 10)
+    batch = ik.raw_solutions_batch(robot, T, free)
+    assert len(batch) == len(T)
+    for s, t in zip(batch, T, strict=True):
+        np.testing.assert_array_equal(s, ik.raw_solutions(robot, t, free))
+        assert ik.verify_solutions(robot, s, t).all()
+        np.testing.assert_array_equal(s[:, list(ik.free_columns(robot))].shape, (len(s), len(free[0])))
