@@ -37,6 +37,8 @@ def test_ik_labels_from_a_coarse_search_are_caught(panda, monkeypatch):
     # The grid is made coarse for BOTH the annotator and verify's first pass: a verify that only
     # repeats the annotator's search finds nothing; the exhaustive one must find the missed IK.
     monkeypatch.setattr(ik, "PANDA_Q7_SAMPLES", 2)
+    monkeypatch.setattr(ik, "REFINE_LEVELS", {"geofik": 0, "ikfast": 0})  # no adaptive refinement
+    monkeypatch.setattr(ik, "POLISH_SEEDS", 0)
     scene = S.free_object()
     a = annotate(panda, scene)
     found = [d for d in LabelVerifier(panda, scene, default_params("panda")).verify(a) if d.check == "ik"]

@@ -8,11 +8,12 @@ For each sampled object row:
   (object attached, its support allowed during the first ``lift_support_allowance``); it must start
   at home, stay within joint limits, and its grasp configuration must put the TCP on the stored
   grasp pose (<= 1 mm, <= 0.5 deg);
-- IK: every candidate the annotator's fixed free-parameter grid leaves unsolved is re-solved by a
-  more exhaustive, independent search (:func:`exhaustive_ik_solved`: the analytic backend at
-  EXHAUSTIVE_FREE_SAMPLES extra random free-parameter values, then damped-least-squares restarts
-  on the robot's own FK from random in-limit configurations); the number of candidates without a
-  solution must equal the stored ``no_ik_count`` of each type;
+- IK: every candidate the annotator's exhaustive search leaves unsolved is re-solved by an
+  independent search (:func:`exhaustive_ik_solved`: our closed forms at
+  EXHAUSTIVE_CLOSED_FORM_SAMPLES random free-parameter values and the analytic libraries at
+  EXHAUSTIVE_FREE_SAMPLES, where the target is not provably out of reach, then
+  damped-least-squares restarts on the robot's own FK from random in-limit configurations); the
+  number of candidates without a solution must equal the stored ``no_ik_count`` of each type;
 - stage 1: every object the fast checker names at stage 1 must also intersect the gripper under
   the exact checker at one of the same TCP poses.
 """
@@ -32,10 +33,13 @@ from grnfactory.planning import JOINT_LIMIT_TOL, densify
 from grnfactory.scene import Scene
 
 REPLAY_RESOLUTION = 0.005
-#: exhaustive IK: random free-parameter draws per target on top of the grid (geofik q7; pr2-ikfast
-#: (torso, upper_arm_roll)), then damped-least-squares restarts from random in-limit configurations
+#: exhaustive IK: random free-parameter draws per target on top of the grid for the libraries
+#: (geofik q7; pr2-ikfast (torso, upper_arm_roll)), then damped-least-squares restarts from random
+#: in-limit configurations
 EXHAUSTIVE_FREE_SAMPLES = {"geofik": 1024, "ikfast": 400}
-DLS_RESTARTS = 24
+#: random free-parameter draws of our closed-form IK (cheap, batched) per target
+EXHAUSTIVE_CLOSED_FORM_SAMPLES = 4096
+DLS_RESTARTS = 48
 DLS_ITERATIONS = 150
 DLS_DAMPING = 0.05
 DLS_MAX_STEP = 0.2  # rad or m per joint per iteration
@@ -92,14 +96,30 @@ def dls_ik(
 
 
 def exhaustive_ik_solved(robot, targets: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """[N] bool: target [N,4,4] has an in-limit, FK-verified IK solution under the exhaustive search
-    (the analytic backend at the grid plus EXHAUSTIVE_FREE_SAMPLES random free parameters, then
-    :func:`dls_ik` for the targets still unsolved)."""
-    from grnfactory.robots.ik import solve_ik
+    """[N] bool: target [N,4,4] has an in-limit, FK-verified IK solution under a search that is
+    independent of the annotator's (its own random free-parameter draws, the analytic libraries
+    instead of our closed forms, no reach proof trusted):
 
-    n_free = EXHAUSTIVE_FREE_SAMPLES["geofik" if robot.ik_backend == "geofik" else "ikfast"]
-    targets = np.asarray(targets, dtype=np.float64)
-    ok = np.array([len(solve_ik(robot, t, max_solutions=1, rng=rng, n_random=n_free)) > 0 for t in targets], dtype=bool)
+    1. targets not out of reach: the libraries (geofikpy / pr2-ikfast) at the coarse grid plus
+       EXHAUSTIVE_FREE_SAMPLES random free values, and our closed forms at
+       EXHAUSTIVE_CLOSED_FORM_SAMPLES random free values (the same draws for all targets);
+    2. every target still unsolved: :func:`dls_ik` (random in-limit restarts on our own FK).
+    """
+    from grnfactory.robots.ik import free_parameters, library_raw_solutions, raw_solutions_batch, reach_excluded
+
+    targets = np.asarray(targets, dtype=np.float64).reshape(-1, 4, 4)
+    ok = np.zeros(len(targets), dtype=bool)
+    if len(targets) == 0:
+        return ok
+    near = np.flatnonzero(~reach_excluded(robot, targets))
+    if len(near):
+        n_free = EXHAUSTIVE_FREE_SAMPLES["geofik" if robot.ik_backend == "geofik" else "ikfast"]
+        lib_free = free_parameters(robot, rng, n_free)
+        ours_free = free_parameters(robot, rng, EXHAUSTIVE_CLOSED_FORM_SAMPLES)
+        for i, s in zip(near, raw_solutions_batch(robot, targets[near], ours_free), strict=True):
+            ok[i] = len(s) > 0
+        for i in near[~ok[near]]:
+            ok[i] = len(library_raw_solutions(robot, targets[i], lib_free)) > 0
     if (~ok).any():
         ok[~ok] = dls_ik(robot, targets[~ok], rng)
     return ok

@@ -328,7 +328,7 @@ def _refine(robot: Robot, targets: np.ndarray, todo: np.ndarray) -> list[np.ndar
     scale = 2 ** REFINE_LEVELS[key_]
     n_lat = (shape - 1) * scale  # lattice intervals per dimension
     slope = np.array(REFINE_SLOPE[key_])
-    step = (g.free_hi - g.free_lo) / n_lat
+    step = (g.free_hi - g.free_lo) / np.maximum(n_lat, 1)
     offs = np.array(np.meshgrid(*[[0, 1]] * nd, indexing="ij")).reshape(nd, -1).T  # [2^nd, nd]
     found: list[list[np.ndarray]] = [[] for _ in todo]
     solved = np.zeros(len(todo), dtype=bool)
