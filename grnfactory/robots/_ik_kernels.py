@@ -30,7 +30,7 @@ from numba import njit
 CLAMP = 0.02
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _rz_into(q, out):
     c, s = math.cos(q), math.sin(q)
     out[0, 0], out[0, 1], out[0, 2] = c, -s, 0.0
@@ -38,7 +38,7 @@ def _rz_into(q, out):
     out[2, 0], out[2, 1], out[2, 2] = 0.0, 0.0, 1.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _mm_into(A, B, out, tB):
     """out = A @ B (tB: B transposed) for 3x3 blocks; numba's @ needs BLAS/scipy."""
     for i in range(3):
@@ -49,7 +49,7 @@ def _mm_into(A, B, out, tB):
             out[i, j] = acc
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _mv_into(A, v, out, tA):
     """out = A @ v (tA: A transposed)."""
     for i in range(3):
