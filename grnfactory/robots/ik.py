@@ -65,9 +65,10 @@ MARGIN_FLOOR = 1e-3  # slack of the domain-margin rule (dimensionless)
 #: targets the refinement leaves unsolved: the POLISH_SEEDS nearest misses (violation + domain
 #: overshoot < POLISH_SCORE) are polished by damped least squares on our FK, in limits
 POLISH_SCORE = 0.05
-POLISH_SEEDS = 8
-POLISH_ITERATIONS = 30
-POLISH_DAMPING = 0.02
+POLISH_SEEDS = 16
+POLISH_SEED_GAP = 0.02  # rad or m: seeds are distinct on this grid
+POLISH_ITERATIONS = 100
+POLISH_DAMPING = 0.05  # (0.01 stalls near the workspace boundary, where these targets are)
 
 
 @dataclass(frozen=True)
@@ -378,7 +379,12 @@ def _refine(robot: Robot, targets: np.ndarray, todo: np.ndarray) -> list[np.ndar
         cl = (cl[:, None, :] + size * offs[None]).reshape(-1, nd)
     if not solved.all() and near_t:
         nt, ns, nq = np.concatenate(near_t), np.concatenate(near_s), np.concatenate(near_q)
-        order = np.lexsort((ns, nt))  # per target, best score first (stable: deterministic)
+        # distinct seeds only (sibling branches coincide where a clamped argument merges them)
+        _, first = np.unique(
+            np.concatenate([nt[:, None], np.round(nq / POLISH_SEED_GAP)], axis=1), axis=0, return_index=True
+        )
+        nt, ns, nq = nt[first], ns[first], nq[first]
+        order = np.lexsort((ns, nt))  # per target, best score first (deterministic)
         nt, nq = nt[order], nq[order]
         first_of = np.searchsorted(nt, np.arange(len(todo)))
         rank = np.arange(len(nt)) - first_of[nt]
