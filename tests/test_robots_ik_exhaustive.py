@@ -125,3 +125,41 @@ def test_raw_solutions_batch_matches_single(robot):
         np.testing.assert_array_equal(s, ik.raw_solutions(robot, t, free))
         assert ik.verify_solutions(robot, s, t).all()
         np.testing.assert_array_equal(s[:, list(ik.free_columns(robot))].shape, (len(s), len(free[0])))
+
+
+def test_target_just_beyond_exact_reach_is_solved_within_tolerance():
+    """0.7 mm beyond the stretched arm there is no exact solution, but one within the 1 mm FK
+    tolerance: the branches evaluated with a clamped acos argument (CLAMP) find it."""
+    panda = get_robot("panda")
+    rng = np.random.default_rng(9)
+    n_solved = 0
+    for _ in range(5):
+        q = panda.sample_configurations(1, rng)
+        q[0, 3] = panda.upper[3]  # elbow at its straightest
+        T = panda.tcp_pose(q)[0]
+        p2 = panda.tree.frames(q)[0, 1, :3, 3]
+        p6 = panda.tree.frames(q)[0, 5, :3, 3]
+        T[:3, 3] += 0.0007 * (p6 - p2) / np.linalg.norm(p6 - p2)
+        s = ik.solve_ik(panda, T)
+        assert ik.verify_solutions(panda, s, T).all()
+        n_solved += len(s) > 0
+    assert n_solved == 5
+
+
+def test_boundary_target_needs_the_polish(monkeypatch):
+    """panda-3d-4 val scene_10/object0 candidate 28: no exact solution (the elbow's acos argument is
+    0.5 % out of range), the clamped branches miss by 4 mm, yet a configuration within 0.3 mm
+    exists (verify's random-restart DLS found it): the polish of the nearest misses finds it."""
+    panda = get_robot("panda")
+    T = np.array(
+        [
+            [0.0, 0.275046702061, -0.961430866826, 0.259402628957],
+            [0.0, -0.961430866826, -0.275046702061, -0.642596973275],
+            [-1.0, 0.0, 0.0, 0.041008449983],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+    s = ik.solve_ik(panda, T)
+    assert len(s) >= 1 and ik.verify_solutions(panda, s, T).all()
+    monkeypatch.setattr(ik, "POLISH_SEEDS", 0)
+    assert len(ik.solve_ik(panda, T)) == 0
