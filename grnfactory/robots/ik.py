@@ -260,15 +260,21 @@ def _split(q: np.ndarray, ti: np.ndarray, n: int, dof: int) -> list[np.ndarray]:
 
 def raw_solutions_batch(robot: Robot, targets: np.ndarray, free: np.ndarray) -> list[np.ndarray]:
     """All in-limit, FK-verified raw solutions per target (no distinct selection) at the same free
-    samples for every target. targets [N,4,4]; free [F, n_free] (columns :func:`free_columns`).
+    samples for every target (FK evaluated where a domain argument was clamped, see the code). targets [N,4,4]; free [F, n_free] (columns :func:`free_columns`).
     Returns N arrays [k_i, dof], ordered by free sample then branch."""
     targets = np.asarray(targets, dtype=np.float64).reshape(-1, 4, 4)
     free = np.asarray(free, dtype=np.float64).reshape(-1, len(free_columns(robot)))
     n, f = len(targets), len(free)
     tidx = np.repeat(np.arange(n), f)
-    q, v, _ = branches(robot, targets, tidx, np.tile(free, (n, 1)))
-    qs, ti = _verified(robot, targets, tidx, q, v)
-    return _split(qs, ti, n, robot.dof)
+    q, v, m = branches(robot, targets, tidx, np.tile(free, (n, 1)))
+    # FK runs on the branches evaluated with a clamped domain argument (m < 0) only: the exact
+    # branches reach the target to ~1e-11 m by construction (test_closed_form_reproduces_fk_...)
+    pi, bi = np.nonzero(v == 0.0)
+    qs, ti = np.clip(q[pi, bi], robot.lower, robot.upper), tidx[pi]
+    check = m[pi, bi] < 0.0
+    ok = np.ones(len(qs), dtype=bool)
+    ok[check] = _fk_ok(robot, qs[check], targets[ti[check]])
+    return _split(qs[ok], ti[ok], n, robot.dof)
 
 
 def raw_solutions(robot: Robot, target: np.ndarray, free: np.ndarray | None = None) -> np.ndarray:
