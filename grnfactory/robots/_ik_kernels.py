@@ -351,3 +351,41 @@ def cell_rule(idx, q, v, m, limited, siblings, h, floor, out):  # pragma: no cov
             if ref:
                 break
         out[c] = ref
+
+
+@njit(cache=True)
+def distinct_index(q, ref, max_solutions, min_dist, out):  # pragma: no cover - compiled
+    """Greedy farthest-point selection (ik.select_distinct): writes the chosen row indices of
+    q [K,dof] into out and returns their number."""
+    K, dof = q.shape
+    if K == 0 or max_solutions <= 0:
+        return 0
+    best = 0
+    bd = math.inf
+    for i in range(K):
+        d = 0.0
+        for j in range(dof):
+            d += (q[i, j] - ref[j]) ** 2
+        if d < bd:
+            bd, best = d, i
+    dmin = np.empty(K)
+    n = 0
+    i = best
+    while True:
+        out[n] = i
+        n += 1
+        for k in range(K):
+            d = 0.0
+            for j in range(dof):
+                d += (q[k, j] - q[i, j]) ** 2
+            d = math.sqrt(d)
+            if n == 1 or d < dmin[k]:
+                dmin[k] = d
+        if n >= max_solutions:
+            return n
+        i = 0
+        for k in range(1, K):
+            if dmin[k] > dmin[i]:
+                i = k
+        if dmin[i] < min_dist:
+            return n

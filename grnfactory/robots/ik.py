@@ -64,8 +64,8 @@ N_BRANCHES = 8
 MARGIN_FLOOR = 1e-3  # slack of the domain-margin rule (dimensionless)
 #: targets the refinement leaves unsolved: the POLISH_SEEDS nearest misses (violation + domain
 #: overshoot < POLISH_SCORE) are polished by damped least squares on our FK, in limits
-POLISH_SCORE = 0.05
-POLISH_SEEDS = 16
+POLISH_SCORE = 0.02
+POLISH_SEEDS = 8
 POLISH_SEED_GAP = 0.02  # rad or m: seeds are distinct on this grid
 POLISH_ITERATIONS = 100
 POLISH_DAMPING = 0.05  # (0.01 stalls near the workspace boundary, where these targets are)
@@ -267,14 +267,21 @@ def raw_solutions_batch(robot: Robot, targets: np.ndarray, free: np.ndarray) -> 
     n, f = len(targets), len(free)
     tidx = np.repeat(np.arange(n), f)
     q, v, m = branches(robot, targets, tidx, np.tile(free, (n, 1)))
-    # FK runs on the branches evaluated with a clamped domain argument (m < 0) only: the exact
-    # branches reach the target to ~1e-11 m by construction (test_closed_form_reproduces_fk_...)
+    return _split(*_valid_rows(robot, targets, tidx, q, v, m), n, robot.dof)
+
+
+def _valid_rows(
+    robot: Robot, targets: np.ndarray, tidx: np.ndarray, q: np.ndarray, v: np.ndarray, m: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """In-limit raw branches clipped onto the limits, FK-checked where a domain argument was
+    clamped (m < 0); the exact branches reach the target to ~1e-11 m by construction
+    (test_closed_form_reproduces_fk_configurations). Returns (q [K,dof], target index [K])."""
     pi, bi = np.nonzero(v == 0.0)
     qs, ti = np.clip(q[pi, bi], robot.lower, robot.upper), tidx[pi]
     check = m[pi, bi] < 0.0
     ok = np.ones(len(qs), dtype=bool)
     ok[check] = _fk_ok(robot, qs[check], targets[ti[check]])
-    return _split(qs[ok], ti[ok], n, robot.dof)
+    return qs[ok], ti[ok]
 
 
 def raw_solutions(robot: Robot, target: np.ndarray, free: np.ndarray | None = None) -> np.ndarray:
@@ -409,14 +416,21 @@ def _polish(robot: Robot, targets: np.ndarray, q0: np.ndarray) -> tuple[np.ndarr
 
     jac = analytic_jacobian(robot)
     q = np.clip(q0, robot.lower, robot.upper)
+    ok = np.zeros(len(q), dtype=bool)
+    live = np.arange(len(q))  # seeds still iterating: a verified seed stops (deterministic)
     eye = np.eye(6)[None]
-    for _ in range(POLISH_ITERATIONS):
-        pose, j = jac(q)
-        err = pose_error(targets, pose)
+    for it in range(POLISH_ITERATIONS):
+        pose, j = jac(q[live])
+        err = pose_error(targets[live], pose)
         jjt = j @ np.swapaxes(j, 1, 2) + POLISH_DAMPING**2 * eye
         dq = np.einsum("mji,mj->mi", j, np.linalg.solve(jjt, err[..., None])[..., 0])
-        q = np.clip(q + np.clip(dq, -0.1, 0.1), robot.lower, robot.upper)
-    return q, _fk_ok(robot, q, targets)
+        q[live] = np.clip(q[live] + np.clip(dq, -0.1, 0.1), robot.lower, robot.upper)
+        if it % 10 == 9 or it == POLISH_ITERATIONS - 1:
+            ok[live] = _fk_ok(robot, q[live], targets[live])
+            live = live[~ok[live]]
+            if len(live) == 0:
+                break
+    return q, ok
 
 
 # --- solutions ------------------------------------------------------------------------------------------
@@ -437,17 +451,15 @@ def verify_solutions(robot: Robot, q: np.ndarray, target: np.ndarray) -> np.ndar
 
 
 def _distinct_index(q: np.ndarray, reference: np.ndarray, max_solutions: int, min_dist: float) -> list[int]:
-    if len(q) == 0 or max_solutions <= 0:
-        return []
-    keep = [int(np.argmin(np.linalg.norm(q - reference, axis=1)))]
-    dmin = np.linalg.norm(q - q[keep[0]], axis=1)
-    while len(keep) < max_solutions:
-        i = int(np.argmax(dmin))
-        if dmin[i] < min_dist:
-            break
-        keep.append(i)
-        dmin = np.minimum(dmin, np.linalg.norm(q - q[i], axis=1))
-    return keep
+    out = np.zeros(max(max_solutions, 0), dtype=np.int64)
+    n = _kernels().distinct_index(
+        np.ascontiguousarray(q, dtype=np.float64),
+        np.ascontiguousarray(reference, dtype=np.float64),
+        int(max_solutions),
+        float(min_dist),
+        out,
+    )
+    return out[:n].tolist()
 
 
 def select_distinct(
@@ -491,10 +503,17 @@ def solve_ik_batch(
         return out
     free = free_parameters(robot, rng, n_random)
     tidx = np.repeat(live, len(free))
-    q, v, _ = branches(robot, targets, tidx, np.tile(free, (len(live), 1)))
-    pools = _split(*_in_limit(robot, tidx, q, v), n, robot.dof)
-    for i in live:
-        out[i] = _select_verified(robot, pools[i], targets[i], max_solutions)
+    q, v, m = branches(robot, targets, tidx, np.tile(free, (len(live), 1)))
+    pools = _split(*_valid_rows(robot, targets, tidx, q, v, m), n, robot.dof)
+    # select per target, then ONE FK batch over every selected row; a target with a failing row
+    # (never seen: the closed forms are exact) is redone by _select_verified
+    sel = {int(i): _distinct_index(pools[i], robot.home, max_solutions, DISTINCT_DIST) for i in live}
+    rows = [pools[i][k] for i, k in sel.items()]
+    owner = np.concatenate([np.full(len(k), i) for i, k in sel.items()]).astype(np.int64)
+    ok = _fk_ok(robot, np.concatenate(rows), targets[owner]) if len(owner) else np.zeros(0, dtype=bool)
+    bad = set(owner[~ok].tolist())
+    for i, r in zip(sel, rows, strict=True):
+        out[i] = _select_verified(robot, pools[i], targets[i], max_solutions) if i in bad else r
     todo = np.array([i for i in live if len(out[i]) == 0], dtype=np.int64)
     if len(todo):
         for i, s in zip(todo, _refine(robot, targets, todo), strict=True):
