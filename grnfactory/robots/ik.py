@@ -64,8 +64,8 @@ N_BRANCHES = 8
 MARGIN_FLOOR = 1e-3  # slack of the domain-margin rule (dimensionless)
 #: targets the refinement leaves unsolved: the POLISH_SEEDS nearest misses (violation + domain
 #: overshoot < POLISH_SCORE) are polished by damped least squares on our FK, in limits
-POLISH_SCORE = 0.02
-POLISH_SEEDS = 8
+POLISH_SCORE = 0.05
+POLISH_SEEDS = 16
 POLISH_SEED_GAP = 0.02  # rad or m: seeds are distinct on this grid
 POLISH_ITERATIONS = 100
 POLISH_DAMPING = 0.05  # (0.01 stalls near the workspace boundary, where these targets are)
@@ -403,15 +403,16 @@ def _refine(robot: Robot, targets: np.ndarray, todo: np.ndarray) -> list[np.ndar
         rank = np.arange(len(nt)) - first_of[nt]
         sel = (rank < POLISH_SEEDS) & ~solved[nt]
         if sel.any():
-            qp, ok = _polish(robot, targets[todo[nt[sel]]], nq[sel])
+            qp, ok = _polish(robot, targets[todo[nt[sel]]], nq[sel], nt[sel])
             for i in np.unique(nt[sel][ok]):
                 found[i].append(qp[ok][nt[sel][ok] == i])
     return [np.concatenate(f) if f else np.zeros((0, robot.dof)) for f in found]
 
 
-def _polish(robot: Robot, targets: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _polish(robot: Robot, targets: np.ndarray, q0: np.ndarray, owner: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Damped least squares on our FK from seeds q0 [K,dof] (clipped into the limits) towards
-    targets [K,4,4], staying in the limits; deterministic. Returns (q [K,dof], FK-verified [K])."""
+    targets [K,4,4], staying in the limits; deterministic. The seeds of a target (same ``owner``
+    [K]) stop once one of them is verified. Returns (q [K,dof], FK-verified [K])."""
     from grnfactory.annotate.motion import analytic_jacobian, pose_error
 
     jac = analytic_jacobian(robot)
@@ -427,7 +428,7 @@ def _polish(robot: Robot, targets: np.ndarray, q0: np.ndarray) -> tuple[np.ndarr
         q[live] = np.clip(q[live] + np.clip(dq, -0.1, 0.1), robot.lower, robot.upper)
         if it % 10 == 9 or it == POLISH_ITERATIONS - 1:
             ok[live] = _fk_ok(robot, q[live], targets[live])
-            live = live[~ok[live]]
+            live = live[~np.isin(owner[live], owner[ok])]
             if len(live) == 0:
                 break
     return q, ok
