@@ -17,8 +17,8 @@ Exhaustive search (:func:`solve_ik_batch`, the annotator's stage 2; a pure funct
    range over the elbow's limits). Never rejects a reachable target (a necessary condition).
 2. Coarse grid (:func:`free_parameters`: Panda 48 values of q7; PR2 6 x 16 of torso x roll).
 3. Targets the grid leaves unsolved: adaptive refinement of the free-parameter cells (interval /
-   rectangle between neighbouring samples), bisected ``REFINE_LEVELS`` = 7 times down to the
-   resolution Panda dq7 = 0.96 mrad, PR2 d(torso) = 0.48 mm x d(roll) = 2.4 mrad. A cell is refined
+   rectangle between neighbouring samples), bisected ``REFINE_LEVELS`` = 7 (Panda) / 5 (PR2) times
+   down to the resolution Panda dq7 = 0.96 mrad, PR2 d(torso) = 1.9 mm x d(roll) = 9.8 mrad. A cell is refined
    for a branch when (a) the branch exists at all corners and its joint-limit violation (max over
    limited joints of the distance outside [lower, upper]) at the best corner is <= 2 x the branch's
    joint variation across the corners + 1 rad per unit of free parameter x the cell size (the
@@ -26,11 +26,15 @@ Exhaustive search (:func:`solve_ik_batch`, the annotator's stage 2; a pure funct
    exists at no corner but its domain margin (acos / discriminant argument, smooth in the free
    parameters) could reach 0 inside by the same rule, or (c) it exists at some corners only (a
    fold, where two sibling branches meet) and its violation there is within (a)'s bound plus the
-   distance to its sibling branches. A target is solved as soon as one corner is.
+   distance to its sibling branches. A target is solved as soon as one corner is. Branches whose
+   domain argument is out of range by < CLAMP (2 %) are evaluated clamped (near a fold they can
+   reach the target within the FK tolerances). Still unsolved: the 16 nearest misses (violation +
+   domain overshoot < 0.05) are polished by damped least squares on our FK within the limits.
    Guarantee (stated resolution): a candidate is labelled no_ik only if no in-limit FK-verified
-   solution exists at any sample of the search, and every free-parameter cell in which a branch
-   could reach the limits under the bounds above was bisected down to the resolution above; a
-   solution set narrower than one finest cell in the free parameters can be missed.
+   solution exists at any sample of the search, every free-parameter cell in which a branch
+   could reach the limits under the bounds above was bisected down to the resolution above, and
+   the polish found nothing; a solution set narrower than one finest cell in the free parameters,
+   away from every near miss, can be missed. The reach proof (1) is the only step that proves.
 4. At most ``max_solutions`` distinct solutions (:func:`select_distinct`: greedy farthest-point
    order from the one nearest ``home``, each >= ``DISTINCT_DIST`` = 0.25 rad/m from those kept).
 """
