@@ -58,10 +58,10 @@ class StraightResult:
 
 def raw_solutions_batch(robot, targets: np.ndarray, free: np.ndarray) -> list[np.ndarray]:
     """All in-limit FK-verified IK solutions [K_i, dof] per target [N,4,4] at the free-parameter
-    samples ``free`` (the one place to swap for a batched robots.ik implementation)."""
-    from grnfactory.robots.ik import raw_solutions
+    samples ``free`` (robots.ik's batched closed forms; the one call site of the search)."""
+    from grnfactory.robots.ik import raw_solutions_batch as batch
 
-    return [raw_solutions(robot, t, free) for t in np.asarray(targets, dtype=np.float64)]
+    return batch(robot, np.asarray(targets, dtype=np.float64), free)
 
 
 class _BudgetSpent(Exception):

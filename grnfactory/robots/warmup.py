@@ -1,4 +1,4 @@
-"""Compile the collision kernels once (numba ``cache=True`` keeps them on disk), e.g. at install.
+"""Compile the collision and IK kernels once (numba ``cache=True`` keeps them on disk), e.g. at install.
 
 ``make install`` runs :func:`warm_up` so that the first ``annotate`` of a fresh clone does not pay
 for the compilation. Every kernel entry point the annotator uses is called once with the argument
@@ -29,7 +29,21 @@ def warm_up(robot_name: str = "panda") -> None:
     att = Attachment(np.eye(4), np.full(3, 0.02), (oid,))
     certify_segments(world, q[:-1], q[1:], allow_touch=oid)
     certify_segments(world, q[:-1], q[1:], allow_touch=oid, attached=att)
+    warm_up_ik(robot_name)
+
+
+def warm_up_ik(robot_name: str) -> None:
+    """Call the closed-form IK kernels of ``robot_name`` (robots.ik) on FK targets, batched and raw."""
+    from grnfactory.robots import get_robot
+    from grnfactory.robots.ik import free_parameters, raw_solutions_batch, solve_ik_batch
+
+    robot = get_robot(robot_name)
+    q = robot.sample_configurations(4, np.random.default_rng(1))
+    targets = robot.tcp_pose(q)
+    solve_ik_batch(robot, targets)
+    raw_solutions_batch(robot, targets, free_parameters(robot))
 
 
 if __name__ == "__main__":
     warm_up()
+    warm_up_ik("pr2_right")  # the PR2 arms have their own closed-form kernel
