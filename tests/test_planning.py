@@ -228,3 +228,17 @@ def test_rounding_outside_the_limits_is_no_invalid_goal():
         plan(start, far, lower, upper, lambda q: np.ones(len(q), bool), 0.05, 1.0, np.random.default_rng(0)).status
         is PlanStatus.INVALID_GOAL
     )
+
+
+def test_transition_test_survives_a_huge_cost_rise_over_a_tiny_range():
+    """A cost rise far above the seen cost range once overflowed math.exp in the temperature update
+    (OverflowError inside a planning query); the temperature now bottoms out at a tiny positive value."""
+    from grnfactory.planning.bitrrt import BiTRRT
+    from grnfactory.planning.path import CountingChecker
+
+    lo, hi = np.zeros(2), np.ones(2)
+    p = BiTRRT(lo, hi, CountingChecker(lambda q: np.ones(len(q), dtype=bool)), 0.01)
+    p.best_cost, p.worst_cost = 0.0, 1e-9
+    p.temperature = 1e300  # accept the rise, then cool by exp(-min(rise / (0.1 range), 700))
+    assert p.transition_test(0.0, 1.0) is True
+    assert 0.0 < p.temperature == pytest.approx(1e300 * np.exp(-700.0))

@@ -165,7 +165,9 @@ class BiTRRT:
         if math.exp(-dc / max(self.temperature, 1e-300)) > 0.5:
             cost_range = self.worst_cost - self.best_cost
             if cost_range > 1e-12:
-                self.temperature /= math.exp(dc / (0.1 * cost_range))
+                # exp(dc / (0.1 range)) overflows for a large rise over a small range: past 700 the
+                # temperature is at its floor anyway
+                self.temperature = max(self.temperature * math.exp(-min(dc / (0.1 * cost_range), 700.0)), 1e-300)
             return True
         self.temperature *= self.config.temp_change_factor
         return False
