@@ -200,6 +200,28 @@ class GeometricPlanner:
                 return res
         return None
 
+    @staticmethod
+    def _certified(w_new, w_carry, transit, carry, lift, back, att, oid, support, grasp_z, p) -> bool:  # noqa: ANN001
+        """Every joint segment of the place's motions certified collision-free between its states
+        (labels.md "Between checked states", robots.certify), under the rules of each motion: the
+        carry with the object held, the lowering with its new support allowed in the last
+        ``lift_support_allowance``, the retreat with the fingers touching it, the transit home."""
+        from grnfactory.robots.certify import certify_segments
+
+        tcp_z = w_new.robot.tcp_pose(lift[:-1])[:, 2, 3] - grasp_z
+        near = tcp_z < p.lift_support_allowance
+        checks = [
+            certify_segments(w_carry, carry[:-1], carry[1:], attached=att((oid,))),
+            certify_segments(w_new, transit[:-1], transit[1:]),
+            certify_segments(w_new, back[:-1], back[1:], allow_touch=oid),
+        ]
+        for mask, ignore in ((near, (oid, support)), (~near, (oid,))):
+            if mask.any():
+                checks.append(
+                    certify_segments(w_new, lift[:-1][mask], lift[1:][mask], allow_touch=oid, attached=att(ignore))
+                )
+        return all(_all_free(c) for c in checks)
+
     def _place_at(
         self, scene: Scene, pick: Step, pose: Pose, support: str, rng: np.random.Generator
     ) -> tuple[Step, Scene] | None:
@@ -265,6 +287,8 @@ class GeometricPlanner:
                 continue
             if r1.path is None or r2.path is None:
                 continue
+            if not self._certified(w_new, w_carry, r1.path, r2.path, lift, back, att, oid, support, T[2, 3], p):
+                continue
             carry, down = r2.path, lift[::-1]
             traj = np.concatenate([carry, down[1:], back[1:], r1.path[1:]])
             a, b, c = len(carry) - 1, len(carry) - 1 + len(down) - 1, len(carry) - 1 + len(down) - 1 + len(back) - 1
@@ -274,6 +298,12 @@ class GeometricPlanner:
             )
             return step, new
         return None
+
+
+def _all_free(verdicts: np.ndarray) -> bool:
+    from grnfactory.robots.certify import Segment
+
+    return bool(np.all(np.asarray(verdicts) == Segment.FREE))
 
 
 def _grasp_indices(robot, traj: np.ndarray, grasp: np.ndarray, pre: np.ndarray) -> tuple[int, int]:
