@@ -26,10 +26,15 @@ Stages per grasp candidate, in order; the first failed stage is its outcome:
 Stage 6 of the first live candidate of each type is computed in one batch before planning. Each
 candidate gets at most ``max_plans_per_candidate`` queries (one per certified straight motion,
 nearest-to-home solutions first). A type stops planning after its first feasible candidate; later
-candidates that pass stages 1-4 are ``not_planned``. It also stops after ``max_timeouts_per_type``
+candidates that pass stages 1-3 are ``not_planned``. It also stops after ``max_timeouts_per_type``
 candidates ended in ``planner_timeout`` (neighbouring grasps of a type share their hard goal region,
 so more searches mostly burn time); the rest are ``not_planned`` too: neither feasible nor
 infeasible, and the type stays *undecided* unless another candidate decided it.
+
+Stage 4's complete search runs lazily, candidate by candidate in type order, just before the
+candidate would be planned: once a type has stopped planning no label needs it, so its later
+candidates are ``not_planned`` whatever the follower did (their stage 4 is not decided; they are
+neither feasible nor infeasible, and the type is feasible or undecided anyway).
 """
 
 from __future__ import annotations
@@ -267,6 +272,15 @@ class ObjectAnnotator:
         return cands
 
     def _stages_1_to_4(self, obj, rng: np.random.Generator, times: dict[str, float]) -> list[_Candidate]:
+        """The candidates with stage 4 decided for every one that passed stages 1-3 (``annotate``
+        decides it lazily instead, in type order)."""
+        cands = self._follow(obj, rng, times)
+        for c in cands:
+            self._decide_approach(c, obj, times)
+        return cands
+
+    def _follow(self, obj, rng: np.random.Generator, times: dict[str, float]) -> list[_Candidate]:
+        """Stages 1-3 and the fast follower of stage 4 (``approach``: its certified lines)."""
         cands = self._stages_1_to_3(obj, rng, times)
         p = self.params
         object_id = obj.id
@@ -279,15 +293,26 @@ class ObjectAnnotator:
             pending = [c for c, s in pairs if c.approach[s] is None]
             if not pending:
                 break
-        for c in cands:
-            if c.outcome is None and not any(v is not None for v in c.approach.values()):
-                # the follower gave up: no proof; the complete search decides
-                c.straight = self.straight.search(obj, c.pose, c.pregrasp)
-                if c.straight.outcome is not Outcome.FEASIBLE:
-                    c.outcome = c.straight.outcome
         times["approach"] += time.perf_counter() - t
-
+        # the complete search of the candidates the follower gave up on runs lazily, in type order
+        # (:meth:`_decide_approach`): a type that stops planning never pays for it
         return cands
+
+    def _decide_approach(self, c: _Candidate, obj, times: dict[str, float]) -> bool:
+        """Stage 4 of a candidate that passed stages 1-3: True if it passes (the follower's
+        certified approach, else the complete search's path); else its outcome is set (``approach``,
+        ``approach_undecided``, ``lift_undecided`` or ``lift``)."""
+        if c.outcome is not None:
+            return False
+        if any(v is not None for v in c.approach.values()) or c.straight is not None:
+            return True
+        # the follower gave up: no proof; the complete search decides
+        t = time.perf_counter()
+        c.straight = self.straight.search(obj, c.pose, c.pregrasp)
+        times["approach"] += time.perf_counter() - t
+        if c.straight.outcome is not Outcome.FEASIBLE:
+            c.outcome = c.straight.outcome
+        return c.outcome is None
 
     def annotate(self, object_id: str, rng: np.random.Generator) -> ObjectAnnotation:
         """All labels of one movable object (see the module docstring for the stages)."""
@@ -297,7 +322,7 @@ class ObjectAnnotator:
         self._plan_errors: list[str] = []
         obj = self.scene.get(object_id)
         col = {oid: i for i, oid in enumerate(self.ids)}
-        cands = self._stages_1_to_4(obj, rng, times)
+        cands = self._follow(obj, rng, times)
 
         # 6 first, batched, for the first approach-valid solution of each type's first live
         # candidate: usually the only ones that get planned
@@ -318,7 +343,9 @@ class ObjectAnnotator:
             timeouts = 0
             for c in (c for c in cands if c.grasp_type == g and c.outcome is None):
                 if done or timeouts >= p.max_timeouts_per_type:
-                    c.outcome = Outcome.NOT_PLANNED
+                    c.outcome = Outcome.NOT_PLANNED  # stage 4 onwards not computed (see the docstring)
+                    continue
+                if not self._decide_approach(c, obj, times):
                     continue
                 c.outcome = self._plan_candidate(c, obj, rng, home_ok, times)
                 done = c.outcome is Outcome.FEASIBLE
@@ -446,10 +473,12 @@ class ObjectAnnotator:
     def pick_queries(self, object_id: str, rng: np.random.Generator) -> list[tuple[str, np.ndarray]]:
         """(grasp type, pre-grasp configuration [dof]) of the first candidate of each type that passes
         stages 1-4: the home -> pre-grasp planning queries a pick of this object asks (benchmarks)."""
-        cands = self._stages_1_to_4(self.scene.get(object_id), rng, dict.fromkeys(STAGES, 0.0))
+        cands = self._follow(self.scene.get(object_id), rng, dict.fromkeys(STAGES, 0.0))
         out = []
+        obj = self.scene.get(object_id)
+        times = dict.fromkeys(STAGES, 0.0)
         for g in GRASP_TYPES:
-            c = next((c for c in cands if c.grasp_type == g and c.outcome is None), None)
+            c = next((c for c in cands if c.grasp_type == g and self._decide_approach(c, obj, times)), None)
             if c is None:
                 continue
             s = next((s for s in c.free if c.approach.get(s) is not None), None)
