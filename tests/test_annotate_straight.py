@@ -108,3 +108,35 @@ def test_a_spent_check_budget_leaves_the_candidate_undecided(panda):
     for c in lifted:
         got = ann.straight.search(obj, c.pose, c.pregrasp).outcome
         assert got in (Outcome.APPROACH_UNDECIDED, Outcome.LIFT_UNDECIDED)
+
+
+def test_the_exhaustive_pass_rechecks_nothing_the_quick_pass_checked(panda):
+    # a `lift` proof runs the quick pass, then the exhaustive one: the states and edges the quick
+    # pass already decided are reused (same verdicts), so no exact state check is repeated
+    scene = S.walled_object(bottom=0.5)
+    ann, cands = _stage4(panda, scene)
+    obj = scene.get("object0")
+    world = ann.world
+
+    class Recording:
+        robot = world.robot
+
+        def __init__(self) -> None:
+            self.seen: list[tuple] = []
+
+        def collides(self, q, attached=None, allow_touch=None, pads=None):
+            if pads is None:
+                rules = (allow_touch, None if attached is None else attached.ignore)
+                self.seen += [(rules, r.tobytes()) for r in np.atleast_2d(q)]
+            return world.collides(q, attached=attached, allow_touch=allow_touch, pads=pads)
+
+    rec = Recording()
+    ann.straight.world = rec
+    lifted = [c for c in cands if c.outcome is None and c.grasp_type in ("Left", "Right", "Front", "Rear")]
+    for c in lifted:
+        rec.seen.clear()
+        if ann.straight.search(obj, c.pose, c.pregrasp).outcome is Outcome.LIFT:
+            assert rec.seen and len(set(rec.seen)) == len(rec.seen)
+            break
+    else:
+        pytest.fail("no lift proof among the side grasps")

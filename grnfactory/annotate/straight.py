@@ -119,6 +119,9 @@ class StraightSearch:
         self._jac = analytic_jacobian(robot)
         self._grid_key: tuple[bytes, bytes] | None = None  # IK sets of the last candidate's waypoints
         self._grid: dict[int, np.ndarray] = {}
+        # verdicts computed in this search call (exact reuse between its quick and exhaustive
+        # passes): state checks and edge certifications, keyed by rules tag and bytes
+        self._memo: dict[bytes, int] = {}
         self.min_step = MIN_STEP  # certification: smallest sub-segment before UNCERTAIN (rad or m)
         self.max_checks = MAX_CHECKS
 
@@ -130,13 +133,26 @@ class StraightSearch:
         ignore = (obj.id, obj.frame_id) if rise < self.allowance else (obj.id,)
         return {"allow_touch": obj.id, "attached": self.attachment(obj, grasp, ignore)}
 
-    def _valid(self, obj, grasp: np.ndarray, q: np.ndarray, k: int, n_a: int) -> np.ndarray:
+    def _memoised(self, tag: bytes, rows: np.ndarray, compute) -> np.ndarray:
+        """[K] int8: ``compute(rows[miss])`` for the rows [K, n] not seen before under ``tag``, the
+        stored verdicts for the others (the same deterministic function of the same inputs)."""
+        keys = [tag + r.tobytes() for r in rows]
+        memo = self._memo
+        miss = [i for i, kk in enumerate(keys) if kk not in memo]
+        if miss:
+            for i, v in zip(miss, np.asarray(compute(rows[miss])).tolist()):
+                memo[keys[i]] = int(v)
+        return np.array([memo[kk] for kk in keys], dtype=np.int8)
+
+    def _valid(self, obj, grasp: np.ndarray, q: np.ndarray, k: int, n_a: int, lift_rules: bool = False) -> np.ndarray:
         """[K] bool: states q of waypoint k collision-free (approach rules up to the grasp, lift
-        rules after it; the grasp layer itself is checked with the lift rules separately)."""
+        rules after it; ``lift_rules``: the grasp layer with the object attached)."""
         if not len(q):
             return np.zeros(0, dtype=bool)
-        rules = self._rules(obj, grasp, 0 if k <= n_a else k, n_a)
-        return ~np.asarray(self.world.collides(q, **rules), bool)
+        kr = n_a if lift_rules else (0 if k <= n_a else k)
+        rules = self._rules(obj, grasp, kr, n_a)
+        tag = b"s%d:" % kr
+        return self._memoised(tag, q, lambda x: np.asarray(self.world.collides(x, **rules), bool)) == 0
 
     def _continue(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Local continuation of states q [M, dof] to the next waypoint's pose: a few damped
@@ -164,6 +180,7 @@ class StraightSearch:
         check more than ``max_checks`` configurations is stopped: undecided where it stood."""
         world = self.world
         self.world = _CountingWorld(world, self.max_checks)
+        self._memo = {}  # reuse within this call only: its budget does not depend on earlier calls
         self._at_grasp = False
         try:
             return self._decide(obj, grasp, pregrasp, seeds)
@@ -225,7 +242,7 @@ class StraightSearch:
             nxt, ns = layer(k + 1, layers[k][any_r])
             layers.append(nxt)
             free_r, any_r, par = self._advance(
-                layers[k], nxt, free_r, any_r, self._rules(obj, grasp, k, n_a), exhaustive
+                layers[k], nxt, free_r, any_r, self._rules(obj, grasp, k, n_a), exhaustive, b"e%d:" % k
             )
             parents.append(par)
             if k + 1 == n_a:
@@ -237,7 +254,7 @@ class StraightSearch:
                 grasp_free = bool(free_r.any())
                 self._at_grasp = grasp_free  # a budget stop from here on leaves the lift undecided
                 # the grasp state with the object attached (lift rules at rise 0)
-                lift_ok = ~np.asarray(self.world.collides(nxt, **self._rules(obj, grasp, n_a, n_a)), bool)
+                lift_ok = self._valid(obj, grasp, nxt, n_a, n_a, lift_rules=True)
                 free_r &= lift_ok
                 any_r &= lift_ok
                 if not any_r.any():
@@ -263,7 +280,14 @@ class StraightSearch:
         return StraightResult(Outcome.FEASIBLE, np.stack(back[::-1]), lift)
 
     def _advance(
-        self, a: np.ndarray, b: np.ndarray, free_r: np.ndarray, any_r: np.ndarray, rules: dict, exhaustive: bool
+        self,
+        a: np.ndarray,
+        b: np.ndarray,
+        free_r: np.ndarray,
+        any_r: np.ndarray,
+        rules: dict,
+        exhaustive: bool,
+        tag: bytes,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Reachability of layer b from layer a: (free [Kb], any [Kb], FREE-path parent [Kb]).
         Not ``exhaustive``: only each target's nearest FREE-reachable source (a quick first pass
@@ -288,8 +312,13 @@ class StraightSearch:
             tgt = np.flatnonzero(np.isfinite(j1[src, np.arange(len(b))]))
             if not len(tgt):
                 break
-            v = certify_segments(
-                self.world, a[src[tgt]], b[tgt], min_step=self.min_step, endpoints_checked=True, **rules
+            dof = a.shape[1]
+            v = self._memoised(
+                tag,
+                np.concatenate([a[src[tgt]], b[tgt]], axis=1),
+                lambda ab, n=dof: certify_segments(
+                    self.world, ab[:, :n], ab[:, n:], min_step=self.min_step, endpoints_checked=True, **rules
+                ),
             )
             near[src[tgt], tgt] = False  # tried
             na[tgt[v != Segment.COLLIDES]] = True
@@ -298,18 +327,4 @@ class StraightSearch:
             par[tgt[ok]] = src[tgt[ok]]
             if not exhaustive:
                 break
-        return nf, na, par
-        # round 2: every other edge into a target not yet FREE-reachable (exhaustive); a source that
-        # is not FREE-reachable can only make a target reachable at all, so targets that already
-        # are need no edge from it
-        near[:, nf] = False
-        near[np.ix_(~free_r, na)] = False
-        ia, ib = np.nonzero(near)
-        if len(ia):
-            v = certify_segments(self.world, a[ia], b[ib], min_step=self.min_step, endpoints_checked=True, **rules)
-            na[ib[v != Segment.COLLIDES]] = True
-            good = (v == Segment.FREE) & free_r[ia]
-            tg, first = np.unique(ib[good], return_index=True)  # one FREE parent per target
-            nf[tg] = True
-            par[tg] = ia[good][first]
         return nf, na, par
