@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from grnfactory.annotate import ObjectAnnotator, default_params, task_rng
-from grnfactory.annotate.pipeline import STAGES
+from grnfactory.annotate.pipeline import STAGES, _attachment
 from grnfactory.annotate.straight import MAX_JOINT_JUMP, WAYPOINT_STEP, waypoints
 from grnfactory.labels import Outcome
 from grnfactory.robots.certify import Segment, certify_path
@@ -140,3 +140,22 @@ def test_the_exhaustive_pass_rechecks_nothing_the_quick_pass_checked(panda):
             break
     else:
         pytest.fail("no lift proof among the side grasps")
+
+
+def test_the_depth_first_probe_finds_a_certified_lift_from_a_seed(panda):
+    # the probe runs before the layered passes when the follower's approach exists (stage 6); what
+    # it returns must meet the same resolution (states on the line, joint jumps <= MAX_JOINT_JUMP,
+    # every segment certified FREE, the seed's approach kept)
+    scene = S.free_object()
+    ann, cands = _stage4(panda, scene)
+    obj = scene.get("object0")
+    c = next(c for c in cands if c.outcome is None and any(v is not None for v in c.approach.values()))
+    seed = next(v for v in c.approach.values() if v is not None)
+    r = ann.straight._probe(obj, c.pose, c.pregrasp, (seed,))
+    assert r is not None and r.outcome is Outcome.FEASIBLE
+    assert np.array_equal(r.approach, seed) and np.array_equal(r.lift[0], seed[-1])
+    poses, n_a = waypoints(c.pose, c.pregrasp, ann.params.lift_height)
+    _on_line(panda, r.lift, poses[n_a:])
+    assert np.all(np.abs(np.diff(r.lift, axis=0)) <= MAX_JOINT_JUMP + 1e-12)
+    att = _attachment(obj, c.pose, (obj.id, obj.frame_id))
+    assert certify_path(ann.world, r.lift, allow_touch="object0", attached=att) is Segment.FREE

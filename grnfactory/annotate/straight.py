@@ -198,10 +198,77 @@ class StraightSearch:
         (the fast follower): their grasp states join the grasp layer as FREE-reachable, so a ``lift``
         verdict also covers the lifts from them.
         """
+        # with seeds (stage 6: the follower's approach exists, its lift failed) a lift from a seed's
+        # grasp state is usually there, and the probe finds it without the layered passes
+        probe = self._probe(obj, grasp, pregrasp, seeds) if seeds else None
+        if probe is not None:
+            return probe
         quick = self._search(obj, grasp, pregrasp, seeds, exhaustive=False)
         if quick.outcome is Outcome.FEASIBLE:
             return quick
         return self._search(obj, grasp, pregrasp, seeds, exhaustive=True)
+
+    def _layer_states(self, poses: np.ndarray, k: int, x: np.ndarray) -> np.ndarray:
+        """The states of waypoint k next to x [dof] (the grid's IK set and x's continuation),
+        within MAX_JOINT_JUMP of x, nearest first (not yet collision-checked)."""
+        if k not in self._grid:
+            self._grid[k] = raw_solutions_batch(self.robot, poses[k : k + 1], self.free)[0]
+        q = _dedupe(np.concatenate([self._continue(x[None], poses[k]), self._grid[k]]))
+        jump = np.max(np.abs(q - x[None]), axis=1)
+        order = np.argsort(jump, kind="stable")
+        return q[order[jump[order] <= MAX_JOINT_JUMP]]
+
+    def _probe(
+        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...], tries: int = 3
+    ) -> StraightResult | None:
+        """A cheap depth-first pass over the same graph (same states, rules and certified edges):
+        from each seed's grasp state (else each pre-grasp state), the nearest of the next waypoint's
+        states whose edge is FREE, at most ``tries`` per waypoint, no backtracking. A path found is
+        a feasible straight motion; None proves nothing (the layered passes decide)."""
+        poses, n_a = waypoints(grasp, pregrasp, self.lift_height)
+        self._n_l = len(poses) - 1 - n_a
+        key = (grasp.tobytes(), pregrasp.tobytes())
+        if self._grid_key != key:
+            self._grid_key, self._grid = key, {}
+        if seeds:
+            starts = [(np.asarray(sd, dtype=np.float64), n_a) for sd in seeds[:2]]
+        else:
+            if 0 not in self._grid:
+                self._grid[0] = raw_solutions_batch(self.robot, poses[0:1], self.free)[0]
+            q0 = self._grid[0][self._valid(obj, grasp, self._grid[0], 0, n_a)]
+            starts = [(x[None], 0) for x in q0[:2]]
+        for prefix, k0 in starts:
+            x = prefix[-1]
+            if k0 == n_a and not self._valid(obj, grasp, x[None], n_a, n_a, lift_rules=True)[0]:
+                continue
+            path = [x]
+            for k in range(k0, len(poses) - 1):
+                nxt = self._layer_states(poses, k + 1, path[-1])[:tries]
+                ok = self._valid(obj, grasp, nxt, k + 1, n_a)
+                if k + 1 == n_a:
+                    ok &= self._valid(obj, grasp, nxt, n_a, n_a, lift_rules=True)
+                nxt = nxt[ok]
+                if not len(nxt):
+                    break
+                rules = self._rules(obj, grasp, k, n_a)
+                dof = len(x)
+                v = self._memoised(
+                    b"e%d:" % k,
+                    np.concatenate([np.repeat(path[-1][None], len(nxt), axis=0), nxt], axis=1),
+                    lambda ab, n=dof, r=rules: certify_segments(
+                        self.world, ab[:, :n], ab[:, n:], min_step=self.min_step, endpoints_checked=True, **r
+                    ),
+                )
+                free = np.flatnonzero(v == Segment.FREE)
+                if not len(free):
+                    break
+                path.append(nxt[free[0]])
+            else:
+                full = np.stack(path)
+                if k0 == n_a:
+                    return StraightResult(Outcome.FEASIBLE, prefix.copy(), full)
+                return StraightResult(Outcome.FEASIBLE, full[: n_a + 1], full[n_a:])
+        return None
 
     def _search(
         self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...], exhaustive: bool
