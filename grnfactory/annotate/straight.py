@@ -19,6 +19,12 @@ Outcome: a path of FREE edges from the pre-grasp layer to the lifted layer -> ``
 path is returned); no path even through UNCERTAIN edges -> ``approach`` if the grasp layer is
 unreachable from the pre-grasp layer, else ``lift``: proofs at that resolution; otherwise
 ``approach_undecided`` (no FREE path reaches the grasp) or ``lift_undecided``.
+
+Order of work (none of it changes a verdict): with seeds, a depth-first probe over the same graph
+(nearest next states, FREE edges only) may return a path at once; then a quick layered pass (each
+target's nearest FREE-reachable source) may; only then the exhaustive pass decides, reusing every
+state and edge verdict the earlier passes of the same call computed (they count once against the
+``MAX_CHECKS`` budget).
 """
 
 from __future__ import annotations
