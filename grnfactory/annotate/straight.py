@@ -225,11 +225,18 @@ class StraightSearch:
         return q[order[jump[order] <= MAX_JOINT_JUMP]]
 
     def _probe(
-        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...], tries: int = 3
+        self,
+        obj,
+        grasp: np.ndarray,
+        pregrasp: np.ndarray,
+        seeds: tuple[np.ndarray, ...],
+        tries: int = 2,
+        starts_max: int = 1,
     ) -> StraightResult | None:
         """A cheap depth-first pass over the same graph (same states, rules and certified edges):
-        from each seed's grasp state (else each pre-grasp state), the nearest of the next waypoint's
-        states whose edge is FREE, at most ``tries`` per waypoint, no backtracking. A path found is
+        from the first ``starts_max`` seeds' grasp states (else pre-grasp states), the nearest of the
+        next waypoint's states whose edge is FREE, at most ``tries`` per waypoint, no backtracking
+        (a failed probe is pure overhead: it is kept short). A path found is
         a feasible straight motion; None proves nothing (the layered passes decide)."""
         poses, n_a = waypoints(grasp, pregrasp, self.lift_height)
         self._n_l = len(poses) - 1 - n_a
@@ -237,12 +244,12 @@ class StraightSearch:
         if self._grid_key != key:
             self._grid_key, self._grid = key, {}
         if seeds:
-            starts = [(np.asarray(sd, dtype=np.float64), n_a) for sd in seeds[:2]]
+            starts = [(np.asarray(sd, dtype=np.float64), n_a) for sd in seeds[:starts_max]]
         else:
             if 0 not in self._grid:
                 self._grid[0] = raw_solutions_batch(self.robot, poses[0:1], self.free)[0]
             q0 = self._grid[0][self._valid(obj, grasp, self._grid[0], 0, n_a)]
-            starts = [(x[None], 0) for x in q0[:2]]
+            starts = [(x[None], 0) for x in q0[:starts_max]]
         for prefix, k0 in starts:
             x = prefix[-1]
             if k0 == n_a and not self._valid(obj, grasp, x[None], n_a, n_a, lift_rules=True)[0]:
