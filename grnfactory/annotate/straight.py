@@ -19,6 +19,12 @@ Outcome: a path of FREE edges from the pre-grasp layer to the lifted layer -> ``
 path is returned); no path even through UNCERTAIN edges -> ``approach`` if the grasp layer is
 unreachable from the pre-grasp layer, else ``lift``: proofs at that resolution; otherwise
 ``approach_undecided`` (no FREE path reaches the grasp) or ``lift_undecided``.
+
+Order of work (none of it changes a verdict): with seeds, a depth-first probe over the same graph
+(nearest next states, FREE edges only) may return a path at once; then a quick layered pass (each
+target's nearest FREE-reachable source) may; only then the exhaustive pass decides, reusing every
+state and edge verdict the earlier passes of the same call computed (they count once against the
+``MAX_CHECKS`` budget).
 """
 
 from __future__ import annotations
@@ -119,6 +125,9 @@ class StraightSearch:
         self._jac = analytic_jacobian(robot)
         self._grid_key: tuple[bytes, bytes] | None = None  # IK sets of the last candidate's waypoints
         self._grid: dict[int, np.ndarray] = {}
+        # verdicts computed in this search call (exact reuse between its quick and exhaustive
+        # passes): state checks and edge certifications, keyed by rules tag and bytes
+        self._memo: dict[bytes, int] = {}
         self.min_step = MIN_STEP  # certification: smallest sub-segment before UNCERTAIN (rad or m)
         self.max_checks = MAX_CHECKS
 
@@ -130,13 +139,26 @@ class StraightSearch:
         ignore = (obj.id, obj.frame_id) if rise < self.allowance else (obj.id,)
         return {"allow_touch": obj.id, "attached": self.attachment(obj, grasp, ignore)}
 
-    def _valid(self, obj, grasp: np.ndarray, q: np.ndarray, k: int, n_a: int) -> np.ndarray:
+    def _memoised(self, tag: bytes, rows: np.ndarray, compute) -> np.ndarray:
+        """[K] int8: ``compute(rows[miss])`` for the rows [K, n] not seen before under ``tag``, the
+        stored verdicts for the others (the same deterministic function of the same inputs)."""
+        keys = [tag + r.tobytes() for r in rows]
+        memo = self._memo
+        miss = [i for i, kk in enumerate(keys) if kk not in memo]
+        if miss:
+            for i, v in zip(miss, np.asarray(compute(rows[miss])).tolist()):
+                memo[keys[i]] = int(v)
+        return np.array([memo[kk] for kk in keys], dtype=np.int8)
+
+    def _valid(self, obj, grasp: np.ndarray, q: np.ndarray, k: int, n_a: int, lift_rules: bool = False) -> np.ndarray:
         """[K] bool: states q of waypoint k collision-free (approach rules up to the grasp, lift
-        rules after it; the grasp layer itself is checked with the lift rules separately)."""
+        rules after it; ``lift_rules``: the grasp layer with the object attached)."""
         if not len(q):
             return np.zeros(0, dtype=bool)
-        rules = self._rules(obj, grasp, 0 if k <= n_a else k, n_a)
-        return ~np.asarray(self.world.collides(q, **rules), bool)
+        kr = n_a if lift_rules else (0 if k <= n_a else k)
+        rules = self._rules(obj, grasp, kr, n_a)
+        tag = b"s%d:" % kr
+        return self._memoised(tag, q, lambda x: np.asarray(self.world.collides(x, **rules), bool)) == 0
 
     def _continue(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Local continuation of states q [M, dof] to the next waypoint's pose: a few damped
@@ -164,6 +186,7 @@ class StraightSearch:
         check more than ``max_checks`` configurations is stopped: undecided where it stood."""
         world = self.world
         self.world = _CountingWorld(world, self.max_checks)
+        self._memo = {}  # reuse within this call only: its budget does not depend on earlier calls
         self._at_grasp = False
         try:
             return self._decide(obj, grasp, pregrasp, seeds)
@@ -181,10 +204,84 @@ class StraightSearch:
         (the fast follower): their grasp states join the grasp layer as FREE-reachable, so a ``lift``
         verdict also covers the lifts from them.
         """
+        # with seeds (stage 6: the follower's approach exists, its lift failed) a lift from a seed's
+        # grasp state is usually there, and the probe finds it without the layered passes
+        probe = self._probe(obj, grasp, pregrasp, seeds) if seeds else None
+        if probe is not None:
+            return probe
         quick = self._search(obj, grasp, pregrasp, seeds, exhaustive=False)
         if quick.outcome is Outcome.FEASIBLE:
             return quick
         return self._search(obj, grasp, pregrasp, seeds, exhaustive=True)
+
+    def _layer_states(self, poses: np.ndarray, k: int, x: np.ndarray) -> np.ndarray:
+        """The states of waypoint k next to x [dof] (the grid's IK set and x's continuation),
+        within MAX_JOINT_JUMP of x, nearest first (not yet collision-checked)."""
+        if k not in self._grid:
+            self._grid[k] = raw_solutions_batch(self.robot, poses[k : k + 1], self.free)[0]
+        q = _dedupe(np.concatenate([self._continue(x[None], poses[k]), self._grid[k]]))
+        jump = np.max(np.abs(q - x[None]), axis=1)
+        order = np.argsort(jump, kind="stable")
+        return q[order[jump[order] <= MAX_JOINT_JUMP]]
+
+    def _probe(
+        self,
+        obj,
+        grasp: np.ndarray,
+        pregrasp: np.ndarray,
+        seeds: tuple[np.ndarray, ...],
+        tries: int = 2,
+        starts_max: int = 1,
+    ) -> StraightResult | None:
+        """A cheap depth-first pass over the same graph (same states, rules and certified edges):
+        from the first ``starts_max`` seeds' grasp states (else pre-grasp states), the nearest of the
+        next waypoint's states whose edge is FREE, at most ``tries`` per waypoint, no backtracking
+        (a failed probe is pure overhead: it is kept short). A path found is
+        a feasible straight motion; None proves nothing (the layered passes decide)."""
+        poses, n_a = waypoints(grasp, pregrasp, self.lift_height)
+        self._n_l = len(poses) - 1 - n_a
+        key = (grasp.tobytes(), pregrasp.tobytes())
+        if self._grid_key != key:
+            self._grid_key, self._grid = key, {}
+        if seeds:
+            starts = [(np.asarray(sd, dtype=np.float64), n_a) for sd in seeds[:starts_max]]
+        else:
+            if 0 not in self._grid:
+                self._grid[0] = raw_solutions_batch(self.robot, poses[0:1], self.free)[0]
+            q0 = self._grid[0][self._valid(obj, grasp, self._grid[0], 0, n_a)]
+            starts = [(x[None], 0) for x in q0[:starts_max]]
+        for prefix, k0 in starts:
+            x = prefix[-1]
+            if k0 == n_a and not self._valid(obj, grasp, x[None], n_a, n_a, lift_rules=True)[0]:
+                continue
+            path = [x]
+            for k in range(k0, len(poses) - 1):
+                nxt = self._layer_states(poses, k + 1, path[-1])[:tries]
+                ok = self._valid(obj, grasp, nxt, k + 1, n_a)
+                if k + 1 == n_a:
+                    ok &= self._valid(obj, grasp, nxt, n_a, n_a, lift_rules=True)
+                nxt = nxt[ok]
+                if not len(nxt):
+                    break
+                rules = self._rules(obj, grasp, k, n_a)
+                dof = len(x)
+                v = self._memoised(
+                    b"e%d:" % k,
+                    np.concatenate([np.repeat(path[-1][None], len(nxt), axis=0), nxt], axis=1),
+                    lambda ab, n=dof, r=rules: certify_segments(
+                        self.world, ab[:, :n], ab[:, n:], min_step=self.min_step, endpoints_checked=True, **r
+                    ),
+                )
+                free = np.flatnonzero(v == Segment.FREE)
+                if not len(free):
+                    break
+                path.append(nxt[free[0]])
+            else:
+                full = np.stack(path)
+                if k0 == n_a:
+                    return StraightResult(Outcome.FEASIBLE, prefix.copy(), full)
+                return StraightResult(Outcome.FEASIBLE, full[: n_a + 1], full[n_a:])
+        return None
 
     def _search(
         self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...], exhaustive: bool
@@ -225,7 +322,7 @@ class StraightSearch:
             nxt, ns = layer(k + 1, layers[k][any_r])
             layers.append(nxt)
             free_r, any_r, par = self._advance(
-                layers[k], nxt, free_r, any_r, self._rules(obj, grasp, k, n_a), exhaustive
+                layers[k], nxt, free_r, any_r, self._rules(obj, grasp, k, n_a), exhaustive, b"e%d:" % k
             )
             parents.append(par)
             if k + 1 == n_a:
@@ -237,7 +334,7 @@ class StraightSearch:
                 grasp_free = bool(free_r.any())
                 self._at_grasp = grasp_free  # a budget stop from here on leaves the lift undecided
                 # the grasp state with the object attached (lift rules at rise 0)
-                lift_ok = ~np.asarray(self.world.collides(nxt, **self._rules(obj, grasp, n_a, n_a)), bool)
+                lift_ok = self._valid(obj, grasp, nxt, n_a, n_a, lift_rules=True)
                 free_r &= lift_ok
                 any_r &= lift_ok
                 if not any_r.any():
@@ -263,7 +360,14 @@ class StraightSearch:
         return StraightResult(Outcome.FEASIBLE, np.stack(back[::-1]), lift)
 
     def _advance(
-        self, a: np.ndarray, b: np.ndarray, free_r: np.ndarray, any_r: np.ndarray, rules: dict, exhaustive: bool
+        self,
+        a: np.ndarray,
+        b: np.ndarray,
+        free_r: np.ndarray,
+        any_r: np.ndarray,
+        rules: dict,
+        exhaustive: bool,
+        tag: bytes,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Reachability of layer b from layer a: (free [Kb], any [Kb], FREE-path parent [Kb]).
         Not ``exhaustive``: only each target's nearest FREE-reachable source (a quick first pass
@@ -288,8 +392,13 @@ class StraightSearch:
             tgt = np.flatnonzero(np.isfinite(j1[src, np.arange(len(b))]))
             if not len(tgt):
                 break
-            v = certify_segments(
-                self.world, a[src[tgt]], b[tgt], min_step=self.min_step, endpoints_checked=True, **rules
+            dof = a.shape[1]
+            v = self._memoised(
+                tag,
+                np.concatenate([a[src[tgt]], b[tgt]], axis=1),
+                lambda ab, n=dof: certify_segments(
+                    self.world, ab[:, :n], ab[:, n:], min_step=self.min_step, endpoints_checked=True, **rules
+                ),
             )
             near[src[tgt], tgt] = False  # tried
             na[tgt[v != Segment.COLLIDES]] = True
@@ -298,18 +407,4 @@ class StraightSearch:
             par[tgt[ok]] = src[tgt[ok]]
             if not exhaustive:
                 break
-        return nf, na, par
-        # round 2: every other edge into a target not yet FREE-reachable (exhaustive); a source that
-        # is not FREE-reachable can only make a target reachable at all, so targets that already
-        # are need no edge from it
-        near[:, nf] = False
-        near[np.ix_(~free_r, na)] = False
-        ia, ib = np.nonzero(near)
-        if len(ia):
-            v = certify_segments(self.world, a[ia], b[ib], min_step=self.min_step, endpoints_checked=True, **rules)
-            na[ib[v != Segment.COLLIDES]] = True
-            good = (v == Segment.FREE) & free_r[ia]
-            tg, first = np.unique(ib[good], return_index=True)  # one FREE parent per target
-            nf[tg] = True
-            par[tg] = ia[good][first]
         return nf, na, par
