@@ -34,7 +34,7 @@ class Outcome(str, Enum):
     LIFT = "lift"  # 6. proven: approach possible, but no straight lift continues it (object attached)
     LIFT_UNDECIDED = "lift_undecided"  # 6. the straight-path search could not decide the lift: undecided
     FEASIBLE = "feasible"
-    NOT_PLANNED = "not_planned"  # passed 1-4 but the type already had a feasible grasp
+    NOT_PLANNED = "not_planned"  # passed 1-3, stage 4 passed or not needed; the type had stopped planning
     # Kept last: candidates whose outcome the source does not record (data imported from the
     # published GRN layout, which keeps only per-type counts). It belongs to no pipeline stage.
     UNKNOWN = "unknown"

@@ -71,7 +71,7 @@ class _Candidate:
     pregrasp: np.ndarray  # [4,4] TCP at standoff
     outcome: Outcome | None = None
     obstructors: tuple[str, ...] = ()
-    solutions: np.ndarray | None = None  # [k, dof]
+    solutions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # [k, dof], set at stage 2
     free: list[int] = field(default_factory=list)  # collision-free solution indices, nearest home first
     approach: dict[int, np.ndarray | None] = field(default_factory=dict)  # sol -> [S, dof] pre -> grasp
     lift: dict[int, np.ndarray | None] = field(default_factory=dict)  # sol -> [S, dof] grasp -> up
@@ -226,8 +226,8 @@ class ObjectAnnotator:
         for k, c in enumerate(cands):
             tcp[k] = c.pose
             tcp[k, :, :3, 3] = c.pose[:3, 3][None] + alphas[:, None] * (c.pregrasp[:3, 3] - c.pose[:3, 3])[None]
-        hits = np.asarray(self.world.check_gripper(tcp.reshape(-1, 4, 4), allow_touch=object_id), bool)
-        hits = hits.reshape(len(cands), n_along, -1).any(axis=1)
+        per_pose = np.asarray(self.world.check_gripper(tcp.reshape(-1, 4, 4), allow_touch=object_id), bool)
+        hits = np.asarray(per_pose.reshape(len(cands), n_along, -1).any(axis=1))
         for k, c in enumerate(cands):
             if hits[k].any():
                 c.outcome = Outcome.EEF_OBSTRUCTED
@@ -354,14 +354,14 @@ class ObjectAnnotator:
         types = []
         for g in GRASP_TYPES:
             cs = [c for c in cands if c.grasp_type == g]
-            counts = Counter(c.outcome.value for c in cs)
+            counts = Counter(_decided(c).value for c in cs)
             obst = Counter(oid for c in cs for oid in c.obstructors)
             types.append(
                 GraspTypeLabels(
                     grasp_type=g,
                     grasps_tried=len(cs),
                     outcomes=dict(counts),
-                    no_ik_count=sum(1 for c in cs if len(c.solutions) == 0),
+                    no_ik_count=sum(int(len(c.solutions) == 0) for c in cs),
                     obstructors=tuple(sorted(obst.items(), key=lambda kv: (-kv[1], col.get(kv[0], 1 << 30), kv[0]))),
                 )
             )
@@ -481,12 +481,19 @@ class ObjectAnnotator:
             c = next((c for c in cands if c.grasp_type == g and self._decide_approach(c, obj, times)), None)
             if c is None:
                 continue
-            s = next((s for s in c.free if c.approach.get(s) is not None), None)
-            if s is not None:
-                out.append((g, c.approach[s][0].copy()))
+            first = next((a for a in (c.approach.get(s) for s in c.free) if a is not None), None)
+            if first is not None:
+                out.append((g, first[0].copy()))
             elif c.straight is not None and c.straight.approach is not None:
                 out.append((g, c.straight.approach[0].copy()))
         return out
+
+
+def _decided(c: _Candidate) -> Outcome:
+    """The outcome of a candidate after every stage ran (each candidate ends with exactly one)."""
+    if c.outcome is None:
+        raise AssertionError(f"{c.grasp_type} candidate {c.index} has no outcome")
+    return c.outcome
 
 
 def plan_error_note(errors: list[str]) -> str | None:
