@@ -4,6 +4,7 @@ of generate prints one line (issue 10: processes)."""
 from __future__ import annotations
 
 import os
+import re
 import signal
 import time
 
@@ -62,8 +63,12 @@ def test_sigkill_of_the_parent_leaves_no_process_of_the_run(kind, scenes, tmp_pa
     left = alive(pids)
     kill_leftovers(pids)
     assert left == []
-    # nothing printed by dying workers (tracebacks, leak warnings)
-    assert (tmp_path / "stderr").read_text() == ""
+    # nothing printed by dying workers (tracebacks, leak warnings); Ray's own start-up notes from its
+    # C++ logger ("[date ...] file.cc:N: ...", e.g. tightening the mode of ~/.ray) are not the run's
+    err = (tmp_path / "stderr").read_text().splitlines()
+    assert [
+        ln for ln in err if not (kind.endswith("ray") and re.match(r"^\[\d{4}-\d\d-\d\d [^]]*\] \S+\.cc:\d+: ", ln))
+    ] == []
 
 
 @pytest.mark.parametrize("executor", ["local", pytest.param("ray", marks=pytest.mark.slow)])
