@@ -148,3 +148,20 @@ def test_collides_is_checks_verdict(name: str) -> None:
     np.testing.assert_array_equal(world.collides(q, allow_touch=oid), world.check(q, allow_touch=oid).in_collision)
     att = Attachment(np.eye(4), np.array([0.03, 0.03, 0.05]), ignore=(oid,))
     np.testing.assert_array_equal(world.collides(q, attached=att), world.check(q, attached=att).in_collision)
+
+
+def test_kernel_contract_names_the_kernels_positional_arguments():
+    """robots.kernel_contract is the one place that knows check_spheres' argument order: every
+    KernelGeometry / KernelBoxes field maps to the kernel parameter of the same meaning, in order."""
+    import dataclasses
+    import inspect
+
+    from grnfactory.robots import _sphere_kernels
+    from grnfactory.robots.kernel_contract import KernelGeometry
+
+    params = list(inspect.signature(_sphere_kernels.check_spheres.py_func).parameters)
+    fields = [f.name for f in dataclasses.fields(KernelGeometry)]
+    geom_params = [p for p in params if p in fields]
+    assert geom_params == fields  # in the order the kernel takes them
+    assert params == ["frames", *fields[:14], "allowed", "box_c", "box_R", "box_h", *fields[14:],
+                      "exact", "out_obj", "out_self", "first_hit", "pad", "pad_pair"]  # fmt: skip

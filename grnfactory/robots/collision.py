@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from grnfactory.errors import RobotError
+from grnfactory.robots.kernel_contract import KernelBoxes, KernelGeometry, check_spheres
 from grnfactory.robots.robot import Robot
 from grnfactory.scene import BASE_ID, Scene
 
@@ -107,6 +108,14 @@ class SphereModel:
     pairs: np.ndarray  # [P,2] self-collision link pairs (moving relative to each other)
     s_lo: np.ndarray  # [S,3] bounding box of each sphere's triangles, in its moving frame
     s_hi: np.ndarray  # [S,3]
+
+    @functools.cached_property
+    def geometry(self) -> KernelGeometry:
+        """The arm's side of the collision kernel's contract (robots.kernel_contract)."""
+        return KernelGeometry(
+            self.s_frame, self.s_local, self.s_rad, self.s_tfirst, self.s_tcount, self.tri, self.tc, self.tr,
+            self.tid, self.l_first, self.l_count, self.l_bc, self.l_br, self.l_frame, self.pairs, self.s_lo, self.s_hi,
+        )  # fmt: skip
 
 
 @functools.cache
@@ -246,15 +255,13 @@ class CollisionWorld:
     """
 
     def __init__(self, robot: Robot, scene: Scene, narrow_phase: bool = True) -> None:
-        from grnfactory.robots import _sphere_kernels
-
         self.narrow_phase = bool(narrow_phase)
-        self._k = _sphere_kernels
         self.robot = robot
         self.scene = scene
         self.model = sphere_model(robot)
         self.object_ids: tuple[str, ...] = tuple(o.id for o in scene.objects)
         self.box_c, self.box_R, self.box_h = scene_boxes(scene)
+        self._boxes = KernelBoxes(self.box_c, self.box_R, self.box_h)
         L, N = len(self.model.links), len(self.object_ids)
         allowed = np.ones((L, N), dtype=np.bool_)
         if BASE_ID in self.object_ids:
@@ -301,21 +308,27 @@ class CollisionWorld:
             hl_bc.append(bc)
             hl_br.append(float(np.max(np.linalg.norm(c - bc, axis=1) + sp[:, 3])))
             self._hand_links.append(link)
-        self._hand = (
-            np.zeros(len(hs_rad), dtype=np.int64),
-            np.array(hs_local).reshape(-1, 3),
-            np.array(hs_rad),
-            np.array(ht_first, dtype=np.int64),
-            np.array(ht_count, dtype=np.int64),
-            np.concatenate(h_tris),
-            np.array(hl_first, dtype=np.int64),
-            np.array(hl_count, dtype=np.int64),
-            np.array(hl_bc).reshape(-1, 3),
-            np.array(hl_br),
-            np.zeros(len(hl_first), dtype=np.int64),
+        h_tri = np.concatenate(h_tris)
+        h_tc = h_tri.mean(axis=1)
+        self._hand = KernelGeometry(  # the hand alone at the TCP: one moving frame (index 0)
+            s_frame=np.zeros(len(hs_rad), dtype=np.int64),
+            s_local=np.array(hs_local).reshape(-1, 3),
+            s_rad=np.array(hs_rad),
+            s_tfirst=np.array(ht_first, dtype=np.int64),
+            s_tcount=np.array(ht_count, dtype=np.int64),
+            tri=h_tri,
+            tc=h_tc,
+            tr=np.linalg.norm(h_tri - h_tc[:, None], axis=2).max(axis=1) + 1e-9,
+            tid=np.arange(len(h_tri)),
+            l_first=np.array(hl_first, dtype=np.int64),
+            l_count=np.array(hl_count, dtype=np.int64),
+            l_bc=np.array(hl_bc).reshape(-1, 3),
+            l_br=np.array(hl_br),
+            l_frame=np.zeros(len(hl_first), dtype=np.int64),
+            pairs=np.zeros((0, 2), dtype=np.int64),
+            s_lo=np.zeros((0, 3)),
+            s_hi=np.zeros((0, 3)),
         )
-        self._no_pairs = np.zeros((0, 2), dtype=np.int64)
-        self._no_box = np.zeros((0, 3))
 
     def _allowed_for(self, allow_touch: str | None) -> np.ndarray:
         if allow_touch is None:
@@ -368,42 +381,12 @@ class CollisionWorld:
         (the per-object row is then incomplete; only the boolean verdict is exact)."""
         F = self.robot.tree.frames(q)
         m = self.model
-        if pads is None:
-            pad, pad_pair = np.zeros((0, len(m.links))), np.zeros((0, len(m.pairs)))
-        else:
+        pad = pad_pair = None
+        if pads is not None:
             pad = np.ascontiguousarray(pads.links, dtype=np.float64).reshape(len(q), len(m.links))
             pad_pair = np.ascontiguousarray(pads.pairs, dtype=np.float64).reshape(len(q), len(m.pairs))
-        out_obj = np.zeros((len(q), len(self.object_ids)), dtype=np.bool_)
-        out_self = np.zeros(len(q), dtype=np.bool_)
-        self._k.check_spheres(
-            F,
-            m.s_frame,
-            m.s_local,
-            m.s_rad,
-            m.s_tfirst,
-            m.s_tcount,
-            m.tri,
-            m.tc,
-            m.tr,
-            m.tid,
-            m.l_first,
-            m.l_count,
-            m.l_bc,
-            m.l_br,
-            m.l_frame,
-            self._allowed_for(allow_touch),
-            self.box_c,
-            self.box_R,
-            self.box_h,
-            m.pairs,
-            m.s_lo,
-            m.s_hi,
-            self.narrow_phase,
-            out_obj,
-            out_self,
-            first_hit,
-            pad,
-            pad_pair,
+        out_obj, out_self = check_spheres(
+            m.geometry, F, self._allowed_for(allow_touch), self._boxes, self.narrow_phase, first_hit, pad, pad_pair
         )
         return F, out_obj, out_self
 
@@ -470,7 +453,7 @@ class CollisionWorld:
     def check_gripper(self, tcp_poses: np.ndarray, allow_touch: str | None = None) -> np.ndarray:
         """[B, n_objects] bool: hand and fingers alone (no arm) at TCP poses [B,4,4] vs each object."""
         T = np.asarray(tcp_poses, dtype=np.float64).reshape(-1, 4, 4)
-        B, N = len(T), len(self.object_ids)
+        N = len(self.object_ids)
         allowed = np.ones((len(self._hand_links), N), dtype=np.bool_)
         if allow_touch is not None:
             if allow_touch not in self.object_ids:
@@ -479,39 +462,5 @@ class CollisionWorld:
             for i, link in enumerate(self._hand_links):
                 if link in self.robot.gripper.finger_links:
                     allowed[i, k] = False
-        out_obj = np.zeros((B, N), dtype=np.bool_)
-        out_self = np.zeros(B, dtype=np.bool_)
-        sf, sl, sr, tf, tcn, trr, lf, lc, lbc, lbr, lfr = self._hand
-        tcen = trr.mean(axis=1)
-        trad = np.linalg.norm(trr - tcen[:, None], axis=2).max(axis=1) + 1e-9
-        self._k.check_spheres(
-            T[:, None],
-            sf,
-            sl,
-            sr,
-            tf,
-            tcn,
-            trr,
-            tcen,
-            trad,
-            np.arange(len(trr)),
-            lf,
-            lc,
-            lbc,
-            lbr,
-            lfr,
-            allowed,
-            self.box_c,
-            self.box_R,
-            self.box_h,
-            self._no_pairs,
-            self._no_box,
-            self._no_box,
-            self.narrow_phase,
-            out_obj,
-            out_self,
-            False,
-            np.zeros((0, len(lf))),
-            np.zeros((0, 0)),
-        )
+        out_obj, _ = check_spheres(self._hand, T[:, None], allowed, self._boxes, self.narrow_phase)
         return out_obj

@@ -148,7 +148,7 @@ class KinematicTree:
         B = q.shape[0]
         F = np.empty((B, self.dof + 1, 4, 4))
         if self.use_numba:
-            from grnfactory.robots._sphere_kernels import fk_frames
+            from grnfactory.robots._fk_kernel import fk_frames
 
             fk_frames(
                 np.ascontiguousarray(q), self._prismatic, self._axes_arr, self.joint_offset, self.joint_parent_frame, F

@@ -3,6 +3,8 @@ given the rng)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from grnfactory.robots.robot import Robot
@@ -37,8 +39,8 @@ def near_obstacle_configurations(
 ) -> np.ndarray:
     """[n, dof] in-limit configurations whose robot comes within ``margin`` m of some object
     (spheres inflated by ``margin`` touch a box) -- the hard cases for a collision checker."""
-    from grnfactory.robots import _sphere_kernels as k
     from grnfactory.robots.collision import CollisionWorld
+    from grnfactory.robots.kernel_contract import check_spheres
 
     w = CollisionWorld(robot, scene)
     m = w.model
@@ -46,37 +48,9 @@ def near_obstacle_configurations(
     while sum(len(o) for o in out) < n:
         q = robot.sample_configurations(4 * n, rng)
         F = robot.tree.frames(q)
-        oo = np.zeros((len(q), len(w.object_ids)), dtype=np.bool_)
-        os_ = np.zeros(len(q), dtype=np.bool_)
-        k.check_spheres(
-            F,
-            m.s_frame,
-            m.s_local,
-            m.s_rad + margin,
-            m.s_tfirst,
-            m.s_tcount,
-            m.tri,
-            m.tc,
-            m.tr,
-            m.tid,
-            m.l_first,
-            m.l_count,
-            m.l_bc,
-            m.l_br + margin,
-            m.l_frame,
-            w._allowed,
-            w.box_c,
-            w.box_R,
-            w.box_h,
-            m.pairs[:0],
-            m.s_lo,
-            m.s_hi,
-            False,
-            oo,
-            os_,
-            False,
-            np.zeros((0, len(m.links))),
-            np.zeros((0, len(m.pairs))),
-        )
+        # spheres (and link balls) grown by margin, sphere phase only, no self-collision
+        g = m.geometry
+        grown = dataclasses.replace(g, s_rad=g.s_rad + margin, l_br=g.l_br + margin, pairs=g.pairs[:0])
+        oo, _ = check_spheres(grown, F, w._allowed, w._boxes, exact=False)
         out.append(q[oo.any(axis=1)])
     return np.concatenate(out)[:n]
