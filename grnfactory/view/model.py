@@ -32,7 +32,7 @@ CLASS_NAMES: dict[str, str] = {
     "feasible": "feasible",
     "infeasible": "infeasible (IK exists)",
     "no_ik": "no IK solution",
-    "undecided": "undecided (planner timeout)",
+    "undecided": "undecided (planner timeout or undecided straight motion)",
     "unknown": "not labelled",
     "error": "annotation error",
 }
