@@ -34,6 +34,14 @@ def _mesh_arrays(objs: list[Any]) -> tuple[np.ndarray, np.ndarray]:
     return v, f
 
 
+def _edge_trace(go: Any, objs: list[Any], colour: str, width: float) -> Any:
+    """The outline of the boxes ``objs`` as one line trace (no hover, no legend entry)."""
+    ex, ey, ez = _edges(objs)
+    return go.Scatter3d(
+        x=ex, y=ey, z=ez, mode="lines", line={"color": colour, "width": width}, hoverinfo="skip", showlegend=False
+    )
+
+
 def _edges(objs: list[Any]) -> tuple[list[Any], list[Any], list[Any]]:
     xs: list[Any] = []
     ys: list[Any] = []
@@ -134,21 +142,7 @@ def build_figure(inp: ViewInputs, pans: list[dict[str, Any]], robots: list[dict[
                 col,
             )
         )
-        ex, ey, ez = _edges(fixed)
-        indices["fixed_edges"].append(
-            add(
-                go.Scatter3d(
-                    x=ex,
-                    y=ey,
-                    z=ez,
-                    mode="lines",
-                    line={"color": "#555", "width": 1.5},
-                    hoverinfo="skip",
-                    showlegend=False,
-                ),
-                col,
-            )
-        )
+        indices["fixed_edges"].append(add(_edge_trace(go, fixed, "#555", 1.5), col))
         mcol = [vm.CLASS_COLOURS[pan["objects"][o.id]["cls"]] for o in movable for _ in range(12)]
         mtext = [pan["objects"][o.id]["info"] for o in movable for _ in range(8)]
         indices["movable"].append(
@@ -173,21 +167,7 @@ def build_figure(inp: ViewInputs, pans: list[dict[str, Any]], robots: list[dict[
                 col,
             )
         )
-        ex, ey, ez = _edges(movable)
-        indices["movable_edges"].append(
-            add(
-                go.Scatter3d(
-                    x=ex,
-                    y=ey,
-                    z=ez,
-                    mode="lines",
-                    line={"color": "#111", "width": 2.5},
-                    hoverinfo="skip",
-                    showlegend=False,
-                ),
-                col,
-            )
-        )
+        indices["movable_edges"].append(add(_edge_trace(go, movable, "#111", 2.5), col))
         # object ids above the boxes: scene annotations (an HTML overlay; WebGL text is slow to build)
         annotations.append(
             [
