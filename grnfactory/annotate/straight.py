@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from grnfactory.labels import Outcome
-from grnfactory.robots.certify import MIN_STEP, Segment, certify_segments
+from grnfactory.robots.certify import MIN_STEP, Segment, certify_checks, certify_segments
 
 WAYPOINT_STEP = 0.005  # m between consecutive waypoints (at most)
 #: configurations the collision world may check for one candidate's search (exact and padded checks
@@ -86,6 +86,14 @@ class _CountingWorld:
         if self.n > self._cap:
             raise _BudgetSpent
         return self._w.collides(q, **kw)
+
+    def certify(self, qa: np.ndarray, qb: np.ndarray, **kw) -> tuple[np.ndarray, int]:
+        """robots.certify.certify_checks, its configurations charged like those of ``collides``."""
+        v, n = certify_checks(self._w, qa, qb, **kw)
+        self.n += n
+        if self.n > self._cap:
+            raise _BudgetSpent
+        return v, n
 
 
 def _dedupe(q: np.ndarray, tol: float = 1e-6) -> np.ndarray:

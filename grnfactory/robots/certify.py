@@ -21,6 +21,7 @@ checked exactly; the result per segment is:
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from enum import IntEnum
 
@@ -158,6 +159,113 @@ def certify_segments(
     ``endpoints_checked``: the caller already knows every endpoint is collision-free under the same
     rules (saves one exact batch); otherwise the endpoints are checked first.
     """
+    return certify_checks(world, qa, qb, allow_touch, attached, min_step, endpoints_checked)[0]
+
+
+class _CheckCounter:
+    """A world wrapper that counts the configurations ``collides`` checks."""
+
+    def __init__(self, world) -> None:
+        self._w, self.robot, self.n = world, world.robot, 0
+
+    def collides(self, q: np.ndarray, **kw) -> np.ndarray:
+        self.n += len(np.atleast_2d(q))
+        return self._w.collides(q, **kw)
+
+
+def certify_checks(
+    world,
+    qa: np.ndarray,
+    qb: np.ndarray,
+    allow_touch: str | None = None,
+    attached: Attachment | None = None,
+    min_step: float = MIN_STEP,
+    endpoints_checked: bool = False,
+) -> tuple[np.ndarray, int]:
+    """(:func:`certify_segments`' verdicts, the number of configurations checked). A world with a
+    ``certify`` method (CollisionWorld: the one-call kernel, :func:`certify_kernel`; a wrapper
+    that charges the checks to a budget) decides through it; any other world (anything with
+    ``robot`` and ``collides``) through :func:`certify_segments_reference` (the same verdicts)."""
+    fast = getattr(world, "certify", None)
+    if fast is not None:
+        kw = {"allow_touch": allow_touch, "attached": attached, "min_step": min_step}
+        return fast(qa, qb, endpoints_checked=endpoints_checked, **kw)
+    counter = _CheckCounter(world)
+    v = certify_segments_reference(counter, qa, qb, allow_touch, attached, min_step, endpoints_checked)
+    return v, counter.n
+
+
+def certify_kernel(
+    world: CollisionWorld,
+    qa: np.ndarray,
+    qb: np.ndarray,
+    allow_touch: str | None = None,
+    attached: Attachment | None = None,
+    min_step: float = MIN_STEP,
+    endpoints_checked: bool = False,
+) -> tuple[np.ndarray, int]:
+    """(verdicts [M] int8, configurations checked): :func:`certify_segments_reference` in one numba
+    call (robots._certify_kernel): the same rounds, pads, verdicts and check count."""
+    from grnfactory.robots._certify_kernel import certify
+
+    qa = np.ascontiguousarray(np.atleast_2d(np.asarray(qa, dtype=np.float64)))
+    qb = np.ascontiguousarray(np.atleast_2d(np.asarray(qb, dtype=np.float64)))
+    out = np.zeros(len(qa), dtype=np.int8)
+    if len(qa) == 0:
+        return out, 0
+    robot = world.robot
+    fk, geom, boxes, no_att, base_radii = _kernel_args(world)
+    if attached is None:
+        has_att, att, radii = False, no_att, base_radii
+    else:
+        a = world.attached_args(attached)
+        r_att, r_att_links = attached_radii(robot, attached)
+        has_att = True
+        att = (a.tcp_frame, a.frame_T_box, a.half_extents, a.ignore, world._arm_links)
+        radii = (base_radii[0], base_radii[1], np.ascontiguousarray(r_att), np.ascontiguousarray(r_att_links))
+    allowed = world._allowed_for(allow_touch)
+    n = certify(
+        qa, qb, bool(endpoints_checked), float(min_step), fk, geom, allowed, boxes, world.narrow_phase, has_att, att,
+        radii, out,
+    )  # fmt: skip
+    return out, int(n)
+
+
+def _kernel_args(world: CollisionWorld) -> tuple:
+    """The kernel's fixed tuples for ``world`` (robots._certify_kernel), built once per world."""
+    if world._certify_args is not None:
+        return world._certify_args
+    robot, m = world.robot, world.model
+    tree = robot.tree
+    fk = (tree._prismatic, tree._axes_arr, tree.joint_offset, tree.joint_parent_frame)
+    g = m.geometry
+    geom = tuple(np.ascontiguousarray(getattr(g, f.name)) for f in dataclasses.fields(g))
+    boxes = (world.box_c, world.box_R, world.box_h)
+    no_att = (0, np.eye(4), np.zeros(3), np.zeros(len(world.object_ids), dtype=np.bool_), np.zeros(0, dtype=np.int64))
+    L = len(m.links)
+    radii = (link_radii(robot), np.ascontiguousarray(pair_radii(robot)), np.zeros(robot.dof), np.zeros((robot.dof, L)))
+    out = (
+        tuple(np.ascontiguousarray(x) for x in fk),
+        geom,
+        tuple(np.ascontiguousarray(x) for x in boxes),
+        no_att,
+        radii,
+    )
+    world._certify_args = out
+    return out
+
+
+def certify_segments_reference(
+    world: CollisionWorld | _CheckCounter,
+    qa: np.ndarray,
+    qb: np.ndarray,
+    allow_touch: str | None = None,
+    attached: Attachment | None = None,
+    min_step: float = MIN_STEP,
+    endpoints_checked: bool = False,
+) -> np.ndarray:
+    """:func:`certify_segments` by ``world.collides`` batches in Python (the definition the kernel
+    follows; used for worlds without a ``certify`` method and by the kernel's tests)."""
     qa = np.atleast_2d(np.asarray(qa, dtype=np.float64))
     qb = np.atleast_2d(np.asarray(qb, dtype=np.float64))
     m = len(qa)

@@ -14,8 +14,9 @@ Rules shared with the exact checker:
 - an ``Attachment`` (a box held at the TCP) is checked against every scene object except
   ``ignore`` and against the robot's non-hand links.
 
-Speed: FK of the moving frames in numpy, then one numba kernel per batch with a per-link
-bounding-sphere broad phase. The kernel compiles on first use (cached in __pycache__).
+Speed: FK of the moving frames (numba), then one numba kernel per batch with a per-link
+bounding-sphere broad phase, and one for the held box (robots._attached_kernel). The kernels
+compile on first use (cached in __pycache__).
 """
 
 from __future__ import annotations
@@ -66,6 +67,23 @@ class Pads:
     pairs: np.ndarray
     attached: np.ndarray | None = None
     attached_links: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class AttachedArgs:
+    """A held box in the attached kernel's terms (robots._attached_kernel).
+
+    Attributes:
+        tcp_frame: the moving frame of the TCP link (index into ``KinematicTree.frames``).
+        frame_T_box: [4,4] the box centre's pose in that frame.
+        half_extents: [3] (m).
+        ignore: [N] bool, the scene objects (scene.objects order) the box may touch.
+    """
+
+    tcp_frame: int
+    frame_T_box: np.ndarray
+    half_extents: np.ndarray
+    ignore: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -276,6 +294,9 @@ class CollisionWorld:
         hand = set(robot.gripper.hand_links)
         self._hand_rows = np.array([l in hand for l in self.model.links])
         self._arm_rows = ~self._hand_rows
+        self._arm_links = np.flatnonzero(self._arm_rows).astype(np.int64)
+        self._att_cache: dict[int, tuple[Attachment, AttachedArgs]] = {}
+        self._certify_args: tuple | None = None  # robots.certify's kernel tuples, built on first use
         # hand spheres in the TCP frame (rigid: fingers are frozen)
         Ph = robot.link_poses(robot.home[None], list(self.model.links))[0]
         Tt = robot.tcp_pose(robot.home[None])[0]
@@ -369,9 +390,25 @@ class CollisionWorld:
         F, out_obj, out_self = self._run_kernel(q, allow_touch, first_hit=True, pads=pads)
         hit = out_obj.any(axis=1) | out_self
         if attached is not None:
-            a_obj, a_self = self._check_attached(q, F, attached, pads)
+            a_obj, a_self = self._check_attached(q, F, attached, pads, skip=hit, first_hit=True)
             hit |= a_obj.any(axis=1) | a_self
         return hit
+
+    def certify(
+        self,
+        qa: np.ndarray,
+        qb: np.ndarray,
+        allow_touch: str | None = None,
+        attached: Attachment | None = None,
+        min_step: float | None = None,
+        endpoints_checked: bool = False,
+    ) -> tuple[np.ndarray, int]:
+        """(verdicts [M] int8 robots.certify.Segment, configurations checked) of the joint segments
+        qa[i] -> qb[i] ([M, dof]): robots.certify.certify_segments in one kernel call."""
+        from grnfactory.robots.certify import MIN_STEP, certify_kernel
+
+        step = MIN_STEP if min_step is None else min_step
+        return certify_kernel(self, qa, qb, allow_touch, attached, step, endpoints_checked)
 
     def _run_kernel(
         self, q: np.ndarray, allow_touch: str | None, first_hit: bool, pads: Pads | None = None
@@ -396,59 +433,50 @@ class CollisionWorld:
         F: np.ndarray,
         att: Attachment,
         pads: Pads | None = None,
+        skip: np.ndarray | None = None,
+        first_hit: bool = False,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Held box vs the scene's boxes [B, N] and vs the arm's spheres [B]. Bounding-ball broad
-        phases (box vs box, box vs each arm link) leave the exact tests only the pairs that may
-        touch; they only reject, so the verdicts are those of the exact tests on every pair."""
-        T = self.robot.tcp_pose(q) @ att.tcp_T_box  # [B,4,4]
+        """Held box vs the scene's boxes [B, N] and vs the arm's spheres [B] (robots._attached_kernel;
+        the numpy reference is :func:`check_attached_reference`). ``skip`` [B] bool: configurations
+        left False (already known to collide); ``first_hit``: a configuration stops at its first
+        hit (its row is then incomplete; only "any" is exact)."""
+        from grnfactory.robots._attached_kernel import check_attached
+
         B, N = len(q), len(self.object_ids)
-        h = np.asarray(att.half_extents, dtype=np.float64)
-        grow = np.zeros(B)
-        if pads is not None and pads.attached is not None:  # box grown along its axes contains box + ball
-            grow = np.asarray(pads.attached, dtype=np.float64).reshape(B)
-        hb = h[None] + grow[:, None]  # [B,3]
-        r_att = np.linalg.norm(hb, axis=1)  # [B] circumscribed radius
-        r_box = np.linalg.norm(self.box_h, axis=1)  # [N]
-        d2 = np.sum((T[:, None, :3, 3] - self.box_c[None]) ** 2, axis=-1)  # [B, N]
-        cand = d2 <= ((r_att[:, None] + r_box[None]) * (1.0 + 1e-9) + 1e-9) ** 2
-        for oid in att.ignore:
-            if oid in self.object_ids:
-                cand[:, self.object_ids.index(oid)] = False
-        bi, ni = np.nonzero(cand)
-        if len(bi):  # the held box's bounding ball vs each scene box (exact ball-box distance)
-            loc = np.einsum("kji,kj->ki", self.box_R[ni], T[bi, :3, 3] - self.box_c[ni])
-            ex = np.maximum(np.abs(loc) - self.box_h[ni], 0.0)
-            keep = np.sum(ex * ex, axis=1) <= (r_att[bi] * (1.0 + 1e-9) + 1e-9) ** 2
-            bi, ni = bi[keep], ni[keep]
-        ov = np.zeros((B, N), dtype=bool)
-        if len(bi):
-            ov[bi, ni] = _obb_overlap(
-                T[bi, :3, 3], T[bi, :3, :3], hb[bi], self.box_c[ni], self.box_R[ni], self.box_h[ni]
-            )
-        # box vs arm spheres (world centres of the non-hand links), per link after its bounding ball
-        m = self.model
-        self_hit = np.zeros(B, dtype=bool)
-        links = np.nonzero(self._arm_rows)[0]
-        Fl = F[:, m.l_frame[links]]  # [B, La, 4, 4]
-        lbc = np.einsum("blij,lj->bli", Fl[:, :, :3, :3], m.l_bc[links]) + Fl[:, :, :3, 3]  # [B, La, 3]
-        lgrow = np.zeros((B, len(links)))
+        out_obj = np.zeros((B, N), dtype=np.bool_)
+        out_self = np.zeros(B, dtype=np.bool_)
+        a = self.attached_args(att)
+        grow = np.zeros(0) if pads is None or pads.attached is None else np.asarray(pads.attached, np.float64)
+        lgrow = np.zeros((0, len(self.model.links)))
         if pads is not None and pads.attached_links is not None:
-            lgrow = np.asarray(pads.attached_links, dtype=np.float64).reshape(B, -1)[:, links]
-        reach = (m.l_br[links][None] + r_att[:, None] + lgrow) * (1.0 + 1e-9) + 1e-9
-        near = np.sum((lbc - T[:, None, :3, 3]) ** 2, axis=-1) <= reach**2  # [B, La]
-        for k in np.flatnonzero(near.any(axis=0)):
-            i = links[k]
-            b = np.flatnonzero(near[:, k] & ~self_hit)
-            if not len(b):
-                continue
-            sel = np.arange(m.l_first[i], m.l_first[i] + m.l_count[i])
-            Fs = F[b, m.l_frame[i]]  # [b,4,4]
-            W = m.s_local[sel][None] @ np.swapaxes(Fs[:, :3, :3], 1, 2) + Fs[:, None, :3, 3]  # [b,s,3]
-            d = (W - T[b, None, :3, 3]) @ T[b, :3, :3]  # in the held box's frame
-            ex = np.maximum(np.abs(d) - h[None, None], 0.0)
-            rad = m.s_rad[sel][None] + lgrow[b, k][:, None]
-            self_hit[b] |= np.any(np.sum(ex * ex, axis=-1) <= rad**2, axis=1)
-        return ov, self_hit
+            lgrow = np.ascontiguousarray(pads.attached_links, dtype=np.float64).reshape(B, -1)
+        m = self.model
+        check_attached(
+            F, a.tcp_frame, a.frame_T_box, a.half_extents, grow.reshape(-1), self.box_c, self.box_R, self.box_h,
+            a.ignore, self._arm_links, m.l_frame, m.l_bc, m.l_br, m.l_first, m.l_count, m.s_local, m.s_rad,
+            lgrow, np.zeros(B, dtype=np.bool_) if skip is None else skip, first_hit, out_obj, out_self,
+        )  # fmt: skip
+        return out_obj, out_self
+
+    def attached_args(self, att: Attachment) -> AttachedArgs:
+        """The held box in the attached kernel's terms (robots._attached_kernel), cached per Attachment."""
+        key = id(att)
+        hit = self._att_cache.get(key)
+        if hit is not None and hit[0] is att:
+            return hit[1]
+        tree = self.robot.tree
+        li = tree.link_index[self.robot.gripper.tcp_link]
+        ignore = np.array([oid in att.ignore for oid in self.object_ids], dtype=np.bool_)
+        args = AttachedArgs(
+            int(tree.link_frame[li]),
+            np.ascontiguousarray(tree.link_offset[li] @ self.robot.gripper.tcp_offset @ att.tcp_T_box),
+            np.ascontiguousarray(att.half_extents, dtype=np.float64),
+            ignore,
+        )
+        if len(self._att_cache) > 64:
+            self._att_cache.clear()
+        self._att_cache[key] = (att, args)
+        return args
 
     def check_gripper(self, tcp_poses: np.ndarray, allow_touch: str | None = None) -> np.ndarray:
         """[B, n_objects] bool: hand and fingers alone (no arm) at TCP poses [B,4,4] vs each object."""
@@ -464,3 +492,61 @@ class CollisionWorld:
                     allowed[i, k] = False
         out_obj, _ = check_spheres(self._hand, T[:, None], allowed, self._boxes, self.narrow_phase)
         return out_obj
+
+
+def check_attached_reference(
+    world: CollisionWorld, q: np.ndarray, F: np.ndarray, att: Attachment, pads: Pads | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The numpy reference of the held-box checks (what robots._attached_kernel computes; kept for
+    its tests): held box vs the scene's boxes [B, N] and vs the arm's spheres [B]. Bounding-ball
+    broad phases (box vs box, box vs each arm link) leave the exact tests only the pairs that may
+    touch; they only reject, so the verdicts are those of the exact tests on every pair."""
+    T = world.robot.tcp_pose(q) @ att.tcp_T_box  # [B,4,4]
+    B, N = len(q), len(world.object_ids)
+    h = np.asarray(att.half_extents, dtype=np.float64)
+    grow = np.zeros(B)
+    if pads is not None and pads.attached is not None:  # box grown along its axes contains box + ball
+        grow = np.asarray(pads.attached, dtype=np.float64).reshape(B)
+    hb = h[None] + grow[:, None]  # [B,3]
+    r_att = np.linalg.norm(hb, axis=1)  # [B] circumscribed radius
+    r_box = np.linalg.norm(world.box_h, axis=1)  # [N]
+    d2 = np.sum((T[:, None, :3, 3] - world.box_c[None]) ** 2, axis=-1)  # [B, N]
+    cand = d2 <= ((r_att[:, None] + r_box[None]) * (1.0 + 1e-9) + 1e-9) ** 2
+    for oid in att.ignore:
+        if oid in world.object_ids:
+            cand[:, world.object_ids.index(oid)] = False
+    bi, ni = np.nonzero(cand)
+    if len(bi):  # the held box's bounding ball vs each scene box (exact ball-box distance)
+        loc = np.einsum("kji,kj->ki", world.box_R[ni], T[bi, :3, 3] - world.box_c[ni])
+        ex = np.maximum(np.abs(loc) - world.box_h[ni], 0.0)
+        keep = np.sum(ex * ex, axis=1) <= (r_att[bi] * (1.0 + 1e-9) + 1e-9) ** 2
+        bi, ni = bi[keep], ni[keep]
+    ov = np.zeros((B, N), dtype=bool)
+    if len(bi):
+        ov[bi, ni] = _obb_overlap(
+            T[bi, :3, 3], T[bi, :3, :3], hb[bi], world.box_c[ni], world.box_R[ni], world.box_h[ni]
+        )
+    # box vs arm spheres (world centres of the non-hand links), per link after its bounding ball
+    m = world.model
+    self_hit = np.zeros(B, dtype=bool)
+    links = np.nonzero(world._arm_rows)[0]
+    Fl = F[:, m.l_frame[links]]  # [B, La, 4, 4]
+    lbc = np.einsum("blij,lj->bli", Fl[:, :, :3, :3], m.l_bc[links]) + Fl[:, :, :3, 3]  # [B, La, 3]
+    lgrow = np.zeros((B, len(links)))
+    if pads is not None and pads.attached_links is not None:
+        lgrow = np.asarray(pads.attached_links, dtype=np.float64).reshape(B, -1)[:, links]
+    reach = (m.l_br[links][None] + r_att[:, None] + lgrow) * (1.0 + 1e-9) + 1e-9
+    near = np.sum((lbc - T[:, None, :3, 3]) ** 2, axis=-1) <= reach**2  # [B, La]
+    for k in np.flatnonzero(near.any(axis=0)):
+        i = links[k]
+        b = np.flatnonzero(near[:, k] & ~self_hit)
+        if not len(b):
+            continue
+        sel = np.arange(m.l_first[i], m.l_first[i] + m.l_count[i])
+        Fs = F[b, m.l_frame[i]]  # [b,4,4]
+        W = m.s_local[sel][None] @ np.swapaxes(Fs[:, :3, :3], 1, 2) + Fs[:, None, :3, 3]  # [b,s,3]
+        d = (W - T[b, None, :3, 3]) @ T[b, :3, :3]  # in the held box's frame
+        ex = np.maximum(np.abs(d) - h[None, None], 0.0)
+        rad = m.s_rad[sel][None] + lgrow[b, k][:, None]
+        self_hit[b] |= np.any(np.sum(ex * ex, axis=-1) <= rad**2, axis=1)
+    return ov, self_hit

@@ -11,7 +11,7 @@ import numpy as np
 
 
 def warm_up(robot_name: str = "panda") -> None:
-    """Call each collision / certification kernel once on a small random scene."""
+    """Call each collision / held-box / certification kernel once on a small random scene."""
     from grnfactory.robots import get_robot
     from grnfactory.robots.certify import certify_segments
     from grnfactory.robots.collision import Attachment, CollisionWorld
@@ -27,8 +27,11 @@ def warm_up(robot_name: str = "panda") -> None:
     world.collides(q, allow_touch=oid)
     world.check_gripper(robot.tcp_pose(q), allow_touch=oid)
     att = Attachment(np.eye(4), np.full(3, 0.02), (oid,))
+    world.collides(q, attached=att, allow_touch=oid)  # the held-box kernel (robots._attached_kernel)
+    world.check(q, attached=att)
+    # robots._certify_kernel, with and without a held box, endpoints checked or not
     certify_segments(world, q[:-1], q[1:], allow_touch=oid)
-    certify_segments(world, q[:-1], q[1:], allow_touch=oid, attached=att)
+    certify_segments(world, q[:-1], q[1:], allow_touch=oid, attached=att, endpoints_checked=True)
     warm_up_ik(robot_name)
 
 
