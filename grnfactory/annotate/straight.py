@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from grnfactory.labels import Outcome
+from grnfactory.robots._joint_kernels import max_abs_diff, nearest_max_abs_diff, nearest_sources
 from grnfactory.robots.certify import MIN_STEP, Segment, certify_checks, certify_segments
 
 WAYPOINT_STEP = 0.005  # m between consecutive waypoints (at most)
@@ -310,11 +311,7 @@ class StraightSearch:
             grid = self._grid[k]
             cont = _dedupe(self._continue(reached, poses[k]), CONTINUATION_MERGE / 10)
             if len(cont) and len(grid):  # a continuation next to a grid state adds nothing new
-                far = np.ones(len(cont), dtype=bool)
-                for i0 in range(0, len(cont), 256):
-                    d = np.abs(cont[i0 : i0 + 256, None, :] - grid[None]).max(axis=2).min(axis=1)
-                    far[i0 : i0 + 256] = d > CONTINUATION_MERGE
-                cont = cont[far]
+                cont = cont[nearest_max_abs_diff(cont, grid) > CONTINUATION_MERGE]
             q = _dedupe(np.concatenate([seed_q if k == n_a else np.zeros((0, dof)), grid, cont]))
             ok = self._valid(obj, grasp, q, k, n_a)
             return q[ok], int(ok[: len(seed_q)].sum()) if k == n_a else 0
@@ -385,19 +382,15 @@ class StraightSearch:
         par = np.full(len(b), -1)
         if len(a) == 0 or len(b) == 0 or not any_r.any():
             return nf, na, par
-        jump = np.max(np.abs(a[:, None, :] - b[None, :, :]), axis=2)  # [Ka, Kb]
+        jump = max_abs_diff(a, b)  # [Ka, Kb] max-norm joint jumps
         near = (jump <= MAX_JOINT_JUMP) & any_r[:, None]
         # rounds: each target's next-nearest untried edge, one batch per round, until every target
         # is decided (FREE-reachable, or reachable and no FREE-reachable source left) or out of
         # edges. Quick pass: one round over FREE-reachable sources only (proves nothing).
         while True:
-            cand = near & ~nf[None, :]
-            cand &= free_r[:, None] | ~na[None, :]  # a source not FREE-reachable can only add reach
-            if not exhaustive:
-                cand &= free_r[:, None]
-            j1 = np.where(cand, jump, np.inf)
-            src = np.argmin(j1, axis=0)
-            tgt = np.flatnonzero(np.isfinite(j1[src, np.arange(len(b))]))
+            # each undecided target's nearest untried source; a source not FREE-reachable can only
+            # add reach (and none in the quick pass)
+            src, tgt = nearest_sources(jump, near, nf, na, free_r, exhaustive)
             if not len(tgt):
                 break
             dof = a.shape[1]
