@@ -32,7 +32,21 @@ def warm_up(robot_name: str = "panda") -> None:
     # robots._certify_kernel, with and without a held box, endpoints checked or not
     certify_segments(world, q[:-1], q[1:], allow_touch=oid)
     certify_segments(world, q[:-1], q[1:], allow_touch=oid, attached=att, endpoints_checked=True)
+    warm_up_joint_sets(robot.dof)
     warm_up_ik(robot_name)
+
+
+def warm_up_joint_sets(dof: int) -> None:
+    """Call the straight search's joint-set kernels (robots._joint_kernels) with their run-time types."""
+    from grnfactory.robots._joint_kernels import max_abs_diff, nearest_max_abs_diff, nearest_sources
+
+    a = np.zeros((2, dof))
+    b = np.ones((3, dof))
+    jump = max_abs_diff(a, b)
+    nearest_max_abs_diff(a, b)
+    near = jump <= 0.2
+    flags = np.zeros(3, dtype=bool)
+    nearest_sources(jump, near, flags, flags, np.ones(2, dtype=bool), True)
 
 
 def warm_up_ik(robot_name: str) -> None:
