@@ -213,22 +213,45 @@ def certify_kernel(
     out = np.zeros(len(qa), dtype=np.int8)
     if len(qa) == 0:
         return out, 0
-    robot = world.robot
     fk, geom, boxes, no_att, base_radii = _kernel_args(world)
     if attached is None:
         has_att, att, radii = False, no_att, base_radii
     else:
-        a = world.attached_args(attached)
-        r_att, r_att_links = attached_radii(robot, attached)
-        has_att = True
-        att = (a.tcp_frame, a.frame_T_box, a.half_extents, a.ignore, world._arm_links)
-        radii = (base_radii[0], base_radii[1], np.ascontiguousarray(r_att), np.ascontiguousarray(r_att_links))
+        has_att, att, radii = True, *_attached_kernel_args(world, attached)
     allowed = world._allowed_for(allow_touch)
     n = certify(
         qa, qb, bool(endpoints_checked), float(min_step), fk, geom, allowed, boxes, world.narrow_phase, has_att, att,
         radii, out,
     )  # fmt: skip
     return out, int(n)
+
+
+def _attached_kernel_args(world: CollisionWorld, attached: Attachment) -> tuple[tuple, tuple]:
+    """(the kernel's held-box tuple, its radii tuple) for ``attached``, cached by its content (the
+    straight search and the lift checks build equal attachments for every segment of a candidate)."""
+    cache = world._certify_att
+    key = _attachment_key(attached)
+    hit = cache.get(key)
+    if hit is not None:
+        return hit
+    base_radii = _kernel_args(world)[4]
+    a = world.attached_args(attached)
+    r_att, r_att_links = attached_radii(world.robot, attached)
+    att = (a.tcp_frame, a.frame_T_box, a.half_extents, a.ignore, world._arm_links)
+    radii = (base_radii[0], base_radii[1], np.ascontiguousarray(r_att), np.ascontiguousarray(r_att_links))
+    if len(cache) > 64:
+        cache.clear()
+    cache[key] = (att, radii)
+    return att, radii
+
+
+def _attachment_key(att: Attachment) -> tuple:
+    """A hashable key of an Attachment's content (pose, half extents, ignored ids)."""
+    return (
+        np.asarray(att.tcp_T_box, dtype=np.float64).tobytes(),
+        np.asarray(att.half_extents, dtype=np.float64).tobytes(),
+        tuple(att.ignore),
+    )
 
 
 def _kernel_args(world: CollisionWorld) -> tuple:

@@ -295,8 +295,9 @@ class CollisionWorld:
         self._hand_rows = np.array([l in hand for l in self.model.links])
         self._arm_rows = ~self._hand_rows
         self._arm_links = np.flatnonzero(self._arm_rows).astype(np.int64)
-        self._att_cache: dict[int, tuple[Attachment, AttachedArgs]] = {}
+        self._att_cache: dict[tuple, AttachedArgs] = {}
         self._certify_args: tuple | None = None  # robots.certify's kernel tuples, built on first use
+        self._certify_att: dict[tuple, tuple[tuple, tuple]] = {}  # and per held box (by content)
         # hand spheres in the TCP frame (rigid: fingers are frozen)
         Ph = robot.link_poses(robot.home[None], list(self.model.links))[0]
         Tt = robot.tcp_pose(robot.home[None])[0]
@@ -460,10 +461,14 @@ class CollisionWorld:
 
     def attached_args(self, att: Attachment) -> AttachedArgs:
         """The held box in the attached kernel's terms (robots._attached_kernel), cached per Attachment."""
-        key = id(att)
+        key = (
+            np.asarray(att.tcp_T_box, dtype=np.float64).tobytes(),
+            np.asarray(att.half_extents, dtype=np.float64).tobytes(),
+            tuple(att.ignore),
+        )
         hit = self._att_cache.get(key)
-        if hit is not None and hit[0] is att:
-            return hit[1]
+        if hit is not None:
+            return hit
         tree = self.robot.tree
         li = tree.link_index[self.robot.gripper.tcp_link]
         ignore = np.array([oid in att.ignore for oid in self.object_ids], dtype=np.bool_)
@@ -475,7 +480,7 @@ class CollisionWorld:
         )
         if len(self._att_cache) > 64:
             self._att_cache.clear()
-        self._att_cache[key] = (att, args)
+        self._att_cache[key] = args
         return args
 
     def check_gripper(self, tcp_poses: np.ndarray, allow_touch: str | None = None) -> np.ndarray:
