@@ -34,6 +34,8 @@ class AnnotateParams:
     max_ik: IK solutions per candidate (<= 8).
     max_plans_per_candidate: home -> pre-grasp queries tried per grasp candidate (one per IK
         solution, nearest to home first).
+    plan_escalation: when every query of a candidate timed out, they are asked once more with
+        ``plan_budget_s`` and ``plan_max_iterations`` times this factor (1: never).
     max_timeouts_per_type: after this many candidates of a type ended in planner_timeout, its
         remaining candidates are not planned (``not_planned``: undecided, never infeasible).
     line_pos_tol, line_rot_tol: max TCP deviation from the straight line while following it (m, rad).
@@ -52,6 +54,7 @@ class AnnotateParams:
     lift_support_allowance: float = 0.01
     max_ik: int = 8
     max_plans_per_candidate: int = 2
+    plan_escalation: float = 4.0
     max_timeouts_per_type: int = 2
     line_pos_tol: float = 0.003
     line_rot_tol: float = 0.02
@@ -61,6 +64,8 @@ class AnnotateParams:
             raise PlanningError(f"unknown planner backend {self.planner!r}; known: {', '.join(BACKENDS)}")
         if not 1 <= self.max_ik <= 8:
             raise PlanningError("max_ik must be in 1..8")
+        if not self.plan_escalation >= 1.0:
+            raise PlanningError("plan_escalation must be >= 1 (1: no escalation)")
         if self.dense_resolution > 0.01 + 1e-12:
             raise PlanningError("dense_resolution must be <= 0.01 rad")
         for name in ("plan_budget_s", "plan_resolution", "dense_resolution", "cartesian_step", "lift_height"):

@@ -15,7 +15,9 @@ Stages per grasp candidate, in order; the first failed stage is its outcome:
    ``approach_undecided`` / ``lift_undecided`` (undecided), ``lift`` (an approach exists, no lift
    continues it: decided before any planning), or a certified straight motion;
 5. motion plan home -> the pre-grasp configuration of a certified straight motion (BiTRRT or OMPL);
-   a found transit path counts once certified (else re-planned once) -> home in collision is
+   a found transit path counts once certified (else re-planned once); when every query of the
+   candidate timed out they are asked once more with the budget (seconds and BiTRRT iterations)
+   times ``plan_escalation`` -> home in collision is
    ``motion_planning`` (a proof); a spent budget or a backend ERROR is ``planner_timeout``
    (undecided; the row's ``error`` field names how many queries erred and why); joint limits are
    compared with the shared ``planning.JOINT_LIMIT_TOL`` and clipped everywhere;
@@ -439,33 +441,41 @@ class ObjectAnnotator:
             return options
         if not home_ok:
             return Outcome.MOTION_PLANNING  # home in collision: no plan from home exists
-        for approach, lift in options:
-            for _attempt in range(2):
-                t = time.perf_counter()
-                r = plan(
-                    self.home,
-                    approach[0],
-                    self.lower,
-                    self.upper,
-                    self._valid,
-                    p.plan_resolution,
-                    p.plan_budget_s,
-                    rng,
-                    p.planner,
-                    dense_resolution=p.dense_resolution,
-                    config=_bitrrt_config(p),
-                )
-                certified = r.status is not PlanStatus.FEASIBLE or (
-                    r.path is not None and certify_path(self.world, r.path) is Segment.FREE
-                )
-                times["planning"] += time.perf_counter() - t
-                if not certified:
-                    continue  # a path that is not certified between its states: re-plan
-                if r.status is PlanStatus.ERROR:  # undecided like a timeout, but named in the row's `error`
-                    self._plan_errors.append(f"{c.grasp_type} grasp {c.index}: {r.message or 'planner error'}")
-                if r.status is PlanStatus.FEASIBLE and r.path is not None:
-                    c.trajectory = np.concatenate([r.path, approach[1:], lift[1:]], axis=0)
-                    return Outcome.FEASIBLE
+        # every query of the candidate timed out: once more with the budget x plan_escalation (a
+        # hard goal region needs more samples; the verdict stays a plan found or undecided)
+        scales = (1.0, p.plan_escalation) if p.plan_escalation > 1.0 else (1.0,)
+        for scale in scales:
+            statuses: list[PlanStatus] = []
+            for approach, lift in options:
+                for _attempt in range(2):
+                    t = time.perf_counter()
+                    r = plan(
+                        self.home,
+                        approach[0],
+                        self.lower,
+                        self.upper,
+                        self._valid,
+                        p.plan_resolution,
+                        p.plan_budget_s * scale,
+                        rng,
+                        p.planner,
+                        dense_resolution=p.dense_resolution,
+                        config=_bitrrt_config(p, scale),
+                    )
+                    certified = r.status is not PlanStatus.FEASIBLE or (
+                        r.path is not None and certify_path(self.world, r.path) is Segment.FREE
+                    )
+                    times["planning"] += time.perf_counter() - t
+                    statuses.append(r.status)
+                    if not certified:
+                        continue  # a path that is not certified between its states: re-plan
+                    if r.status is PlanStatus.ERROR:  # undecided like a timeout, but named in the row's `error`
+                        self._plan_errors.append(f"{c.grasp_type} grasp {c.index}: {r.message or 'planner error'}")
+                    if r.status is PlanStatus.FEASIBLE and r.path is not None:
+                        c.trajectory = np.concatenate([r.path, approach[1:], lift[1:]], axis=0)
+                        return Outcome.FEASIBLE
+                    break
+            if any(st is not PlanStatus.TIMEOUT for st in statuses):
                 break
         # sampling planners never prove infeasibility (PlanStatus.INFEASIBLE is never returned)
         return Outcome.PLANNER_TIMEOUT
@@ -507,10 +517,11 @@ def plan_error_note(errors: list[str]) -> str | None:
     )
 
 
-def _bitrrt_config(p: AnnotateParams):
+def _bitrrt_config(p: AnnotateParams, scale: float = 1.0):
+    """BiTRRT settings of a query; ``scale`` multiplies the iteration cap (planner escalation)."""
     from grnfactory.planning import BiTRRTConfig
 
-    return BiTRRTConfig(range=p.plan_range, max_iterations=p.plan_max_iterations)
+    return BiTRRTConfig(range=p.plan_range, max_iterations=int(round(p.plan_max_iterations * scale)))
 
 
 def error_annotation(

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from grnfactory.annotate.straight_relaxed import certified_dfs, relaxed_graph
 from grnfactory.labels import Outcome
 from grnfactory.robots.certify import MIN_STEP, Segment, certify_segments
 
@@ -42,6 +43,8 @@ WAYPOINT_STEP = 0.005  # m between consecutive waypoints (at most)
 #: together); a search that needs more stops and its candidate is undecided (a deterministic cap,
 #: so labels do not depend on the machine's load)
 MAX_CHECKS = 50_000
+#: configurations the depth-first certified search may check before the layered pass takes over
+DFS_CHECKS = MAX_CHECKS // 4
 MAX_JOINT_JUMP = 0.2  # rad (m for prismatic joints) per joint between consecutive waypoints
 #: a continuation state within this max-norm distance (rad or m) of a grid state is represented by it
 CONTINUATION_MERGE = 0.02
@@ -96,6 +99,19 @@ def _dedupe(q: np.ndarray, tol: float = 1e-6) -> np.ndarray:
     return q[np.sort(first)]
 
 
+def far_from(cont: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """The rows of cont [M, dof] farther than CONTINUATION_MERGE (max norm) from every grid state
+    [K, dof]: a continuation next to a grid state adds nothing new (it is represented by it). A
+    per-row filter against the fixed grid, so it keeps a subset's rows a subset."""
+    if not len(cont) or not len(grid):
+        return cont
+    far = np.ones(len(cont), dtype=bool)
+    for i0 in range(0, len(cont), 256):
+        d = np.abs(cont[i0 : i0 + 256, None, :] - grid[None]).max(axis=2).min(axis=1)
+        far[i0 : i0 + 256] = d > CONTINUATION_MERGE
+    return cont[far]
+
+
 def waypoints(grasp: np.ndarray, pregrasp: np.ndarray, lift_height: float) -> tuple[np.ndarray, int]:
     """(TCP poses [W,4,4] pre-grasp -> grasp -> lifted, index of the grasp waypoint)."""
     d = pregrasp[:3, 3] - grasp[:3, 3]
@@ -128,8 +144,13 @@ class StraightSearch:
         # verdicts computed in this search call (exact reuse between its quick and exhaustive
         # passes): state checks and edge certifications, keyed by rules tag and bytes
         self._memo: dict[bytes, int] = {}
+        self._cmemo: dict[bytes, np.ndarray | None] = {}  # continuations of this call, per state
+        self._method = "full"
+        self._at_grasp = False  # a certified path reaches the grasp (a budget stop: lift_undecided)
+        self._motion_refuted = False  # the relaxed graph proved that no straight motion exists
         self.min_step = MIN_STEP  # certification: smallest sub-segment before UNCERTAIN (rad or m)
         self.max_checks = MAX_CHECKS
+        self.dfs_checks = DFS_CHECKS
 
     def _rules(self, obj, grasp: np.ndarray, k: int, n_a: int) -> dict:
         """Collision rules of the segment starting at waypoint k (and of the states of layer k)."""
@@ -160,16 +181,17 @@ class StraightSearch:
         tag = b"s%d:" % kr
         return self._memoised(tag, q, lambda x: np.asarray(self.world.collides(x, **rules), bool)) == 0
 
-    def _continue(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """Local continuation of states q [M, dof] to the next waypoint's pose: a few damped
-        least-squares steps on the robot's FK, kept if FK-verified in limits (robots.ik
+    def _continue_rows(self, q: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Local continuation of states q [M, dof] to the next waypoint's pose ``target`` [4,4]: a
+        few damped least-squares steps on the robot's FK, kept if FK-verified in limits (robots.ik
         verify_solutions) within MAX_JOINT_JUMP. It follows each branch through regions where the
-        free-parameter grid's solutions jump (near singularities of that parameterisation)."""
+        free-parameter grid's solutions jump (near singularities of that parameterisation).
+        Returns (continued states [M, dof] clipped to the limits, kept [M] bool)."""
         from grnfactory.annotate.motion import dls_step, pose_error
         from grnfactory.robots.ik import verify_solutions
 
         if not len(q):
-            return q
+            return q.copy(), np.zeros(0, dtype=bool)
         x = q.copy()
         tgt = np.broadcast_to(target, (len(q), 4, 4))
         for _ in range(3):
@@ -177,20 +199,61 @@ class StraightSearch:
             x = x + dls_step(jm, pose_error(tgt, pose))
         lo, hi = np.asarray(self.robot.lower), np.asarray(self.robot.upper)
         ok = verify_solutions(self.robot, x, target) & (np.max(np.abs(x - q), axis=1) <= MAX_JOINT_JUMP)
-        return np.clip(x[ok], lo, hi)
+        return np.clip(x, lo, hi), ok
+
+    def continued(self, q: np.ndarray, poses: np.ndarray, k: int) -> np.ndarray:
+        """:meth:`_continue_rows` of the rows of q [M, dof] to waypoint k, memoised per row within one
+        search call (the relaxed graph and the layered passes then see the very same continuation
+        of a state, which their inclusion argument needs); the rows whose continuation failed
+        are left out, the others kept in row order."""
+        dof = self.robot.dof
+        if not len(q):
+            return np.zeros((0, dof))
+        keys = [b"%d:" % k + r.tobytes() for r in q]
+        memo = self._cmemo
+        miss = [i for i, kk in enumerate(keys) if kk not in memo]
+        if miss:
+            x, ok = self._continue_rows(q[miss], poses[k])
+            for j, i in enumerate(miss):
+                memo[keys[i]] = x[j] if ok[j] else None
+        rows = [r for r in (memo[kk] for kk in keys) if r is not None]
+        return np.stack(rows) if rows else np.zeros((0, dof))
+
+    def grid_at(self, poses: np.ndarray, k: int) -> np.ndarray:
+        """The grid's IK set [K, dof] of waypoint k (computed once per candidate)."""
+        if k not in self._grid:
+            self._grid[k] = raw_solutions_batch(self.robot, poses[k : k + 1], self.free)[0]
+        return self._grid[k]
 
     def search(
-        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...] = ()
+        self,
+        obj,
+        grasp: np.ndarray,
+        pregrasp: np.ndarray,
+        seeds: tuple[np.ndarray, ...] = (),
+        method: str = "full",
     ) -> StraightResult:
         """Decide the straight motion of one candidate (see :meth:`_decide`); a search that would
-        check more than ``max_checks`` configurations is stopped: undecided where it stood."""
+        check more than ``max_checks`` configurations is stopped: undecided where it stood.
+
+        method: "full" (the annotator's order of work), or one part alone, as a reference for
+        tests and benchmarks: "layered" (the exhaustive layered pass) or "depth_first" (the
+        relaxed graph's certified depth-first search; ``approach_undecided`` when it finds none).
+        """
+        if method not in ("full", "layered", "depth_first"):
+            raise ValueError(f"unknown straight-search method {method!r}")
+        self._method = method
         world = self.world
         self.world = _CountingWorld(world, self.max_checks)
         self._memo = {}  # reuse within this call only: its budget does not depend on earlier calls
+        self._cmemo = {}
         self._at_grasp = False
+        self._motion_refuted = False
         try:
             return self._decide(obj, grasp, pregrasp, seeds)
         except _BudgetSpent:
+            if self._motion_refuted:  # no straight motion exists; only approach-vs-lift was open
+                return StraightResult(Outcome.LIFT)
             return StraightResult(Outcome.LIFT_UNDECIDED if self._at_grasp else Outcome.APPROACH_UNDECIDED)
         finally:
             self.world = world
@@ -204,22 +267,51 @@ class StraightSearch:
         (the fast follower): their grasp states join the grasp layer as FREE-reachable, so a ``lift``
         verdict also covers the lifts from them.
         """
+        if self._method == "layered":
+            return self._search(obj, grasp, pregrasp, seeds, exhaustive=True)
+        if self._method == "depth_first":
+            poses, n_a = self._waypoints(grasp, pregrasp)
+            seed_q = np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, self.robot.dof))
+            g = relaxed_graph(self, obj, grasp, poses, n_a, seed_q)
+            found = certified_dfs(self, obj, grasp, poses, n_a, g, seeds, self.max_checks)
+            return found or StraightResult(Outcome.APPROACH_UNDECIDED)
         # with seeds (stage 6: the follower's approach exists, its lift failed) a lift from a seed's
         # grasp state is usually there, and the probe finds it without the layered passes
         probe = self._probe(obj, grasp, pregrasp, seeds) if seeds else None
         if probe is not None:
             return probe
-        quick = self._search(obj, grasp, pregrasp, seeds, exhaustive=False)
-        if quick.outcome is Outcome.FEASIBLE:
-            return quick
+        poses, n_a = self._waypoints(grasp, pregrasp)
+        seed_q = np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, self.robot.dof))
+        # the relaxed graph (annotate.straight_relaxed): a dead end there is a proof from state
+        # checks alone; else its depth-first certified search usually finds the path cheaply
+        g = relaxed_graph(self, obj, grasp, poses, n_a, seed_q)
+        if g.refutes_approach:
+            return StraightResult(Outcome.APPROACH)
+        if g.refutes_motion:
+            # no straight motion: `approach` if the approach alone is proven impossible, else `lift`
+            # (also when the budget runs out on that question, see :meth:`search`)
+            self._motion_refuted = True
+            if seeds:
+                return StraightResult(Outcome.LIFT)
+            return self._search(obj, grasp, pregrasp, seeds, exhaustive=True, until_grasp=True)
+        dfs = certified_dfs(self, obj, grasp, poses, n_a, g, seeds, self.dfs_checks)
+        if dfs is not None:
+            return dfs
         return self._search(obj, grasp, pregrasp, seeds, exhaustive=True)
+
+    def _waypoints(self, grasp: np.ndarray, pregrasp: np.ndarray) -> tuple[np.ndarray, int]:
+        """:func:`waypoints` of the candidate; resets the grid's IK sets for a new candidate."""
+        poses, n_a = waypoints(grasp, pregrasp, self.lift_height)
+        self._n_l = len(poses) - 1 - n_a
+        key = (grasp.tobytes(), pregrasp.tobytes())
+        if self._grid_key != key:
+            self._grid_key, self._grid = key, {}
+        return poses, n_a
 
     def _layer_states(self, poses: np.ndarray, k: int, x: np.ndarray) -> np.ndarray:
         """The states of waypoint k next to x [dof] (the grid's IK set and x's continuation),
         within MAX_JOINT_JUMP of x, nearest first (not yet collision-checked)."""
-        if k not in self._grid:
-            self._grid[k] = raw_solutions_batch(self.robot, poses[k : k + 1], self.free)[0]
-        q = _dedupe(np.concatenate([self._continue(x[None], poses[k]), self._grid[k]]))
+        q = _dedupe(np.concatenate([self.continued(x[None], poses, k), self.grid_at(poses, k)]))
         jump = np.max(np.abs(q - x[None]), axis=1)
         order = np.argsort(jump, kind="stable")
         return q[order[jump[order] <= MAX_JOINT_JUMP]]
@@ -238,17 +330,12 @@ class StraightSearch:
         next waypoint's states whose edge is FREE, at most ``tries`` per waypoint, no backtracking
         (a failed probe is pure overhead: it is kept short). A path found is
         a feasible straight motion; None proves nothing (the layered passes decide)."""
-        poses, n_a = waypoints(grasp, pregrasp, self.lift_height)
-        self._n_l = len(poses) - 1 - n_a
-        key = (grasp.tobytes(), pregrasp.tobytes())
-        if self._grid_key != key:
-            self._grid_key, self._grid = key, {}
+        poses, n_a = self._waypoints(grasp, pregrasp)
         if seeds:
             starts = [(np.asarray(sd, dtype=np.float64), n_a) for sd in seeds[:starts_max]]
         else:
-            if 0 not in self._grid:
-                self._grid[0] = raw_solutions_batch(self.robot, poses[0:1], self.free)[0]
-            q0 = self._grid[0][self._valid(obj, grasp, self._grid[0], 0, n_a)]
+            grid0 = self.grid_at(poses, 0)
+            q0 = grid0[self._valid(obj, grasp, grid0, 0, n_a)]
             starts = [(x[None], 0) for x in q0[:starts_max]]
         for prefix, k0 in starts:
             x = prefix[-1]
@@ -284,29 +371,26 @@ class StraightSearch:
         return None
 
     def _search(
-        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...], exhaustive: bool
+        self,
+        obj,
+        grasp: np.ndarray,
+        pregrasp: np.ndarray,
+        seeds: tuple[np.ndarray, ...],
+        exhaustive: bool,
+        until_grasp: bool = False,
     ) -> StraightResult:
-        poses, n_a = waypoints(grasp, pregrasp, self.lift_height)
-        self._n_l = len(poses) - 1 - n_a
+        """The layered pass (module docstring). ``until_grasp``: decide the approach only; the
+        grasp layer reached (over FREE or UNCERTAIN edges) returns ``lift`` (the caller has proven
+        that no straight motion exists)."""
+        poses, n_a = self._waypoints(grasp, pregrasp)
         dof = self.robot.dof
-        key = (grasp.tobytes(), pregrasp.tobytes())
-        if self._grid_key != key:
-            self._grid_key, self._grid = key, {}
         seed_q = np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, dof))
 
         def layer(k: int, reached: np.ndarray) -> tuple[np.ndarray, int]:
             # computed when the search gets there (a blocked approach never pays for the lift's
             # IK): the seeds (grasp layer), the grid's IK set, the continuations of reached states
-            if k not in self._grid:
-                self._grid[k] = raw_solutions_batch(self.robot, poses[k : k + 1], self.free)[0]
-            grid = self._grid[k]
-            cont = _dedupe(self._continue(reached, poses[k]), CONTINUATION_MERGE / 10)
-            if len(cont) and len(grid):  # a continuation next to a grid state adds nothing new
-                far = np.ones(len(cont), dtype=bool)
-                for i0 in range(0, len(cont), 256):
-                    d = np.abs(cont[i0 : i0 + 256, None, :] - grid[None]).max(axis=2).min(axis=1)
-                    far[i0 : i0 + 256] = d > CONTINUATION_MERGE
-                cont = cont[far]
+            grid = self.grid_at(poses, k)
+            cont = far_from(_dedupe(self.continued(reached, poses, k), CONTINUATION_MERGE / 10), grid)
             q = _dedupe(np.concatenate([seed_q if k == n_a else np.zeros((0, dof)), grid, cont]))
             ok = self._valid(obj, grasp, q, k, n_a)
             return q[ok], int(ok[: len(seed_q)].sum()) if k == n_a else 0
@@ -317,7 +401,7 @@ class StraightSearch:
         any_r = free_r.copy()
         parents: list[np.ndarray] = [np.full(len(layers[0]), -1)]
         grasp_free = False
-        n_seed = 0
+        n_seed, n_seed_all = 0, len(seed_q)
         for k in range(len(poses) - 1):
             nxt, ns = layer(k + 1, layers[k][any_r])
             layers.append(nxt)
@@ -331,6 +415,8 @@ class StraightSearch:
                 any_r[:n_seed] = True
                 if not any_r.any():
                     return StraightResult(Outcome.APPROACH)
+                if until_grasp:
+                    return StraightResult(Outcome.LIFT)
                 grasp_free = bool(free_r.any())
                 self._at_grasp = grasp_free  # a budget stop from here on leaves the lift undecided
                 # the grasp state with the object attached (lift rules at rise 0)
@@ -339,7 +425,7 @@ class StraightSearch:
                 any_r &= lift_ok
                 if not any_r.any():
                     return StraightResult(Outcome.LIFT)
-            elif not any_r.any():
+            elif not any_r.any() and not (n_seed_all and k + 1 < n_a):  # seeds: the grasp is reached
                 return StraightResult(Outcome.APPROACH if k + 1 <= n_a else Outcome.LIFT)
         if not free_r.any():
             return StraightResult(Outcome.APPROACH_UNDECIDED if not grasp_free else Outcome.LIFT_UNDECIDED)
