@@ -110,9 +110,10 @@ def test_a_spent_check_budget_leaves_the_candidate_undecided(panda):
         assert got in (Outcome.APPROACH_UNDECIDED, Outcome.LIFT_UNDECIDED)
 
 
-def test_the_exhaustive_pass_rechecks_nothing_the_quick_pass_checked(panda):
-    # a `lift` proof runs the quick pass, then the exhaustive one: the states and edges the quick
-    # pass already decided are reused (same verdicts), so no exact state check is repeated
+def test_a_search_call_rechecks_no_state(panda):
+    # a `lift` proof runs the relaxed graph, then the layered pass on the approach: the states and
+    # edges an earlier part of the call decided are reused (same verdicts), so no exact state check
+    # is repeated
     scene = S.walled_object(bottom=0.5)
     ann, cands = _stage4(panda, scene)
     obj = scene.get("object0")

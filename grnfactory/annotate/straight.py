@@ -17,14 +17,18 @@ attached) form one TCP polyline at fixed orientation. Its resolution, stated in 
 
 Outcome: a path of FREE edges from the pre-grasp layer to the lifted layer -> ``feasible`` (the
 path is returned); no path even through UNCERTAIN edges -> ``approach`` if the grasp layer is
-unreachable from the pre-grasp layer, else ``lift``: proofs at that resolution; otherwise
-``approach_undecided`` (no FREE path reaches the grasp) or ``lift_undecided``.
+unreachable from the pre-grasp layer, else ``lift`` (no straight motion; the approach alone not
+proven impossible): proofs at that resolution; otherwise ``approach_undecided`` (no FREE path
+reaches the grasp) or ``lift_undecided``.
 
-Order of work (none of it changes a verdict): with seeds, a depth-first probe over the same graph
-(nearest next states, FREE edges only) may return a path at once; then a quick layered pass (each
-target's nearest FREE-reachable source) may; only then the exhaustive pass decides, reusing every
-state and edge verdict the earlier passes of the same call computed (they count once against the
-``MAX_CHECKS`` budget).
+Order of work (a returned path is always certified, a returned proof always holds for the
+layered graph defined above): with seeds, a depth-first probe
+(nearest next states, FREE edges only) may return a path at once; then the relaxed graph
+(annotate.straight_relaxed: no edge checks; it contains this graph) proves ``approach``, or that
+no straight motion exists (then only the approach question is searched: ``approach`` if refuted,
+else ``lift``, also when the budget runs out on it); else its depth-first certified search may
+return a path; only then the exhaustive layered pass decides. Every state, continuation and edge
+verdict is computed once per call and counts once against the ``MAX_CHECKS`` budget.
 """
 
 from __future__ import annotations
@@ -34,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grnfactory.annotate.straight_relaxed import certified_dfs, relaxed_graph
+from grnfactory.annotate.straight_relaxed import RelaxedGraph, certified_dfs, relaxed_graph
 from grnfactory.labels import Outcome
 from grnfactory.robots.certify import MIN_STEP, Segment, certify_segments
 
@@ -141,8 +145,9 @@ class StraightSearch:
         self._jac = analytic_jacobian(robot)
         self._grid_key: tuple[bytes, bytes] | None = None  # IK sets of the last candidate's waypoints
         self._grid: dict[int, np.ndarray] = {}
-        # verdicts computed in this search call (exact reuse between its quick and exhaustive
-        # passes): state checks and edge certifications, keyed by rules tag and bytes
+        # verdicts computed in this search call (exact reuse between its probe, relaxed graph,
+        # depth-first and layered passes): state checks and edge certifications, keyed by rules
+        # tag and bytes
         self._memo: dict[bytes, int] = {}
         self._cmemo: dict[bytes, np.ndarray | None] = {}  # continuations of this call, per state
         self._method = "full"
@@ -268,7 +273,7 @@ class StraightSearch:
         verdict also covers the lifts from them.
         """
         if self._method == "layered":
-            return self._search(obj, grasp, pregrasp, seeds, exhaustive=True)
+            return self._search(obj, grasp, pregrasp, seeds)
         if self._method == "depth_first":
             poses, n_a = self._waypoints(grasp, pregrasp)
             seed_q = np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, self.robot.dof))
@@ -293,11 +298,21 @@ class StraightSearch:
             self._motion_refuted = True
             if seeds:
                 return StraightResult(Outcome.LIFT)
-            return self._search(obj, grasp, pregrasp, seeds, exhaustive=True, until_grasp=True)
+            return self._search(obj, grasp, pregrasp, seeds, until_grasp=True)
         dfs = certified_dfs(self, obj, grasp, poses, n_a, g, seeds, self.dfs_checks)
         if dfs is not None:
             return dfs
-        return self._search(obj, grasp, pregrasp, seeds, exhaustive=True)
+        return self._search(obj, grasp, pregrasp, seeds)
+
+    def relaxed(
+        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...] = ()
+    ) -> tuple[RelaxedGraph, np.ndarray, int]:
+        """The relaxed graph of one candidate on its own, no budget (tests, benchmarks): (graph,
+        waypoint poses [W, 4, 4], index of the grasp waypoint)."""
+        self._memo, self._cmemo = {}, {}
+        poses, n_a = self._waypoints(grasp, pregrasp)
+        seed_q = np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, self.robot.dof))
+        return relaxed_graph(self, obj, grasp, poses, n_a, seed_q), poses, n_a
 
     def _waypoints(self, grasp: np.ndarray, pregrasp: np.ndarray) -> tuple[np.ndarray, int]:
         """:func:`waypoints` of the candidate; resets the grid's IK sets for a new candidate."""
@@ -376,10 +391,9 @@ class StraightSearch:
         grasp: np.ndarray,
         pregrasp: np.ndarray,
         seeds: tuple[np.ndarray, ...],
-        exhaustive: bool,
         until_grasp: bool = False,
     ) -> StraightResult:
-        """The layered pass (module docstring). ``until_grasp``: decide the approach only; the
+        """The exhaustive layered pass (module docstring). ``until_grasp``: decide the approach only; the
         grasp layer reached (over FREE or UNCERTAIN edges) returns ``lift`` (the caller has proven
         that no straight motion exists)."""
         poses, n_a = self._waypoints(grasp, pregrasp)
@@ -406,7 +420,7 @@ class StraightSearch:
             nxt, ns = layer(k + 1, layers[k][any_r])
             layers.append(nxt)
             free_r, any_r, par = self._advance(
-                layers[k], nxt, free_r, any_r, self._rules(obj, grasp, k, n_a), exhaustive, b"e%d:" % k
+                layers[k], nxt, free_r, any_r, self._rules(obj, grasp, k, n_a), b"e%d:" % k
             )
             parents.append(par)
             if k + 1 == n_a:
@@ -452,12 +466,9 @@ class StraightSearch:
         free_r: np.ndarray,
         any_r: np.ndarray,
         rules: dict,
-        exhaustive: bool,
         tag: bytes,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Reachability of layer b from layer a: (free [Kb], any [Kb], FREE-path parent [Kb]).
-        Not ``exhaustive``: only each target's nearest FREE-reachable source (a quick first pass
-        that can find a path but proves nothing)."""
+        """Reachability of layer b from layer a: (free [Kb], any [Kb], FREE-path parent [Kb])."""
         nf = np.zeros(len(b), dtype=bool)
         na = np.zeros(len(b), dtype=bool)
         par = np.full(len(b), -1)
@@ -467,12 +478,10 @@ class StraightSearch:
         near = (jump <= MAX_JOINT_JUMP) & any_r[:, None]
         # rounds: each target's next-nearest untried edge, one batch per round, until every target
         # is decided (FREE-reachable, or reachable and no FREE-reachable source left) or out of
-        # edges. Quick pass: one round over FREE-reachable sources only (proves nothing).
+        # edges.
         while True:
             cand = near & ~nf[None, :]
             cand &= free_r[:, None] | ~na[None, :]  # a source not FREE-reachable can only add reach
-            if not exhaustive:
-                cand &= free_r[:, None]
             j1 = np.where(cand, jump, np.inf)
             src = np.argmin(j1, axis=0)
             tgt = np.flatnonzero(np.isfinite(j1[src, np.arange(len(b))]))
@@ -491,6 +500,4 @@ class StraightSearch:
             ok = (v == Segment.FREE) & free_r[src[tgt]]
             nf[tgt[ok]] = True
             par[tgt[ok]] = src[tgt[ok]]
-            if not exhaustive:
-                break
         return nf, na, par
