@@ -6,7 +6,7 @@ planning budget (wall-clock backstop and BiTRRT iteration cap) multiplied by ``-
 reports how many action labels flip (feasible / infeasible / undecided), per robot, plus the
 undecided rate of the first run.
 
-Usage: python bench/rebudget.py --recipe panda-3d-4 --robot panda --scenes 75 [--factor 10]
+Usage: python bench/rebudget.py --recipe panda-3d-4 --robot panda --scenes 75 [--factor 10] [--seed N]
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=75)
     ap.add_argument("--factor", type=float, default=10.0)
     ap.add_argument("--split", default="test")
+    ap.add_argument("--seed", type=int, default=None, help="override the recipe's split seed (fresh scenes)")
     a = ap.parse_args()
     robot = get_robot(a.robot)
     base = default_params(a.robot)
@@ -52,7 +53,9 @@ def main() -> None:
     changes: dict[str, int] = {}
     with tempfile.TemporaryDirectory() as d:
         root = Path(d) / a.recipe
-        generate_dataset(load_recipe(a.recipe), root, splits=[a.split], n_scenes=a.scenes, workers=1, progress=False)
+        generate_dataset(
+            load_recipe(a.recipe), root, splits=[a.split], n_scenes=a.scenes, workers=1, seed=a.seed, progress=False
+        )
         for s in iter_scenes(root):
             ann, ann_big = ObjectAnnotator(robot, s, base), None
             for o in s.movable:
