@@ -146,12 +146,12 @@ def test_ompl_backend_labels_the_free_object_feasible(panda):
 
 def test_planner_timeouts_are_undecided_never_infeasible(panda, tmp_path):
     # A wall between the robot and the object: no straight joint path from home, and a planner
-    # allowed a single iteration runs out of budget on every query.
+    # allowed a single iteration (no escalation) runs out of budget on every query.
     from dataclasses import replace
 
     from grnfactory.dataset.labels_io import read_label_shard, write_label_shard
 
-    params = replace(default_params("panda"), plan_max_iterations=1)
+    params = replace(default_params("panda"), plan_max_iterations=1, plan_escalation=1.0)
     a = annotate(panda, S.walled_object(), params)
     assert not a.action_feasible and a.action_undecided and a.failing_stage == "undecided"
     timed_out = [t for t in a.types if t.count(Outcome.PLANNER_TIMEOUT)]
