@@ -48,7 +48,7 @@ WAYPOINT_STEP = 0.005  # m between consecutive waypoints (at most)
 #: so labels do not depend on the machine's load)
 MAX_CHECKS = 50_000
 #: configurations the depth-first certified search may check before the layered pass takes over
-DFS_CHECKS = MAX_CHECKS // 4
+DFS_CHECKS = MAX_CHECKS // 2
 MAX_JOINT_JUMP = 0.2  # rad (m for prismatic joints) per joint between consecutive waypoints
 #: a continuation state within this max-norm distance (rad or m) of a grid state is represented by it
 CONTINUATION_MERGE = 0.02

@@ -43,8 +43,9 @@ from grnfactory.robots.certify import Segment, certify_segments
 if TYPE_CHECKING:
     from grnfactory.annotate.straight import StraightSearch
 
-#: edges certified per batch while the depth-first search expands a state (nearest first)
-DFS_BATCH = 4
+#: edges certified per batch while the depth-first search expands a state (nearest first; more
+#: than one wastes certifications where the nearest is FREE, the common case)
+DFS_BATCH = 1
 
 
 @dataclass(frozen=True)
