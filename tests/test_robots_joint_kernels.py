@@ -28,21 +28,18 @@ def test_max_abs_diff_and_nearest(dof: int) -> None:
 def test_nearest_sources_matches_numpy_round() -> None:
     rng = np.random.default_rng(0)
     n_tgt = 0
-    for trial in range(200):
+    for _ in range(200):
         ka, kb = int(rng.integers(1, 40)), int(rng.integers(1, 40))
         a, b = _sets(rng, ka, kb, 7)
         jump = max_abs_diff(a, b)
         near = (jump <= 0.45) & (rng.random(ka) < 0.8)[:, None] & (rng.random((ka, kb)) < 0.7)
         nf, na, free_r = rng.random(kb) < 0.3, rng.random(kb) < 0.5, rng.random(ka) < 0.6
-        exhaustive = bool(trial % 2)
         cand = near & ~nf[None, :]
         cand &= free_r[:, None] | ~na[None, :]
-        if not exhaustive:
-            cand &= free_r[:, None]
         j1 = np.where(cand, jump, np.inf)
         src_ref = np.argmin(j1, axis=0)
         tgt_ref = np.flatnonzero(np.isfinite(j1[src_ref, np.arange(kb)]))
-        src, tgt = nearest_sources(jump, near, nf, na, free_r, exhaustive)
+        src, tgt = nearest_sources(jump, near, nf, na, free_r)
         np.testing.assert_array_equal(tgt, tgt_ref)
         np.testing.assert_array_equal(src[tgt], src_ref[tgt_ref])
         n_tgt += len(tgt)

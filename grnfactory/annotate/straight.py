@@ -17,14 +17,18 @@ attached) form one TCP polyline at fixed orientation. Its resolution, stated in 
 
 Outcome: a path of FREE edges from the pre-grasp layer to the lifted layer -> ``feasible`` (the
 path is returned); no path even through UNCERTAIN edges -> ``approach`` if the grasp layer is
-unreachable from the pre-grasp layer, else ``lift``: proofs at that resolution; otherwise
-``approach_undecided`` (no FREE path reaches the grasp) or ``lift_undecided``.
+unreachable from the pre-grasp layer, else ``lift`` (no straight motion; the approach alone not
+proven impossible): proofs at that resolution; otherwise ``approach_undecided`` (no FREE path
+reaches the grasp) or ``lift_undecided``.
 
-Order of work (none of it changes a verdict): with seeds, a depth-first probe over the same graph
-(nearest next states, FREE edges only) may return a path at once; then a quick layered pass (each
-target's nearest FREE-reachable source) may; only then the exhaustive pass decides, reusing every
-state and edge verdict the earlier passes of the same call computed (they count once against the
-``MAX_CHECKS`` budget).
+Order of work (a returned path is always certified, a returned proof always holds for the
+layered graph defined above): with seeds, a depth-first probe
+(nearest next states, FREE edges only) may return a path at once; then the relaxed graph
+(annotate.straight_relaxed: no edge checks; it contains this graph) proves ``approach``, or that
+no straight motion exists (then only the approach question is searched: ``approach`` if refuted,
+else ``lift``, also when the budget runs out on it); else its depth-first certified search may
+return a path; only then the exhaustive layered pass decides. Every state, continuation and edge
+verdict is computed once per call and counts once against the ``MAX_CHECKS`` budget.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from grnfactory.annotate.straight_relaxed import RelaxedGraph, certified_dfs, relaxed_graph
 from grnfactory.labels import Outcome
 from grnfactory.robots._joint_kernels import max_abs_diff, nearest_max_abs_diff, nearest_sources
 from grnfactory.robots.certify import MIN_STEP, Segment, certify_checks, certify_segments
@@ -43,6 +48,8 @@ WAYPOINT_STEP = 0.005  # m between consecutive waypoints (at most)
 #: together); a search that needs more stops and its candidate is undecided (a deterministic cap,
 #: so labels do not depend on the machine's load)
 MAX_CHECKS = 50_000
+#: configurations the depth-first certified search may check before the layered pass takes over
+DFS_CHECKS = MAX_CHECKS // 2
 MAX_JOINT_JUMP = 0.2  # rad (m for prismatic joints) per joint between consecutive waypoints
 #: a continuation state within this max-norm distance (rad or m) of a grid state is represented by it
 CONTINUATION_MERGE = 0.02
@@ -105,6 +112,15 @@ def _dedupe(q: np.ndarray, tol: float = 1e-6) -> np.ndarray:
     return q[np.sort(first)]
 
 
+def far_from(cont: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """The rows of cont [M, dof] farther than CONTINUATION_MERGE (max norm) from every grid state
+    [K, dof]: a continuation next to a grid state adds nothing new (it is represented by it). A
+    per-row filter against the fixed grid, so it keeps a subset's rows a subset."""
+    if not len(cont) or not len(grid):
+        return cont
+    return cont[nearest_max_abs_diff(cont, grid) > CONTINUATION_MERGE]
+
+
 def waypoints(grasp: np.ndarray, pregrasp: np.ndarray, lift_height: float) -> tuple[np.ndarray, int]:
     """(TCP poses [W,4,4] pre-grasp -> grasp -> lifted, index of the grasp waypoint)."""
     d = pregrasp[:3, 3] - grasp[:3, 3]
@@ -134,11 +150,17 @@ class StraightSearch:
         self._jac = analytic_jacobian(robot)
         self._grid_key: tuple[bytes, bytes] | None = None  # IK sets of the last candidate's waypoints
         self._grid: dict[int, np.ndarray] = {}
-        # verdicts computed in this search call (exact reuse between its quick and exhaustive
-        # passes): state checks and edge certifications, keyed by rules tag and bytes
+        # verdicts computed in this search call (exact reuse between its probe, relaxed graph,
+        # depth-first and layered passes): state checks and edge certifications, keyed by rules
+        # tag and bytes
         self._memo: dict[bytes, int] = {}
+        self._cmemo: dict[bytes, np.ndarray | None] = {}  # continuations of this call, per state
+        self._method = "full"
+        self._at_grasp = False  # a certified path reaches the grasp (a budget stop: lift_undecided)
+        self._motion_refuted = False  # the relaxed graph proved that no straight motion exists
         self.min_step = MIN_STEP  # certification: smallest sub-segment before UNCERTAIN (rad or m)
         self.max_checks = MAX_CHECKS
+        self.dfs_checks = DFS_CHECKS
 
     def _rules(self, obj, grasp: np.ndarray, k: int, n_a: int) -> dict:
         """Collision rules of the segment starting at waypoint k (and of the states of layer k)."""
@@ -169,16 +191,17 @@ class StraightSearch:
         tag = b"s%d:" % kr
         return self._memoised(tag, q, lambda x: np.asarray(self.world.collides(x, **rules), bool)) == 0
 
-    def _continue(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """Local continuation of states q [M, dof] to the next waypoint's pose: a few damped
-        least-squares steps on the robot's FK, kept if FK-verified in limits (robots.ik
+    def _continue_rows(self, q: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Local continuation of states q [M, dof] to the next waypoint's pose ``target`` [4,4]: a
+        few damped least-squares steps on the robot's FK, kept if FK-verified in limits (robots.ik
         verify_solutions) within MAX_JOINT_JUMP. It follows each branch through regions where the
-        free-parameter grid's solutions jump (near singularities of that parameterisation)."""
+        free-parameter grid's solutions jump (near singularities of that parameterisation).
+        Returns (continued states [M, dof] clipped to the limits, kept [M] bool)."""
         from grnfactory.annotate.motion import dls_step, pose_error
         from grnfactory.robots.ik import verify_solutions
 
         if not len(q):
-            return q
+            return q.copy(), np.zeros(0, dtype=bool)
         x = q.copy()
         tgt = np.broadcast_to(target, (len(q), 4, 4))
         for _ in range(3):
@@ -186,20 +209,61 @@ class StraightSearch:
             x = x + dls_step(jm, pose_error(tgt, pose))
         lo, hi = np.asarray(self.robot.lower), np.asarray(self.robot.upper)
         ok = verify_solutions(self.robot, x, target) & (np.max(np.abs(x - q), axis=1) <= MAX_JOINT_JUMP)
-        return np.clip(x[ok], lo, hi)
+        return np.clip(x, lo, hi), ok
+
+    def continued(self, q: np.ndarray, poses: np.ndarray, k: int) -> np.ndarray:
+        """:meth:`_continue_rows` of the rows of q [M, dof] to waypoint k, memoised per row within one
+        search call (the relaxed graph and the layered passes then see the very same continuation
+        of a state, which their inclusion argument needs); the rows whose continuation failed
+        are left out, the others kept in row order."""
+        dof = self.robot.dof
+        if not len(q):
+            return np.zeros((0, dof))
+        keys = [b"%d:" % k + r.tobytes() for r in q]
+        memo = self._cmemo
+        miss = [i for i, kk in enumerate(keys) if kk not in memo]
+        if miss:
+            x, ok = self._continue_rows(q[miss], poses[k])
+            for j, i in enumerate(miss):
+                memo[keys[i]] = x[j] if ok[j] else None
+        rows = [r for r in (memo[kk] for kk in keys) if r is not None]
+        return np.stack(rows) if rows else np.zeros((0, dof))
+
+    def grid_at(self, poses: np.ndarray, k: int) -> np.ndarray:
+        """The grid's IK set [K, dof] of waypoint k (computed once per candidate)."""
+        if k not in self._grid:
+            self._grid[k] = raw_solutions_batch(self.robot, poses[k : k + 1], self.free)[0]
+        return self._grid[k]
 
     def search(
-        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...] = ()
+        self,
+        obj,
+        grasp: np.ndarray,
+        pregrasp: np.ndarray,
+        seeds: tuple[np.ndarray, ...] = (),
+        method: str = "full",
     ) -> StraightResult:
         """Decide the straight motion of one candidate (see :meth:`_decide`); a search that would
-        check more than ``max_checks`` configurations is stopped: undecided where it stood."""
+        check more than ``max_checks`` configurations is stopped: undecided where it stood.
+
+        method: "full" (the annotator's order of work), or one part alone, as a reference for
+        tests and benchmarks: "layered" (the exhaustive layered pass) or "depth_first" (the
+        relaxed graph's certified depth-first search; ``approach_undecided`` when it finds none).
+        """
+        if method not in ("full", "layered", "depth_first"):
+            raise ValueError(f"unknown straight-search method {method!r}")
+        self._method = method
         world = self.world
         self.world = _CountingWorld(world, self.max_checks)
         self._memo = {}  # reuse within this call only: its budget does not depend on earlier calls
+        self._cmemo = {}
         self._at_grasp = False
+        self._motion_refuted = False
         try:
             return self._decide(obj, grasp, pregrasp, seeds)
         except _BudgetSpent:
+            if self._motion_refuted:  # no straight motion exists; only approach-vs-lift was open
+                return StraightResult(Outcome.LIFT)
             return StraightResult(Outcome.LIFT_UNDECIDED if self._at_grasp else Outcome.APPROACH_UNDECIDED)
         finally:
             self.world = world
@@ -213,22 +277,61 @@ class StraightSearch:
         (the fast follower): their grasp states join the grasp layer as FREE-reachable, so a ``lift``
         verdict also covers the lifts from them.
         """
+        if self._method == "layered":
+            return self._search(obj, grasp, pregrasp, seeds)
+        if self._method == "depth_first":
+            poses, n_a = self._waypoints(grasp, pregrasp)
+            seed_q = np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, self.robot.dof))
+            g = relaxed_graph(self, obj, grasp, poses, n_a, seed_q)
+            found = certified_dfs(self, obj, grasp, poses, n_a, g, seeds, self.max_checks)
+            return found or StraightResult(Outcome.APPROACH_UNDECIDED)
         # with seeds (stage 6: the follower's approach exists, its lift failed) a lift from a seed's
         # grasp state is usually there, and the probe finds it without the layered passes
         probe = self._probe(obj, grasp, pregrasp, seeds) if seeds else None
         if probe is not None:
             return probe
-        quick = self._search(obj, grasp, pregrasp, seeds, exhaustive=False)
-        if quick.outcome is Outcome.FEASIBLE:
-            return quick
-        return self._search(obj, grasp, pregrasp, seeds, exhaustive=True)
+        poses, n_a = self._waypoints(grasp, pregrasp)
+        seed_q = np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, self.robot.dof))
+        # the relaxed graph (annotate.straight_relaxed): a dead end there is a proof from state
+        # checks alone; else its depth-first certified search usually finds the path cheaply
+        g = relaxed_graph(self, obj, grasp, poses, n_a, seed_q)
+        if g.refutes_approach:
+            return StraightResult(Outcome.APPROACH)
+        if g.refutes_motion:
+            # no straight motion: `approach` if the approach alone is proven impossible, else `lift`
+            # (also when the budget runs out on that question, see :meth:`search`)
+            self._motion_refuted = True
+            if seeds:
+                return StraightResult(Outcome.LIFT)
+            return self._search(obj, grasp, pregrasp, seeds, until_grasp=True)
+        dfs = certified_dfs(self, obj, grasp, poses, n_a, g, seeds, self.dfs_checks)
+        if dfs is not None:
+            return dfs
+        return self._search(obj, grasp, pregrasp, seeds)
+
+    def relaxed(
+        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...] = ()
+    ) -> tuple[RelaxedGraph, np.ndarray, int]:
+        """The relaxed graph of one candidate on its own, no budget (tests, benchmarks): (graph,
+        waypoint poses [W, 4, 4], index of the grasp waypoint)."""
+        self._memo, self._cmemo = {}, {}
+        poses, n_a = self._waypoints(grasp, pregrasp)
+        seed_q = np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, self.robot.dof))
+        return relaxed_graph(self, obj, grasp, poses, n_a, seed_q), poses, n_a
+
+    def _waypoints(self, grasp: np.ndarray, pregrasp: np.ndarray) -> tuple[np.ndarray, int]:
+        """:func:`waypoints` of the candidate; resets the grid's IK sets for a new candidate."""
+        poses, n_a = waypoints(grasp, pregrasp, self.lift_height)
+        self._n_l = len(poses) - 1 - n_a
+        key = (grasp.tobytes(), pregrasp.tobytes())
+        if self._grid_key != key:
+            self._grid_key, self._grid = key, {}
+        return poses, n_a
 
     def _layer_states(self, poses: np.ndarray, k: int, x: np.ndarray) -> np.ndarray:
         """The states of waypoint k next to x [dof] (the grid's IK set and x's continuation),
         within MAX_JOINT_JUMP of x, nearest first (not yet collision-checked)."""
-        if k not in self._grid:
-            self._grid[k] = raw_solutions_batch(self.robot, poses[k : k + 1], self.free)[0]
-        q = _dedupe(np.concatenate([self._continue(x[None], poses[k]), self._grid[k]]))
+        q = _dedupe(np.concatenate([self.continued(x[None], poses, k), self.grid_at(poses, k)]))
         jump = np.max(np.abs(q - x[None]), axis=1)
         order = np.argsort(jump, kind="stable")
         return q[order[jump[order] <= MAX_JOINT_JUMP]]
@@ -247,17 +350,12 @@ class StraightSearch:
         next waypoint's states whose edge is FREE, at most ``tries`` per waypoint, no backtracking
         (a failed probe is pure overhead: it is kept short). A path found is
         a feasible straight motion; None proves nothing (the layered passes decide)."""
-        poses, n_a = waypoints(grasp, pregrasp, self.lift_height)
-        self._n_l = len(poses) - 1 - n_a
-        key = (grasp.tobytes(), pregrasp.tobytes())
-        if self._grid_key != key:
-            self._grid_key, self._grid = key, {}
+        poses, n_a = self._waypoints(grasp, pregrasp)
         if seeds:
             starts = [(np.asarray(sd, dtype=np.float64), n_a) for sd in seeds[:starts_max]]
         else:
-            if 0 not in self._grid:
-                self._grid[0] = raw_solutions_batch(self.robot, poses[0:1], self.free)[0]
-            q0 = self._grid[0][self._valid(obj, grasp, self._grid[0], 0, n_a)]
+            grid0 = self.grid_at(poses, 0)
+            q0 = grid0[self._valid(obj, grasp, grid0, 0, n_a)]
             starts = [(x[None], 0) for x in q0[:starts_max]]
         for prefix, k0 in starts:
             x = prefix[-1]
@@ -293,25 +391,25 @@ class StraightSearch:
         return None
 
     def _search(
-        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...], exhaustive: bool
+        self,
+        obj,
+        grasp: np.ndarray,
+        pregrasp: np.ndarray,
+        seeds: tuple[np.ndarray, ...],
+        until_grasp: bool = False,
     ) -> StraightResult:
-        poses, n_a = waypoints(grasp, pregrasp, self.lift_height)
-        self._n_l = len(poses) - 1 - n_a
+        """The exhaustive layered pass (module docstring). ``until_grasp``: decide the approach only; the
+        grasp layer reached (over FREE or UNCERTAIN edges) returns ``lift`` (the caller has proven
+        that no straight motion exists)."""
+        poses, n_a = self._waypoints(grasp, pregrasp)
         dof = self.robot.dof
-        key = (grasp.tobytes(), pregrasp.tobytes())
-        if self._grid_key != key:
-            self._grid_key, self._grid = key, {}
         seed_q = np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, dof))
 
         def layer(k: int, reached: np.ndarray) -> tuple[np.ndarray, int]:
             # computed when the search gets there (a blocked approach never pays for the lift's
             # IK): the seeds (grasp layer), the grid's IK set, the continuations of reached states
-            if k not in self._grid:
-                self._grid[k] = raw_solutions_batch(self.robot, poses[k : k + 1], self.free)[0]
-            grid = self._grid[k]
-            cont = _dedupe(self._continue(reached, poses[k]), CONTINUATION_MERGE / 10)
-            if len(cont) and len(grid):  # a continuation next to a grid state adds nothing new
-                cont = cont[nearest_max_abs_diff(cont, grid) > CONTINUATION_MERGE]
+            grid = self.grid_at(poses, k)
+            cont = far_from(_dedupe(self.continued(reached, poses, k), CONTINUATION_MERGE / 10), grid)
             q = _dedupe(np.concatenate([seed_q if k == n_a else np.zeros((0, dof)), grid, cont]))
             ok = self._valid(obj, grasp, q, k, n_a)
             return q[ok], int(ok[: len(seed_q)].sum()) if k == n_a else 0
@@ -322,12 +420,12 @@ class StraightSearch:
         any_r = free_r.copy()
         parents: list[np.ndarray] = [np.full(len(layers[0]), -1)]
         grasp_free = False
-        n_seed = 0
+        n_seed, n_seed_all = 0, len(seed_q)
         for k in range(len(poses) - 1):
             nxt, ns = layer(k + 1, layers[k][any_r])
             layers.append(nxt)
             free_r, any_r, par = self._advance(
-                layers[k], nxt, free_r, any_r, self._rules(obj, grasp, k, n_a), exhaustive, b"e%d:" % k
+                layers[k], nxt, free_r, any_r, self._rules(obj, grasp, k, n_a), b"e%d:" % k
             )
             parents.append(par)
             if k + 1 == n_a:
@@ -336,6 +434,8 @@ class StraightSearch:
                 any_r[:n_seed] = True
                 if not any_r.any():
                     return StraightResult(Outcome.APPROACH)
+                if until_grasp:
+                    return StraightResult(Outcome.LIFT)
                 grasp_free = bool(free_r.any())
                 self._at_grasp = grasp_free  # a budget stop from here on leaves the lift undecided
                 # the grasp state with the object attached (lift rules at rise 0)
@@ -344,7 +444,7 @@ class StraightSearch:
                 any_r &= lift_ok
                 if not any_r.any():
                     return StraightResult(Outcome.LIFT)
-            elif not any_r.any():
+            elif not any_r.any() and not (n_seed_all and k + 1 < n_a):  # seeds: the grasp is reached
                 return StraightResult(Outcome.APPROACH if k + 1 <= n_a else Outcome.LIFT)
         if not free_r.any():
             return StraightResult(Outcome.APPROACH_UNDECIDED if not grasp_free else Outcome.LIFT_UNDECIDED)
@@ -371,12 +471,9 @@ class StraightSearch:
         free_r: np.ndarray,
         any_r: np.ndarray,
         rules: dict,
-        exhaustive: bool,
         tag: bytes,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Reachability of layer b from layer a: (free [Kb], any [Kb], FREE-path parent [Kb]).
-        Not ``exhaustive``: only each target's nearest FREE-reachable source (a quick first pass
-        that can find a path but proves nothing)."""
+        """Reachability of layer b from layer a: (free [Kb], any [Kb], FREE-path parent [Kb])."""
         nf = np.zeros(len(b), dtype=bool)
         na = np.zeros(len(b), dtype=bool)
         par = np.full(len(b), -1)
@@ -386,11 +483,11 @@ class StraightSearch:
         near = (jump <= MAX_JOINT_JUMP) & any_r[:, None]
         # rounds: each target's next-nearest untried edge, one batch per round, until every target
         # is decided (FREE-reachable, or reachable and no FREE-reachable source left) or out of
-        # edges. Quick pass: one round over FREE-reachable sources only (proves nothing).
+        # edges.
         while True:
             # each undecided target's nearest untried source; a source not FREE-reachable can only
-            # add reach (and none in the quick pass)
-            src, tgt = nearest_sources(jump, near, nf, na, free_r, exhaustive)
+            # add reach
+            src, tgt = nearest_sources(jump, near, nf, na, free_r)
             if not len(tgt):
                 break
             dof = a.shape[1]
@@ -406,6 +503,4 @@ class StraightSearch:
             ok = (v == Segment.FREE) & free_r[src[tgt]]
             nf[tgt[ok]] = True
             par[tgt[ok]] = src[tgt[ok]]
-            if not exhaustive:
-                break
         return nf, na, par

@@ -52,10 +52,10 @@ def nearest_max_abs_diff(a, b):
 
 
 @njit(cache=True)
-def nearest_sources(jump, near, nf, na, free_r, exhaustive):
+def nearest_sources(jump, near, nf, na, free_r):
     """(src [Kb], tgt [T]): the numpy round of annotate.straight's layer advance,
 
-        cand = near & ~nf[None, :] & (free_r[:, None] | ~na[None, :])   (& free_r[:, None] if not exhaustive)
+        cand = near & ~nf[None, :] & (free_r[:, None] | ~na[None, :])
         j1 = np.where(cand, jump, np.inf); src = np.argmin(j1, axis=0)
         tgt = np.flatnonzero(np.isfinite(j1[src, np.arange(Kb)]))
 
@@ -70,7 +70,7 @@ def nearest_sources(jump, near, nf, na, free_r, exhaustive):
         for i in range(ka):
             if not near[i, j]:
                 continue
-            if not free_r[i] and (na[j] or not exhaustive):
+            if not free_r[i] and na[j]:
                 continue
             if jump[i, j] < best:
                 best = jump[i, j]

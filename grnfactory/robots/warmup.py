@@ -46,7 +46,7 @@ def warm_up_joint_sets(dof: int) -> None:
     nearest_max_abs_diff(a, b)
     near = jump <= 0.2
     flags = np.zeros(3, dtype=bool)
-    nearest_sources(jump, near, flags, flags, np.ones(2, dtype=bool), True)
+    nearest_sources(jump, near, flags, flags, np.ones(2, dtype=bool))
 
 
 def warm_up_ik(robot_name: str) -> None:
