@@ -257,7 +257,7 @@ class StraightSearch:
         self.world = _CountingWorld(world, self.max_checks)
         self._memo = {}  # reuse within this call only: its budget does not depend on earlier calls
         self._cmemo = {}
-        self._at_grasp = False
+        self._at_grasp = bool(seeds)  # a seed is a certified approach
         self._motion_refuted = False
         try:
             return self._decide(obj, grasp, pregrasp, seeds)
@@ -281,7 +281,7 @@ class StraightSearch:
             return self._search(obj, grasp, pregrasp, seeds)
         if self._method == "depth_first":
             poses, n_a = self._waypoints(grasp, pregrasp)
-            seed_q = np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, self.robot.dof))
+            seed_q = self._seed_states(seeds)
             g = relaxed_graph(self, obj, grasp, poses, n_a, seed_q)
             found = certified_dfs(self, obj, grasp, poses, n_a, g, seeds, self.max_checks)
             return found or StraightResult(Outcome.APPROACH_UNDECIDED)
@@ -291,7 +291,7 @@ class StraightSearch:
         if probe is not None:
             return probe
         poses, n_a = self._waypoints(grasp, pregrasp)
-        seed_q = np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, self.robot.dof))
+        seed_q = self._seed_states(seeds)
         # the relaxed graph (annotate.straight_relaxed): a dead end there is a proof from state
         # checks alone; else its depth-first certified search usually finds the path cheaply
         g = relaxed_graph(self, obj, grasp, poses, n_a, seed_q)
@@ -316,8 +316,12 @@ class StraightSearch:
         waypoint poses [W, 4, 4], index of the grasp waypoint)."""
         self._memo, self._cmemo = {}, {}
         poses, n_a = self._waypoints(grasp, pregrasp)
-        seed_q = np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, self.robot.dof))
+        seed_q = self._seed_states(seeds)
         return relaxed_graph(self, obj, grasp, poses, n_a, seed_q), poses, n_a
+
+    def _seed_states(self, seeds: tuple[np.ndarray, ...]) -> np.ndarray:
+        """The seeds' grasp states [S, dof] (their last rows)."""
+        return np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, self.robot.dof))
 
     def _waypoints(self, grasp: np.ndarray, pregrasp: np.ndarray) -> tuple[np.ndarray, int]:
         """:func:`waypoints` of the candidate; resets the grid's IK sets for a new candidate."""
@@ -403,7 +407,7 @@ class StraightSearch:
         that no straight motion exists)."""
         poses, n_a = self._waypoints(grasp, pregrasp)
         dof = self.robot.dof
-        seed_q = np.stack([sd[-1] for sd in seeds]) if seeds else np.zeros((0, dof))
+        seed_q = self._seed_states(seeds)
 
         def layer(k: int, reached: np.ndarray) -> tuple[np.ndarray, int]:
             # computed when the search gets there (a blocked approach never pays for the lift's
