@@ -3,10 +3,11 @@
 - **Pick**: :class:`grnfactory.annotate.pipeline.ObjectAnnotator` on the current state; its feasible
   trajectory (home -> pre-grasp -> grasp -> lift) and its labels (per-type feasibility, IK counts,
   obstructors) are both used: the labels feed back into the GRN planner when a pick fails.
-- **Place** (paper §3: the reversed pick at the placement pose): a free placement pose is sampled in a
-  region (box centre in the rectangle, resting on the support top, the current yaw, no overlap with
-  any other box); the object is moved there and the pick stages are run for the grasp the robot
-  holds it with — IK at that grasp pose, the full robot with the object attached, the straight lift
+- **Place** (paper §3: the reversed pick at the placement pose): free placement poses come from the
+  shared place sampler (:mod:`grnfactory.tamp.placement`: the pick pose turned about the arm's pan
+  axis, clearest first); the object is moved there and the pick stages are run for the grasp the
+  robot holds it with — IK at that grasp pose (the pick's grasp configuration with the pan joint
+  turned, when FK confirms it, then the IK solver's solutions), the full robot with the object attached, the straight lift
   line with the object attached, the straight retreat to the pre-grasp pose, a motion plan pre-grasp
   -> home — and the result is reversed. The annotator picks its own grasp, so it cannot be reused
   here: a place must keep the grasp of its pick (no regrasp). A motion plan with the object attached
@@ -25,11 +26,9 @@ import numpy as np
 from grnfactory.annotate.params import AnnotateParams, default_params
 from grnfactory.errors import GrnFactoryError
 from grnfactory.labels import ObjectAnnotation
-from grnfactory.scene import Pose, Scene, SceneObject
-from grnfactory.tamp.problems import Problem, Region, top_of
-
-#: clearance kept between a placed box and every other box (m)
-PLACE_CLEARANCE = 0.015
+from grnfactory.scene import Pose, Scene
+from grnfactory.tamp.placement import pan_axis, ring_placements, uniform_placements
+from grnfactory.tamp.problems import Problem, Region
 
 
 @dataclass
@@ -61,76 +60,6 @@ def move_object(scene: Scene, oid: str, pose: Pose, support: str) -> Scene:
 def without(scene: Scene, oid: str) -> Scene:
     """``scene`` without object ``oid`` (for collision worlds only: ids are no longer contiguous)."""
     return replace(scene, objects=tuple(o for o in scene.objects if o.id != oid))
-
-
-def _corners(o: SceneObject, pose: Pose | None = None, pad: float = 0.0) -> np.ndarray:
-    p = pose or o.abs_pose
-    l, w = o.dimensions[0] / 2 + pad, o.dimensions[1] / 2 + pad
-    c, s = np.cos(p.yaw), np.sin(p.yaw)
-    local = np.array([[l, w], [-l, w], [-l, -w], [l, -w]])
-    return local @ np.array([[c, s], [-s, c]]) + [p.x, p.y]
-
-
-def _overlap_2d(a: np.ndarray, b: np.ndarray) -> bool:
-    """Separating-axis test of two convex quadrilaterals [4,2]."""
-    for poly in (a, b):
-        for k in range(4):
-            e = poly[(k + 1) % 4] - poly[k]
-            n = np.array([-e[1], e[0]])
-            pa, pb = a @ n, b @ n
-            if pa.max() < pb.min() or pb.max() < pa.min():
-                return False
-    return True
-
-
-def pose_is_free(scene: Scene, oid: str, pose: Pose, clearance: float = PLACE_CLEARANCE) -> bool:
-    """True when box ``oid`` at ``pose`` (grown by ``clearance``) overlaps no other box of ``scene``
-    except along the z interval it rests on (oriented boxes standing upright)."""
-    o = scene.get(oid)
-    lo, hi = pose.z - o.dimensions[2] / 2 + 1e-6, pose.z + o.dimensions[2] / 2 + clearance
-    mine = _corners(o, pose, clearance)
-    for other in scene.objects:
-        if other.id == oid:
-            continue
-        olo, ohi = other.abs_pose.z - other.dimensions[2] / 2, top_of(other)
-        if ohi <= lo or olo >= hi:
-            continue
-        if _overlap_2d(mine, _corners(other)):
-            return False
-    return True
-
-
-def sample_placements(
-    scene: Scene,
-    oid: str,
-    regions: tuple[Region, ...],
-    rng: np.random.Generator,
-    n: int,
-    grasp_type: str = "Top",
-    max_draws: int = 200,
-) -> list[tuple[Pose, str]]:
-    """Up to ``n`` free placement poses (and their support) for ``oid``: uniform in a random region,
-    resting on its support top. The yaw keeps the held grasp reachable: for a side grasp the
-    approach direction points away from the robot base (radially, ± 0.3 rad); for Top the yaw is
-    the object's current one."""
-    from grnfactory.robots.grasps import GRASP_AXES
-
-    o = scene.get(oid)
-    ax, sign = GRASP_AXES[grasp_type]
-    # angle of the approach direction (-sign * e_ax) in the object frame
-    local = (0.0 if ax == 0 else np.pi / 2) + (np.pi if sign > 0 else 0.0)
-    out: list[tuple[Pose, str]] = []
-    for _ in range(max_draws):
-        if len(out) >= n or not regions:
-            break
-        r = regions[int(rng.integers(len(regions)))]
-        sup = scene.get(r.support)
-        x, y = float(rng.uniform(*r.x)), float(rng.uniform(*r.y))
-        yaw = o.abs_pose.yaw if ax == 2 else float(np.arctan2(y, x) - local + rng.uniform(-0.3, 0.3))
-        p = Pose(x, y, top_of(sup) + o.dimensions[2] / 2, yaw)
-        if pose_is_free(scene, oid, p):
-            out.append((p, r.support))
-    return out
 
 
 class GeometricPlanner:
@@ -187,11 +116,27 @@ class GeometricPlanner:
             [("transit", 0, ip), ("approach", ip, ig), ("lift", ig, len(traj) - 1)],
         )
 
+    def placements(
+        self, scene: Scene, pick: Step, regions: tuple[Region, ...], rng: np.random.Generator
+    ) -> list[tuple[Pose, str]]:
+        """Up to ``place_tries`` placement poses (and supports) for the object of ``pick``: the shared
+        sampler's ring candidates (pan angle within the joint limits from the pick's grasp
+        configuration), topped up with uniform samples."""
+        j, cx, cy = pan_axis(pick.robot)
+        robot = self.robots[pick.robot]
+        qj = float(pick.trajectory[_segment(pick, "approach")[1], j])
+        span = (max(float(robot.lower[j]) - qj, -np.pi), min(float(robot.upper[j]) - qj, np.pi))
+        out = ring_placements(scene, pick.object, regions, (cx, cy), span, self.place_tries)
+        if len(out) < self.place_tries:
+            out += uniform_placements(scene, pick.object, regions, rng, self.place_tries - len(out), pick.grasp_type)
+        return out
+
     def place(
         self, scene: Scene, pick: Step, regions: tuple[Region, ...], rng: np.random.Generator
     ) -> tuple[Step, Scene] | None:
-        """Place the object of ``pick`` (held since then) in one of ``regions``; (step, new state) or None."""
-        for pose, support in sample_placements(scene, pick.object, regions, rng, self.place_tries, pick.grasp_type):
+        """Place the object of ``pick`` (held since then) in one of ``regions``; (step, new state) or
+        None. Each placement pose tried is one geometric-planner call."""
+        for pose, support in self.placements(scene, pick, regions, rng):
             t = time.perf_counter()
             self.calls += 1
             res = self._place_at(scene, pick, pose, support, rng)
@@ -248,9 +193,12 @@ class GeometricPlanner:
         w_carry = CollisionWorld(robot, without(scene, oid))
         q_from = pick.trajectory[-1]
         sols = np.asarray(solve_ik(robot, T, max_solutions=p.max_ik), dtype=np.float64).reshape(-1, len(lo))
+        sols = sols[np.argsort(np.linalg.norm(sols - q_from, axis=1), kind="stable")]
+        turned = _turned_grasp(robot, pick, pose, T)
+        if turned is not None:
+            sols = np.concatenate([turned[None], sols])
         if not len(sols):
             return None
-        sols = sols[np.argsort(np.linalg.norm(sols - q_from, axis=1), kind="stable")]
         ok = ~np.asarray(w_new.collides(sols, attached=att((oid, support)), allow_touch=oid), bool)
         jac = analytic_jacobian(robot)
         for q in sols[ok][:2]:
@@ -298,6 +246,30 @@ class GeometricPlanner:
             )
             return step, new
         return None
+
+
+def _segment(step: Step, name: str) -> tuple[int, int]:
+    """(start, end) trajectory indices of segment ``name`` of ``step``."""
+    for n, a, b in step.segments:
+        if n == name:
+            return a, b
+    raise GrnFactoryError(f"{step.action} of {step.object}: no {name!r} segment")
+
+
+def _turned_grasp(robot, pick: Step, pose: Pose, T: np.ndarray) -> np.ndarray | None:
+    """The pick's grasp configuration with the pan joint turned by the placement's yaw change, when
+    it is within the joint limits and FK puts the TCP on ``T`` (1 mm, 0.5 deg); else None."""
+    from grnfactory.annotate.motion import pose_error
+
+    j = pan_axis(pick.robot)[0]
+    q = np.array(pick.trajectory[_segment(pick, "approach")[1]], dtype=np.float64)
+    q[j] += float(np.angle(np.exp(1j * (pose.yaw - pick.object_pose[3]))))
+    if not bool(robot.in_limits(q[None])[0]):
+        return None
+    e = pose_error(T[None], robot.tcp_pose(q[None]))[0]
+    if np.linalg.norm(e[:3]) > 1e-3 or np.linalg.norm(e[3:]) > np.radians(0.5):
+        return None
+    return q
 
 
 def _all_free(verdicts: np.ndarray) -> bool:

@@ -93,7 +93,7 @@ def write_plan(d: dict, path: Path) -> Path:
 def _draw_scene(ax, scene: Scene, target: str, moving: str | None, dest: Pose | None) -> None:
     from matplotlib.patches import Polygon
 
-    from grnfactory.tamp.geometry import _corners
+    from grnfactory.tamp.placement import corners as _corners
 
     for o in sorted(scene.objects[1:], key=lambda o: o.abs_pose.z + o.dimensions[2] / 2):
         fc = "0.8" if o.fixed else ("tab:pink" if o.id == target else "tab:blue")
@@ -121,7 +121,7 @@ def draw_rollout(problem: Problem, steps: list[Step], path: Path, title: str = "
     rows = (n + cols - 1) // cols
     fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.4 * rows), squeeze=False)
     state = problem.scene
-    from grnfactory.tamp.geometry import _corners
+    from grnfactory.tamp.placement import corners as _corners
 
     pts = np.concatenate([_corners(o) for o in problem.scene.objects[1:]] + [np.zeros((1, 2))])
     lo, hi = pts.min(axis=0) - 0.08, pts.max(axis=0) + 0.08

@@ -184,7 +184,7 @@ class Settings:
     budget_s: float = 120.0
     max_queries: int = 20
     max_actions: int = 40
-    place_tries: int = 8
+    place_tries: int = 12
     retries: int = 1
 
 
@@ -195,20 +195,15 @@ def _move(
     oid: str,
     robot: str,
     rng: np.random.Generator,
-    rounds: int = 3,
 ) -> tuple[ObjectAnnotation, list[Step] | None, Scene]:
-    """Pick ``oid`` and place it (the target into its goal regions), trying ``rounds`` × place_tries
-    placement poses; (labels, steps or None, new state)."""
+    """Pick ``oid`` and place it (the target into its goal regions), trying up to ``place_tries``
+    placement poses of the shared sampler; (labels, steps or None, new state)."""
     a = geo.pick(state, robot, oid, rng)
     if not a.action_feasible or a.trajectory is None:
         return a, None, state
     pick = geo.pick_step(state, robot, a)
     regions = problem.goals if oid == problem.target else problem.regions
-    res = None
-    for _ in range(rounds):  # fresh placement samples each round
-        res = geo.place(state, pick, regions, rng)
-        if res is not None:
-            break
+    res = geo.place(state, pick, regions, rng)
     if res is None:
         return a, None, state
     place, new = res

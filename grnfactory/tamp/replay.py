@@ -21,7 +21,8 @@ import numpy as np
 
 from grnfactory.annotate.params import default_params
 from grnfactory.scene import Pose, Scene
-from grnfactory.tamp.geometry import Step, _grasp_indices, move_object, pose_is_free, without
+from grnfactory.tamp.geometry import Step, _grasp_indices, move_object, without
+from grnfactory.tamp.placement import pose_is_free
 from grnfactory.tamp.problems import Problem, top_of
 
 
