@@ -47,6 +47,29 @@ class Step:
     segments: list[tuple[str, int, int]] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class CallRecord:
+    """One geometric-planner call: ``kind`` pick or place, the object and arm, the verdict
+    (``feasible``), its CPU time (s), the grasp type (a feasible pick's trajectory type, or the held
+    type of a place), the failing stage (labels' ``failing_stage`` of a pick; ``place`` for a failed
+    placement, ``none`` when feasible) and the objects involved (a pick's obstructors over all its
+    types; a place's support)."""
+
+    kind: str
+    object: str
+    robot: str
+    feasible: bool
+    time_s: float
+    grasp_type: str
+    failing_stage: str
+    objects: tuple[str, ...]
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "object": self.object, "robot": self.robot, "feasible": self.feasible,
+                "time_s": round(self.time_s, 4), "grasp_type": self.grasp_type,
+                "failing_stage": self.failing_stage, "objects": list(self.objects)}  # fmt: skip
+
+
 def move_object(scene: Scene, oid: str, pose: Pose, support: str) -> Scene:
     """``scene`` with ``oid`` at absolute ``pose`` on ``support`` (nothing stands on a movable box here)."""
     sup = scene.get(support)
@@ -68,6 +91,8 @@ class GeometricPlanner:
     Attributes:
         calls: geometric-planner calls so far (picks + placement attempts).
         place_tries: placement poses tried per place.
+        time_s: CPU time spent in those calls (s, this process).
+        log: one record per call (:class:`CallRecord`), in call order.
     """
 
     def __init__(self, problem: Problem, place_tries: int = 6, params: dict[str, AnnotateParams] | None = None):
@@ -79,18 +104,23 @@ class GeometricPlanner:
         self.place_tries = place_tries
         self.calls = 0
         self.time_s = 0.0
+        self.log: list[CallRecord] = []
 
     def pick(self, scene: Scene, robot: str, oid: str, rng: np.random.Generator) -> ObjectAnnotation:
         """The annotator's labels and trajectory for picking ``oid`` with ``robot`` in ``scene``."""
         from grnfactory.annotate.pipeline import ObjectAnnotator, error_annotation
 
-        t = time.perf_counter()
+        t = time.process_time()
         self.calls += 1
         try:
             a = ObjectAnnotator(self.robots[robot], scene, self.params[robot]).annotate(oid, rng)
         except (OverflowError, FloatingPointError, ZeroDivisionError) as exc:  # a backend's arithmetic error
             a = error_annotation(scene, oid, robot, self.params[robot], f"{type(exc).__name__}: {exc}")
-        self.time_s += time.perf_counter() - t
+        dt = time.process_time() - t
+        self.time_s += dt
+        hit = sorted({ob for tl in a.types for ob, _ in tl.obstructors})
+        self.log.append(CallRecord("pick", oid, robot, a.action_feasible, dt, a.trajectory_grasp_type or "",
+                                   a.failing_stage, tuple(hit)))  # fmt: skip
         return a
 
     def pick_step(self, scene: Scene, robot: str, a: ObjectAnnotation) -> Step:
@@ -137,10 +167,13 @@ class GeometricPlanner:
         """Place the object of ``pick`` (held since then) in one of ``regions``; (step, new state) or
         None. Each placement pose tried is one geometric-planner call."""
         for pose, support in self.placements(scene, pick, regions, rng):
-            t = time.perf_counter()
+            t = time.process_time()
             self.calls += 1
             res = self._place_at(scene, pick, pose, support, rng)
-            self.time_s += time.perf_counter() - t
+            dt = time.process_time() - t
+            self.time_s += dt
+            self.log.append(CallRecord("place", pick.object, pick.robot, res is not None, dt, pick.grasp_type,
+                                       "none" if res is not None else "place", (support,)))  # fmt: skip
             if res is not None:
                 return res
         return None

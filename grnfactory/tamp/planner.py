@@ -38,7 +38,7 @@ import numpy as np
 from grnfactory.errors import GrnFactoryError
 from grnfactory.labels import GRASP_TYPES, ObjectAnnotation
 from grnfactory.scene import Scene
-from grnfactory.tamp.geometry import GeometricPlanner, Step
+from grnfactory.tamp.geometry import CallRecord, GeometricPlanner, Step
 from grnfactory.tamp.problems import Problem
 
 
@@ -65,6 +65,8 @@ class PlanResult:
     grn_queries: int = 0
     geometric_calls: int = 0
     message: str = ""
+    calls: list[CallRecord] = field(default_factory=list)  # the geometric planner's per-call log
+    trace: list[str] = field(default_factory=list)  # the planner's decisions, in order (debugging, bench)
 
 
 def verdict_from_prediction(obj: dict[str, Any]) -> Verdict:
@@ -126,16 +128,28 @@ def alg1(
     t_fixed: float,
     visited: list[str] | None = None,
     stack: frozenset[str] = frozenset(),
+    memo: dict[str, list[Move] | None] | None = None,
 ) -> list[Move] | None:
     """Paper Alg. 1 over per-robot verdicts (robot -> object -> Verdict). ``visited`` collects the
-    objects whose verdicts were read (in order). Returns the moves (blockers first) or None."""
+    objects whose verdicts were read (in order). Returns the moves (blockers first) or None.
+
+    Each candidate (robot, grasp type) of an object predicted infeasible is expanded into its
+    complete sub-plan (its blockers freed recursively), and the candidate whose sub-plan has the
+    fewest moves wins; ties go to the smaller largest fixed-object ratio, then the higher κ. A type
+    predicted infeasible with no movable blocker above T_GO has nothing to free and is no candidate
+    (unless its verdict is an exact label: see ``soft`` below). Each object's sub-plan is computed
+    once per call (``memo``), so the search is linear in the objects, not exponential in the depth."""
+    memo = {} if memo is None else memo
+    if target in memo:
+        return memo[target]
     if visited is not None and target not in visited:
         visited.append(target)
     robots = list(verdicts)
     best = max(robots, key=lambda r: verdicts[r][target].p_action)
     v = verdicts[best][target]
     if v.p_action > t_f:
-        return [Move(target, best, tuple(g for g in GRASP_TYPES if v.p_type[g] > t_f))]
+        memo[target] = [Move(target, best, tuple(g for g in GRASP_TYPES if v.p_type[g] > t_f))]
+        return memo[target]
     if target in stack:
         return None
     options = []
@@ -145,35 +159,39 @@ def alg1(
             if vr.p_ik[g] < t_f:
                 continue
             rho = vr.rho[g]
-            if any(o in fixed and ratio > t_fixed for o, ratio in rho.items()):
+            fixed_max = max((ratio for o, ratio in rho.items() if o in fixed), default=0.0)
+            if fixed_max > t_fixed:
                 continue
             movable = sorted((o for o, ratio in rho.items() if o not in fixed and o != target and ratio > 0),
                              key=lambda o: (-rho[o], o))  # fmt: skip
             blockers = [o for o in movable if rho[o] > t_go]
             soft = False
-            if vr.geometric and not blockers:
+            if not blockers:
+                if not vr.geometric:
+                    continue  # predicted infeasible and nothing movable to blame: nothing to free
                 # labels are exact but marginal: no movable obstructor above T_GO, yet the type failed;
                 # the smaller ones are moved, as many as can be (the verification decides), and the
                 # type is proven unfreeable here when there is none at all
                 if not movable:
                     continue
                 blockers, soft = movable, True
-            options.append((len(blockers), -vr.p_ik[g], r, g, blockers, soft))
-    options.sort(key=lambda t: (t[0], t[1], robots.index(t[2]), GRASP_TYPES.index(t[3])))
-    for _, _, r, g, blockers, soft in options:
+            options.append((fixed_max, -vr.p_ik[g], robots.index(r), GRASP_TYPES.index(g), r, g, blockers, soft))
+    plans = []
+    for fixed_max, neg_ik, ri, gi, r, g, blockers, soft in options:
         sub: list[Move] = []
         freed = True
         for b in blockers:
             if any(m.object == b for m in sub):
                 continue
-            res = alg1(b, verdicts, fixed, t_f, t_go, t_fixed, visited, stack | {target})
+            res = alg1(b, verdicts, fixed, t_f, t_go, t_fixed, visited, stack | {target}, memo)
             if res is None:
                 freed = soft and bool(sub)
                 break
             sub += [m for m in res if not any(m.object == s.object for s in sub)]
         if freed:
-            return sub + [Move(target, r, (g,))]
-    return None
+            plans.append(((len(sub), fixed_max, neg_ik, ri, gi), sub + [Move(target, r, (g,))]))
+    memo[target] = min(plans, key=lambda p: p[0])[1] if plans else None
+    return memo[target]
 
 
 @dataclass
@@ -226,10 +244,11 @@ def grn_plan(problem: Problem, oracle: GrnOracle, settings: Settings | None = No
     retries: dict[tuple[str, str], int] = {}
     tried_clear: set[tuple] = set()
     n_moves = 0
+    trace: list[str] = []
 
     def result(status: str, msg: str = "") -> PlanResult:
         return PlanResult(status, steps if status == "solved" else [], time.perf_counter() - t0,
-                          oracle.queries - q0, geo.calls, msg)  # fmt: skip
+                          oracle.queries - q0, geo.calls, msg, geo.log, trace)  # fmt: skip
 
     while time.perf_counter() - t0 < s.budget_s and n_moves < s.max_actions:
         verdicts = {
@@ -241,6 +260,7 @@ def grn_plan(problem: Problem, oracle: GrnOracle, settings: Settings | None = No
         }
         visited: list[str] = []
         moves = alg1(problem.target, verdicts, fixed, s.t_f, s.t_go, s.t_fixed, visited)
+        trace.append("alg1: " + ("none" if moves is None else " ".join(f"{m.object}/{m.robot}/{','.join(m.grasp_types)}" for m in moves)))
         if moves is None:
             if not fresh and oracle.queries - q0 < s.max_queries:
                 preds, fresh = {r: oracle.query(state, r) for r in problem.robots}, True
