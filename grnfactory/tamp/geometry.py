@@ -156,7 +156,11 @@ class GeometricPlanner:
         robot = self.robots[pick.robot]
         qj = float(pick.trajectory[_segment(pick, "approach")[1], j])
         span = (max(float(robot.lower[j]) - qj, -np.pi), min(float(robot.upper[j]) - qj, np.pi))
-        out = ring_placements(scene, pick.object, regions, (cx, cy), span, self.place_tries)
+        from grnfactory.robots.grasps import sample_grasps
+
+        z = np.asarray(sample_grasps(scene.get(pick.object), robot)[pick.grasp_type].poses[pick.grasp_index])[:2, 2]
+        approach = None if np.linalg.norm(z) < 0.5 else (float(z[0]), float(z[1]))  # None: from above
+        out = ring_placements(scene, pick.object, regions, (cx, cy), span, self.place_tries, approach)
         if len(out) < self.place_tries:
             out += uniform_placements(scene, pick.object, regions, rng, self.place_tries - len(out), pick.grasp_type)
         return out

@@ -33,6 +33,8 @@ CLEAR_ENOUGH = 0.06
 MIN_SPACING = 0.05
 #: radial offsets of the candidate rings from the pick's circle, in the order they are preferred (m)
 RING_OFFSETS = (0.0, -0.04, 0.04, -0.08, 0.08)
+#: (length, width) of a side grasp's approach corridor behind the placed box (m): the hand and forearm
+CORRIDOR = (0.25, 0.12)
 #: angular step of the ring candidates (rad)
 THETA_STEP = 0.01
 
@@ -135,15 +137,21 @@ def ring_placements(
     axis: tuple[float, float],
     theta_range: tuple[float, float],
     n: int,
+    approach_xy: tuple[float, float] | None = None,
 ) -> list[tuple[Pose, str]]:
     """Up to ``n`` free placements of ``oid`` on rings about ``axis`` (module docstring), ranked
-    clearest first; pose = the current one turned by θ ∈ ``theta_range`` about the axis."""
+    clearest first; pose = the current one turned by θ ∈ ``theta_range`` about the axis.
+
+    ``approach_xy``: the held grasp's horizontal approach direction at the current pose (unit [2],
+    None for a grasp from above); a candidate whose approach corridor (:data:`CORRIDOR` long and
+    wide, behind the box, turned with it) meets another box ranks after every clear one: the hand
+    and forearm come down that corridor."""
     o = scene.get(oid)
     p0 = o.abs_pose
     cx, cy = axis
     r0, a0 = float(np.hypot(p0.x - cx, p0.y - cy)), float(np.arctan2(p0.y - cy, p0.x - cx))
     thetas = np.arange(theta_range[0], theta_range[1] + 1e-9, THETA_STEP)
-    cands: list[tuple[float, int, float, Pose, str]] = []  # (clearance, ring rank, |θ|, pose, support)
+    cands: list[tuple[bool, float, int, float, Pose, str]] = []  # (corridor hit, clearance, ring, |θ|, pose, support)
     for reg in regions:
         sup = scene.get(reg.support)
         z = top_of(sup) + o.dimensions[2] / 2
@@ -174,12 +182,20 @@ def ring_placements(
                 if others
                 else np.full(len(poses), np.inf)
             )
-            for c, p, t in zip(clear, poses, thetas[inside]):
+            hit = np.zeros(len(poses), dtype=bool)
+            if approach_xy is not None and others:
+                hit = (
+                    footprint_distance(
+                        _corridors(o, poses, thetas[inside], approach_xy), np.stack([corners(q) for q in others])
+                    ).min(axis=1)
+                    <= 0.0
+                )
+            for c, h, p, t in zip(clear, hit, poses, thetas[inside]):
                 if c >= PLACE_CLEARANCE * 1.5:
-                    cands.append((min(float(c), CLEAR_ENOUGH), rank, abs(float(t)), p, reg.support))
-    cands.sort(key=lambda c: (-c[0], c[1], c[2]))
+                    cands.append((bool(h), min(float(c), CLEAR_ENOUGH), rank, abs(float(t)), p, reg.support))
+    cands.sort(key=lambda c: (c[0], -c[1], c[2], c[3]))
     out: list[tuple[Pose, str]] = []
-    for _, _, _, p, support in cands:
+    for _, _, _, _, p, support in cands:
         if len(out) >= n:
             break
         if any(np.hypot(p.x - q.x, p.y - q.y) < MIN_SPACING for q, _ in out):
@@ -187,6 +203,20 @@ def ring_placements(
         if pose_is_free(scene, oid, p):  # the exact test the replay applies
             out.append((p, support))
     return out
+
+
+def _corridors(o: SceneObject, poses: list[Pose], thetas: np.ndarray, approach_xy: tuple[float, float]) -> np.ndarray:
+    """[K,4,2] approach corridors: rectangles CORRIDOR[0] long and CORRIDOR[1] wide behind each
+    pose's box, along the approach direction turned by its θ."""
+    length, width = CORRIDOR
+    a = np.arctan2(approach_xy[1], approach_xy[0]) + thetas  # [K] approach angle
+    d = np.stack([np.cos(a), np.sin(a)], axis=1)  # approach direction (towards the box)
+    n = np.stack([-d[:, 1], d[:, 0]], axis=1)
+    c = np.array([[p.x, p.y] for p in poses])
+    start = c - d * (max(o.dimensions[:2]) / 2 + 0.005)  # just off the box face
+    end = start - d * length
+    w = n * width / 2
+    return np.stack([start + w, end + w, end - w, start - w], axis=1)
 
 
 def uniform_placements(

@@ -29,6 +29,7 @@ geometric planner and placement sampler; no learned guidance, no use of the labe
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -204,6 +205,12 @@ class Settings:
     max_actions: int = 40
     place_tries: int = 12
     retries: int = 1
+    clock: str = "cpu"  # "cpu": budget and times in this process's CPU seconds; "wall": elapsed seconds
+
+    def timer(self) -> Callable[[], float]:
+        if self.clock not in ("cpu", "wall"):
+            raise GrnFactoryError(f"clock must be cpu or wall, got {self.clock!r}")
+        return time.process_time if self.clock == "cpu" else time.perf_counter
 
 
 def _move(
@@ -231,7 +238,8 @@ def _move(
 def grn_plan(problem: Problem, oracle: GrnOracle, settings: Settings | None = None, seed: int = 0) -> PlanResult:
     """Solve ``problem`` with the GRN planner (module docstring)."""
     s = settings or Settings()
-    t0 = time.perf_counter()
+    clock = s.timer()
+    t0 = clock()
     rng = np.random.default_rng([17, seed])
     geo = GeometricPlanner(problem, s.place_tries)
     q0 = oracle.queries
@@ -247,10 +255,10 @@ def grn_plan(problem: Problem, oracle: GrnOracle, settings: Settings | None = No
     trace: list[str] = []
 
     def result(status: str, msg: str = "") -> PlanResult:
-        return PlanResult(status, steps if status == "solved" else [], time.perf_counter() - t0,
+        return PlanResult(status, steps if status == "solved" else [], clock() - t0,
                           oracle.queries - q0, geo.calls, msg, geo.log, trace)  # fmt: skip
 
-    while time.perf_counter() - t0 < s.budget_s and n_moves < s.max_actions:
+    while clock() - t0 < s.budget_s and n_moves < s.max_actions:
         verdicts = {
             r: {
                 o.id: verdict_from_labels(labels[(r, o.id)]) if (r, o.id) in labels else preds[r][o.id]
@@ -260,7 +268,10 @@ def grn_plan(problem: Problem, oracle: GrnOracle, settings: Settings | None = No
         }
         visited: list[str] = []
         moves = alg1(problem.target, verdicts, fixed, s.t_f, s.t_go, s.t_fixed, visited)
-        trace.append("alg1: " + ("none" if moves is None else " ".join(f"{m.object}/{m.robot}/{','.join(m.grasp_types)}" for m in moves)))
+        trace.append(
+            "alg1: "
+            + ("none" if moves is None else " ".join(f"{m.object}/{m.robot}/{','.join(m.grasp_types)}" for m in moves))
+        )
         if moves is None:
             if not fresh and oracle.queries - q0 < s.max_queries:
                 preds, fresh = {r: oracle.query(state, r) for r in problem.robots}, True
@@ -367,7 +378,8 @@ def _unproven(a: ObjectAnnotation) -> bool:
 def baseline_plan(problem: Problem, settings: Settings | None = None, seed: int = 0, max_depth: int = 30) -> PlanResult:
     """Non-informed iterative-deepening backtracking (module docstring); same geometric planner."""
     s = settings or Settings()
-    t0 = time.perf_counter()
+    clock = s.timer()
+    t0 = clock()
     rng = np.random.default_rng([29, seed])
     geo = GeometricPlanner(problem, s.place_tries)
     cache: dict[tuple[Any, str, str], tuple[ObjectAnnotation, list[Step] | None, Scene]] = {}
@@ -376,7 +388,7 @@ def baseline_plan(problem: Problem, settings: Settings | None = None, seed: int 
         return tuple(tuple(np.round(o.abs_pose.as_tuple(), 4).tolist()) for o in scene.movable)
 
     def out_of_time() -> bool:
-        return time.perf_counter() - t0 > s.budget_s
+        return clock() - t0 > s.budget_s
 
     def try_move(state: Scene, oid: str, r: str):
         k = (key(state), oid, r)
@@ -409,7 +421,8 @@ def baseline_plan(problem: Problem, settings: Settings | None = None, seed: int 
     for depth in range(max_depth + 1):
         found = search(problem.scene, depth, frozenset())
         if found is not None:
-            return PlanResult("solved", found, time.perf_counter() - t0, 0, geo.calls)
+            return PlanResult("solved", found, clock() - t0, 0, geo.calls, "", geo.log)
         if out_of_time():
             break
-    return PlanResult("no_plan", [], time.perf_counter() - t0, 0, geo.calls, "budget spent or search exhausted")
+    msg = "budget spent or search exhausted"
+    return PlanResult("no_plan", [], clock() - t0, 0, geo.calls, msg, geo.log)
