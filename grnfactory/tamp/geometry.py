@@ -208,7 +208,7 @@ class GeometricPlanner:
         self, scene: Scene, pick: Step, pose: Pose, support: str, rng: np.random.Generator
     ) -> tuple[Step, Scene] | None:
         from grnfactory.annotate.motion import analytic_jacobian, follow_line
-        from grnfactory.planning import PlanStatus, densify
+        from grnfactory.planning import densify
         from grnfactory.robots.collision import Attachment, CollisionWorld
         from grnfactory.robots.grasps import object_pose_matrix, sample_grasps
         from grnfactory.robots.ik import solve_ik
@@ -264,18 +264,16 @@ class GeometricPlanner:
                 return ~np.asarray(w_carry.collides(np.atleast_2d(qs), attached=att((oid,))), dtype=bool)
 
             home = np.asarray(robot.home, dtype=np.float64)
-            r1 = _safe_plan(back[-1], home, lo, hi, valid_new, p, rng, cfg)
-            if r1 is None or r1.status is not PlanStatus.FEASIBLE:
+            transit = _direct_or_plan(back[-1], home, lo, hi, valid_new, p, rng, cfg)
+            if transit is None:
                 continue
-            r2 = _safe_plan(q_from, lift[-1], lo, hi, valid_carry, p, rng, cfg)
-            if r2 is None or r2.status is not PlanStatus.FEASIBLE:
+            carry = _direct_or_plan(q_from, lift[-1], lo, hi, valid_carry, p, rng, cfg)
+            if carry is None:
                 continue
-            if r1.path is None or r2.path is None:
+            if not self._certified(w_new, w_carry, transit, carry, lift, back, att, oid, support, T[2, 3], p):
                 continue
-            if not self._certified(w_new, w_carry, r1.path, r2.path, lift, back, att, oid, support, T[2, 3], p):
-                continue
-            carry, down = r2.path, lift[::-1]
-            traj = np.concatenate([carry, down[1:], back[1:], r1.path[1:]])
+            down = lift[::-1]
+            traj = np.concatenate([carry, down[1:], back[1:], transit[1:]])
             a, b, c = len(carry) - 1, len(carry) - 1 + len(down) - 1, len(carry) - 1 + len(down) - 1 + len(back) - 1
             segs = [("carry", 0, a), ("lower", a, b), ("retreat", b, c), ("transit", c, len(traj) - 1)]
             step = Step(
@@ -331,16 +329,26 @@ def _grasp_indices(robot, traj: np.ndarray, grasp: np.ndarray, pre: np.ndarray) 
     return ig, int(at_p[-1]) if len(at_p) else 0
 
 
-def _safe_plan(start, goal, lo, hi, valid, p: AnnotateParams, rng: np.random.Generator, cfg):
-    """``planning.plan`` of a place query; None when the backend raised an arithmetic error (seen:
-    an OverflowError in BiTRRT's transition test) -- no plan, never a proof."""
-    from grnfactory.planning import plan
+def _direct_or_plan(start, goal, lo, hi, valid, p: AnnotateParams, rng: np.random.Generator, cfg):
+    """[T, dof] joint path start -> goal of a place query, or None (no path found: never a proof).
 
+    The straight joint-space edge first (kept when every state on it at ``dense_resolution`` is
+    valid; returned at ``plan_resolution`` waypoints, which the caller certifies like any path): a
+    placement on the pick's ring is reached by turning the pan joint, so the edge often is the path.
+    Otherwise ``planning.plan``; None also when its backend raised an arithmetic error (seen: an
+    OverflowError in BiTRRT's transition test)."""
+    from grnfactory.planning import PlanStatus, densify, plan
+
+    start, goal = np.asarray(start, dtype=np.float64), np.asarray(goal, dtype=np.float64)
+    edge = np.stack([start, goal])
+    if bool(np.all(valid(densify(edge, p.dense_resolution)))):
+        return densify(edge, p.plan_resolution)
     try:
-        return plan(start, goal, lo, hi, valid, p.plan_resolution, p.plan_budget_s, rng, p.planner,
-                    dense_resolution=p.dense_resolution, config=cfg)  # fmt: skip
+        r = plan(start, goal, lo, hi, valid, p.plan_resolution, p.plan_budget_s, rng, p.planner,
+                 dense_resolution=p.dense_resolution, config=cfg)  # fmt: skip
     except (OverflowError, FloatingPointError, ZeroDivisionError):
         return None
+    return r.path if r.status is PlanStatus.FEASIBLE and r.path is not None else None
 
 
 def _bitrrt_config(p: AnnotateParams):

@@ -106,10 +106,20 @@ class GrnOracle:
         self.queries = 0
 
     def query(self, scene: Scene, robot: str) -> dict[str, Verdict]:
+        """One GRN forward pass on ``scene`` for ``robot``: object id -> Verdict. Runs on one torch
+        thread (restored after): a scene graph of tens of nodes is far too small to share, and
+        measured on this 2-core machine 2 threads cost 0.33 CPU s per query against 0.02 s."""
+        import torch
+
         from grnfactory.learn.predict import predict_scene
 
         self.queries += 1
-        pred = predict_scene(self.models[robot], scene, robot=robot, report_threshold=0.02)
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            pred = predict_scene(self.models[robot], scene, robot=robot, report_threshold=0.02)
+        finally:
+            torch.set_num_threads(threads)
         return {o["id"]: verdict_from_prediction(o) for o in pred["objects"]}
 
 
