@@ -130,19 +130,21 @@ def _scene(seed: int, family: str, robot: str, fixed: list[SceneObject], movable
 
 
 #: the buffer of the Panda problems: two side tables beside the robot, away from the blocked objects
+#: (centre radius 0.43-0.75 m from the Panda's first joint: the rings the place sampler turns blockers onto)
 SIDE_REGIONS = (
-    Region("table1_top", (-0.05, 0.2), (0.42, 0.62)),
-    Region("table2_top", (-0.05, 0.2), (-0.62, -0.42)),
+    Region("table1_top", (-0.12, 0.2), (0.43, 0.72)),
+    Region("table2_top", (-0.12, 0.2), (-0.72, -0.43)),
 )
 
 
 def side_tables(base: SceneObject) -> list[SceneObject]:
-    """Two tables (top z 0.25 m) beside the Panda at y = ±0.52 m, the place buffers."""
+    """Two tables (0.4 x 0.42 m, top z 0.25 m) beside the Panda at y = ±0.6 m, the place buffers
+    (x from -0.16 to 0.24 m: clear of every counter, which starts at x >= 0.25 m)."""
     return [
         box(
             f"table{k}_top",
-            (0.4, 0.3, 0.25),
-            (0.07, sgn * 0.52, 0.125, 0.0),
+            (0.4, 0.42, 0.25),
+            (0.04, sgn * 0.6, 0.125, 0.0),
             base,
             ObjectKind.STRUCTURE,
             True,
@@ -211,10 +213,19 @@ def _rack_problem(family: str, seed: int, rows: int, cols: int, keep: float, rng
         movable.append(box(f"object{k}", d, (x_rows[r], y_cols[c], z0 + d[2] / 2, rng.uniform(-0.05, 0.05)), counter,
                            ObjectKind.MOVABLE))  # fmt: skip
     fixed += side_tables(base)
-    # the counter's free +y end (the rack stands at y < 0.05) and the side tables
-    regions = (Region("counter0_top", (cx - 0.2, cx + 0.0), (0.28, 0.55)), *SIDE_REGIONS)
+    # the target's goal: a square reserved on the counter's free +y end, on the target's ring about
+    # the Panda's first joint (its held Rear grasp is placed by turning that joint), clear of the rack
+    rack_edge = yc_mid + span_y / 2 + 0.02
+    r_t = math.hypot(x_rows[-1], yc)
+    gy = max(rack_edge + 0.1, r_t * math.sin(0.55))
+    gx = math.sqrt(max(r_t**2 - gy**2, 0.0))
+    goal = Region("counter0_top", (gx - 0.06, gx + 0.06), (gy - 0.06, gy + 0.06))
+    # the blockers' buffers: the side tables and the counter's corner beyond the goal square (never
+    # radially inside it, where a box would stand under the arm that reaches the goal)
+    x_lo = cx - counter.dimensions[0] / 2 + 0.06
+    regions = (Region("counter0_top", (x_lo, gx), (gy + 0.14, 0.6)), *SIDE_REGIONS)
     scene = _scene(seed, family, "panda", fixed, movable)
-    return Problem(family, seed, scene, "object0", ("panda",), ((0.0, 0.0, 0.0, 0.0),), regions)
+    return Problem(family, seed, scene, "object0", ("panda",), ((0.0, 0.0, 0.0, 0.0),), regions, (goal,))
 
 
 def _clutter(seed: int, rng: np.random.Generator) -> Problem:
