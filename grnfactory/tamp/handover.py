@@ -1,7 +1,8 @@
 """Handover query (paper App. C.3, Fig. 10): where can two Pandas across a wall hand an object over?
 
-Candidate positions are sampled in the wall plane (half-way between the robots, the intersection of
-their workspaces): the object's centre at ``(x_wall, y, z)``. All candidates are evaluated with ONE
+Candidate positions are sampled near the wall (half-way between the robots, the intersection of
+their workspaces): the object's centre within 0.1 m of the wall's mid-plane, never inside a wall
+part — in a window, or just in front of or behind the wall. All candidates are evaluated with ONE
 GRN query per robot: one scene holds a copy of the object per candidate (a movable node each), and
 the proximity edges between candidate nodes are removed from the graph, so no candidate sees
 another. Each robot sees the scene in its own base frame. A candidate is predicted feasible when
@@ -52,10 +53,32 @@ def candidates_scene(problem: Problem, positions: np.ndarray) -> Scene:
     return replace(problem.scene, objects=tuple(fixed + movable))
 
 
-def sample_positions(problem: Problem, n: int, rng: np.random.Generator) -> np.ndarray:
-    """[n,3] candidate object centres in the wall plane, y in [-0.6, 0.6], z in [0.25, 0.7] (m)."""
+#: candidate centres lie within this distance of the wall's mid-plane (m)
+WALL_BAND = 0.1
+
+
+def sample_positions(problem: Problem, n: int, rng: np.random.Generator, max_draws: int = 100_000) -> np.ndarray:
+    """[n,3] candidate object centres near the wall: x within :data:`WALL_BAND` of its mid-plane,
+    y in [-0.6, 0.6], z in [0.25, 0.7] (m), the object (at yaw 0) never inside a wall part (1 mm
+    clearance): in a window or just in front of or behind the wall. Rejection sampling."""
     xw = HANDOVER_DISTANCE / 2
-    return np.stack([np.full(n, xw), rng.uniform(-0.6, 0.6, n), rng.uniform(0.25, 0.7, n)], axis=1)
+    half = np.asarray(problem.scene.get(problem.target).dimensions) / 2 + 0.001
+    walls = [o for o in problem.scene.fixed_objects if o.id != "base"]
+    lo = (
+        np.array([[o.abs_pose.x, o.abs_pose.y, o.abs_pose.z] for o in walls])
+        - np.array([o.dimensions for o in walls]) / 2
+    )
+    hi = lo + np.array([o.dimensions for o in walls])
+    out: list[np.ndarray] = []
+    for _ in range(max_draws):
+        if len(out) >= n:
+            break
+        c = np.array([xw + rng.uniform(-WALL_BAND, WALL_BAND), rng.uniform(-0.6, 0.6), rng.uniform(0.25, 0.7)])
+        if not np.any(np.all((c + half > lo) & (c - half < hi), axis=1)):
+            out.append(c)
+    if len(out) < n:
+        raise ValueError(f"only {len(out)} of {n} handover positions found outside the wall")
+    return np.stack(out)
 
 
 def grn_candidate_probs(model, scene: Scene, robot: str) -> np.ndarray:
