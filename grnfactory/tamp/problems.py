@@ -12,11 +12,13 @@ Families (boxes only; units m, rad):
 - ``access`` (Panda): a counter in front of the robot with a rack on it (a back panel and a shelf
   board over rows 1-2). Movable boxes stand in a 3 × 3 grid (rows along +x, row 0 in front of the
   shelf); the target is the back-middle box, so its Top is under the shelf, its Front against the
-  back panel and its sides and Rear against other boxes. Buffer regions: the counter's free +y end and two side tables beside the robot.
+  back panel and its sides and Rear against other boxes. The target's goal is a square reserved on
+  the counter's free +y end, on the target's circle about the Panda's first joint; the blockers'
+  buffers are two side tables beside the robot and the counter's corner beyond that square.
 - ``access-27`` (Panda): the same rack, wider and deeper: a 4 × 7 grid, 27 blockers around the target.
 - ``clutter`` (PR2, arms ``pr2_right`` and ``pr2_left``): a table; a short target in the middle of a
   3 × 3 cluster of taller boxes (their hands collide above it), plus an outer partial ring. Buffers:
-  the table's left and right ends (|y| 0.5-0.75 m, each mostly reachable by one arm).
+  the table's left and right ends (|y| 0.42-0.8 m, each mostly reachable by one arm).
 - ``handover`` (two Pandas ``panda_a`` at the origin and ``panda_b`` 1.0 m away facing it): a wall
   half-way between them with 3 windows; one object. Used by :mod:`grnfactory.tamp.handover`.
 
@@ -246,9 +248,11 @@ def _clutter(seed: int, rng: np.random.Generator) -> Problem:
         d = (fx + rng.uniform(-0.004, 0.004), fx + rng.uniform(-0.004, 0.004), h)
         movable.append(box(f"object{k}", d, (cx + i * pitch, cy + j * pitch, z0 + h / 2, rng.uniform(-0.05, 0.05)),
                            table, ObjectKind.MOVABLE))  # fmt: skip
+    # the table's two ends, clear of the cluster's outer ring (|y| <= 0.32 m), each mostly on the
+    # rings of one arm's shoulder pan axis (radius 0.5-1.0 m from (-0.05, ±0.188))
     regions = (
-        Region("table0_top", (cx - 0.2, cx + 0.0), (0.5, 0.75)),
-        Region("table0_top", (cx - 0.2, cx + 0.0), (-0.75, -0.5)),
+        Region("table0_top", (cx - 0.26, cx + 0.1), (0.42, 0.8)),
+        Region("table0_top", (cx - 0.26, cx + 0.1), (-0.8, -0.42)),
     )
     scene = _scene(seed, "clutter", "pr2_right", [base, table], movable)
     pose0 = (0.0, 0.0, 0.0, 0.0)
