@@ -84,9 +84,20 @@ def test_replay_rejects_a_corrupted_plan(ckpt, tmp_path):
     assert replay_plan(problem, steps) == []
     bad = steps_from_dict(d)
     place = bad[1]
-    a, b = next((a, b) for n, a, b in place.segments if n == "retreat")
-    place.trajectory[a + 1 : b] += 0.4  # swing the retreat through the scene
-    assert replay_plan(problem, bad)
+    a, b = next((a, b) for n, a, b in place.segments if n == "transit")
+    # route the way home through a configuration the exact checker finds in collision there
+    from grnfactory.robots import get_robot
+    from grnfactory.robots.exact import ExactChecker
+    from grnfactory.tamp.replay import final_state
+
+    robot = get_robot("panda")
+    ex = ExactChecker(robot, final_state(problem, bad[:2]))
+    qs = robot.sample_configurations(200, np.random.default_rng(4))
+    hit = qs[np.asarray(ex.check(qs).in_collision, bool)]
+    assert len(hit)
+    place.trajectory[(a + b) // 2] = hit[0]
+    issues = replay_plan(problem, bad)
+    assert any("transit" in i and "collides" in i for i in issues), issues
     moved = steps_from_dict(d)
     moved[1].object_pose = (moved[1].object_pose[0], -0.15, *moved[1].object_pose[2:])  # into the corridor
     assert replay_plan(problem, moved)
