@@ -18,6 +18,13 @@ from grnfactory.cli.common import handle_errors, quiet_option
 @click.option("--png", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Rollout picture.")
 @click.option("--baseline", is_flag=True, help="Use the non-informed backtracking baseline (no checkpoint).")
 @click.option("--budget", type=click.FloatRange(min=1), default=120.0, show_default=True, help="Time budget (s).")
+@click.option(
+    "--clock",
+    type=click.Choice(["cpu", "wall"]),
+    default="cpu",
+    show_default=True,
+    help="Budget and reported time in CPU seconds of this process, or wall seconds.",
+)
 @click.option("--t-f", type=click.FloatRange(0, 1), default=0.5, show_default=True, help="Feasibility threshold.")
 @click.option("--t-go", type=click.FloatRange(0, 1), default=0.5, show_default=True, help="Obstruction threshold.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary instead of a line.")
@@ -31,6 +38,7 @@ def command(
     png: Path | None,
     baseline: bool,
     budget: float,
+    clock: str,
     t_f: float,
     t_go: float,
     as_json: bool,
@@ -50,6 +58,7 @@ def command(
         png=png,
         baseline=baseline,
         budget_s=budget,
+        clock=clock,
         t_f=t_f,
         t_go=t_go,
     )

@@ -207,6 +207,14 @@ def alg1(
 
 @dataclass
 class Settings:
+    """Planner settings, shared by the GRN planner and the baseline.
+
+    t_f, t_go, t_fixed: Alg. 1 thresholds (module docstring); budget_s: time budget (s, on
+    ``clock``); max_queries: GRN queries (per robot set); max_actions: moves; place_tries: placement
+    poses tried per place (each one geometric-planner call); retries: extra checks of an object whose
+    label is undecided; clock: ``cpu`` (this process's CPU seconds, all threads) or ``wall``.
+    """
+
     t_f: float = 0.5
     t_go: float = 0.5
     t_fixed: float = 0.9

@@ -35,6 +35,7 @@ def run_plan(
     png: Path | None = None,
     baseline: bool = False,
     budget_s: float = 120.0,
+    clock: str = "cpu",
     t_f: float = 0.5,
     t_go: float = 0.5,
     problem: Problem | None = None,
@@ -47,7 +48,7 @@ def run_plan(
     if family == "handover":
         raise GrnFactoryError("handover is a query, not a plan: use bench/planner.py or grnfactory.tamp.handover")
     problem = problem or make_problem(family, seed)
-    settings = Settings(t_f=t_f, t_go=t_go, budget_s=budget_s)
+    settings = Settings(t_f=t_f, t_go=t_go, budget_s=budget_s, clock=clock)
     if baseline:
         result = baseline_plan(problem, settings, seed=seed)
     else:
@@ -56,7 +57,7 @@ def run_plan(
     if problems:  # never hand out a plan the exact replay rejects
         result.status, result.message, result.steps = "no_plan", "plan failed the exact replay: " + problems[0], []
     d = plan_to_dict(problem, result, "baseline" if baseline else "grn",
-                     {"thresholds": {"t_f": t_f, "t_go": t_go, "t_fixed": settings.t_fixed}})  # fmt: skip
+                     {"thresholds": {"t_f": t_f, "t_go": t_go, "t_fixed": settings.t_fixed}, "clock": clock})  # fmt: skip
     write_plan(d, out)
     if png is not None:
         draw_rollout(problem, result.steps, png, f"{family} seed {seed}: {d['planner']} planner, {result.status}")
