@@ -3,10 +3,11 @@
 - **Pick**: :class:`grnfactory.annotate.pipeline.ObjectAnnotator` on the current state; its feasible
   trajectory (home -> pre-grasp -> grasp -> lift) and its labels (per-type feasibility, IK counts,
   obstructors) are both used: the labels feed back into the GRN planner when a pick fails.
-- **Place** (paper §3: the reversed pick at the placement pose): a free placement pose is sampled in a
-  region (box centre in the rectangle, resting on the support top, the current yaw, no overlap with
-  any other box); the object is moved there and the pick stages are run for the grasp the robot
-  holds it with — IK at that grasp pose, the full robot with the object attached, the straight lift
+- **Place** (paper §3: the reversed pick at the placement pose): free placement poses come from the
+  shared place sampler (:mod:`grnfactory.tamp.placement`: the pick pose turned about the arm's pan
+  axis, clearest first); the object is moved there and the pick stages are run for the grasp the
+  robot holds it with — IK at that grasp pose (the pick's grasp configuration with the pan joint
+  turned, when FK confirms it, then the IK solver's solutions), the full robot with the object attached, the straight lift
   line with the object attached, the straight retreat to the pre-grasp pose, a motion plan pre-grasp
   -> home — and the result is reversed. The annotator picks its own grasp, so it cannot be reused
   here: a place must keep the grasp of its pick (no regrasp). A motion plan with the object attached
@@ -25,11 +26,9 @@ import numpy as np
 from grnfactory.annotate.params import AnnotateParams, default_params
 from grnfactory.errors import GrnFactoryError
 from grnfactory.labels import ObjectAnnotation
-from grnfactory.scene import Pose, Scene, SceneObject
-from grnfactory.tamp.problems import Problem, Region, top_of
-
-#: clearance kept between a placed box and every other box (m)
-PLACE_CLEARANCE = 0.015
+from grnfactory.scene import Pose, Scene
+from grnfactory.tamp.placement import pan_axis, ring_placements, uniform_placements
+from grnfactory.tamp.problems import Problem, Region
 
 
 @dataclass
@@ -48,6 +47,29 @@ class Step:
     segments: list[tuple[str, int, int]] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class CallRecord:
+    """One geometric-planner call: ``kind`` pick or place, the object and arm, the verdict
+    (``feasible``), its CPU time (s), the grasp type (a feasible pick's trajectory type, or the held
+    type of a place), the failing stage (labels' ``failing_stage`` of a pick; ``place`` for a failed
+    placement, ``none`` when feasible) and the objects involved (a pick's obstructors over all its
+    types; a place's support)."""
+
+    kind: str
+    object: str
+    robot: str
+    feasible: bool
+    time_s: float
+    grasp_type: str
+    failing_stage: str
+    objects: tuple[str, ...]
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "object": self.object, "robot": self.robot, "feasible": self.feasible,
+                "time_s": round(self.time_s, 4), "grasp_type": self.grasp_type,
+                "failing_stage": self.failing_stage, "objects": list(self.objects)}  # fmt: skip
+
+
 def move_object(scene: Scene, oid: str, pose: Pose, support: str) -> Scene:
     """``scene`` with ``oid`` at absolute ``pose`` on ``support`` (nothing stands on a movable box here)."""
     sup = scene.get(support)
@@ -63,82 +85,14 @@ def without(scene: Scene, oid: str) -> Scene:
     return replace(scene, objects=tuple(o for o in scene.objects if o.id != oid))
 
 
-def _corners(o: SceneObject, pose: Pose | None = None, pad: float = 0.0) -> np.ndarray:
-    p = pose or o.abs_pose
-    l, w = o.dimensions[0] / 2 + pad, o.dimensions[1] / 2 + pad
-    c, s = np.cos(p.yaw), np.sin(p.yaw)
-    local = np.array([[l, w], [-l, w], [-l, -w], [l, -w]])
-    return local @ np.array([[c, s], [-s, c]]) + [p.x, p.y]
-
-
-def _overlap_2d(a: np.ndarray, b: np.ndarray) -> bool:
-    """Separating-axis test of two convex quadrilaterals [4,2]."""
-    for poly in (a, b):
-        for k in range(4):
-            e = poly[(k + 1) % 4] - poly[k]
-            n = np.array([-e[1], e[0]])
-            pa, pb = a @ n, b @ n
-            if pa.max() < pb.min() or pb.max() < pa.min():
-                return False
-    return True
-
-
-def pose_is_free(scene: Scene, oid: str, pose: Pose, clearance: float = PLACE_CLEARANCE) -> bool:
-    """True when box ``oid`` at ``pose`` (grown by ``clearance``) overlaps no other box of ``scene``
-    except along the z interval it rests on (oriented boxes standing upright)."""
-    o = scene.get(oid)
-    lo, hi = pose.z - o.dimensions[2] / 2 + 1e-6, pose.z + o.dimensions[2] / 2 + clearance
-    mine = _corners(o, pose, clearance)
-    for other in scene.objects:
-        if other.id == oid:
-            continue
-        olo, ohi = other.abs_pose.z - other.dimensions[2] / 2, top_of(other)
-        if ohi <= lo or olo >= hi:
-            continue
-        if _overlap_2d(mine, _corners(other)):
-            return False
-    return True
-
-
-def sample_placements(
-    scene: Scene,
-    oid: str,
-    regions: tuple[Region, ...],
-    rng: np.random.Generator,
-    n: int,
-    grasp_type: str = "Top",
-    max_draws: int = 200,
-) -> list[tuple[Pose, str]]:
-    """Up to ``n`` free placement poses (and their support) for ``oid``: uniform in a random region,
-    resting on its support top. The yaw keeps the held grasp reachable: for a side grasp the
-    approach direction points away from the robot base (radially, ± 0.3 rad); for Top the yaw is
-    the object's current one."""
-    from grnfactory.robots.grasps import GRASP_AXES
-
-    o = scene.get(oid)
-    ax, sign = GRASP_AXES[grasp_type]
-    # angle of the approach direction (-sign * e_ax) in the object frame
-    local = (0.0 if ax == 0 else np.pi / 2) + (np.pi if sign > 0 else 0.0)
-    out: list[tuple[Pose, str]] = []
-    for _ in range(max_draws):
-        if len(out) >= n or not regions:
-            break
-        r = regions[int(rng.integers(len(regions)))]
-        sup = scene.get(r.support)
-        x, y = float(rng.uniform(*r.x)), float(rng.uniform(*r.y))
-        yaw = o.abs_pose.yaw if ax == 2 else float(np.arctan2(y, x) - local + rng.uniform(-0.3, 0.3))
-        p = Pose(x, y, top_of(sup) + o.dimensions[2] / 2, yaw)
-        if pose_is_free(scene, oid, p):
-            out.append((p, r.support))
-    return out
-
-
 class GeometricPlanner:
     """Pick and place checks on a problem's robots, with call counters.
 
     Attributes:
         calls: geometric-planner calls so far (picks + placement attempts).
         place_tries: placement poses tried per place.
+        time_s: CPU time spent in those calls (s, this process).
+        log: one record per call (:class:`CallRecord`), in call order.
     """
 
     def __init__(self, problem: Problem, place_tries: int = 6, params: dict[str, AnnotateParams] | None = None):
@@ -150,18 +104,23 @@ class GeometricPlanner:
         self.place_tries = place_tries
         self.calls = 0
         self.time_s = 0.0
+        self.log: list[CallRecord] = []
 
     def pick(self, scene: Scene, robot: str, oid: str, rng: np.random.Generator) -> ObjectAnnotation:
         """The annotator's labels and trajectory for picking ``oid`` with ``robot`` in ``scene``."""
         from grnfactory.annotate.pipeline import ObjectAnnotator, error_annotation
 
-        t = time.perf_counter()
+        t = time.process_time()
         self.calls += 1
         try:
             a = ObjectAnnotator(self.robots[robot], scene, self.params[robot]).annotate(oid, rng)
         except (OverflowError, FloatingPointError, ZeroDivisionError) as exc:  # a backend's arithmetic error
             a = error_annotation(scene, oid, robot, self.params[robot], f"{type(exc).__name__}: {exc}")
-        self.time_s += time.perf_counter() - t
+        dt = time.process_time() - t
+        self.time_s += dt
+        hit = sorted({ob for tl in a.types for ob, _ in tl.obstructors})
+        self.log.append(CallRecord("pick", oid, robot, a.action_feasible, dt, a.trajectory_grasp_type or "",
+                                   a.failing_stage, tuple(hit)))  # fmt: skip
         return a
 
     def pick_step(self, scene: Scene, robot: str, a: ObjectAnnotation) -> Step:
@@ -187,15 +146,38 @@ class GeometricPlanner:
             [("transit", 0, ip), ("approach", ip, ig), ("lift", ig, len(traj) - 1)],
         )
 
+    def placements(
+        self, scene: Scene, pick: Step, regions: tuple[Region, ...], rng: np.random.Generator
+    ) -> list[tuple[Pose, str]]:
+        """Up to ``place_tries`` placement poses (and supports) for the object of ``pick``: the shared
+        sampler's ring candidates (pan angle within the joint limits from the pick's grasp
+        configuration), topped up with uniform samples."""
+        j, cx, cy = pan_axis(pick.robot)
+        robot = self.robots[pick.robot]
+        qj = float(pick.trajectory[_segment(pick, "approach")[1], j])
+        span = (max(float(robot.lower[j]) - qj, -np.pi), min(float(robot.upper[j]) - qj, np.pi))
+        from grnfactory.robots.grasps import sample_grasps
+
+        z = np.asarray(sample_grasps(scene.get(pick.object), robot)[pick.grasp_type].poses[pick.grasp_index])[:2, 2]
+        approach = None if np.linalg.norm(z) < 0.5 else (float(z[0]), float(z[1]))  # None: from above
+        out = ring_placements(scene, pick.object, regions, (cx, cy), span, self.place_tries, approach)
+        if len(out) < self.place_tries:
+            out += uniform_placements(scene, pick.object, regions, rng, self.place_tries - len(out), pick.grasp_type)
+        return out
+
     def place(
         self, scene: Scene, pick: Step, regions: tuple[Region, ...], rng: np.random.Generator
     ) -> tuple[Step, Scene] | None:
-        """Place the object of ``pick`` (held since then) in one of ``regions``; (step, new state) or None."""
-        for pose, support in sample_placements(scene, pick.object, regions, rng, self.place_tries, pick.grasp_type):
-            t = time.perf_counter()
+        """Place the object of ``pick`` (held since then) in one of ``regions``; (step, new state) or
+        None. Each placement pose tried is one geometric-planner call."""
+        for pose, support in self.placements(scene, pick, regions, rng):
+            t = time.process_time()
             self.calls += 1
             res = self._place_at(scene, pick, pose, support, rng)
-            self.time_s += time.perf_counter() - t
+            dt = time.process_time() - t
+            self.time_s += dt
+            self.log.append(CallRecord("place", pick.object, pick.robot, res is not None, dt, pick.grasp_type,
+                                       "none" if res is not None else "place", (support,)))  # fmt: skip
             if res is not None:
                 return res
         return None
@@ -226,7 +208,7 @@ class GeometricPlanner:
         self, scene: Scene, pick: Step, pose: Pose, support: str, rng: np.random.Generator
     ) -> tuple[Step, Scene] | None:
         from grnfactory.annotate.motion import analytic_jacobian, follow_line
-        from grnfactory.planning import PlanStatus, densify
+        from grnfactory.planning import densify
         from grnfactory.robots.collision import Attachment, CollisionWorld
         from grnfactory.robots.grasps import object_pose_matrix, sample_grasps
         from grnfactory.robots.ik import solve_ik
@@ -248,9 +230,12 @@ class GeometricPlanner:
         w_carry = CollisionWorld(robot, without(scene, oid))
         q_from = pick.trajectory[-1]
         sols = np.asarray(solve_ik(robot, T, max_solutions=p.max_ik), dtype=np.float64).reshape(-1, len(lo))
+        sols = sols[np.argsort(np.linalg.norm(sols - q_from, axis=1), kind="stable")]
+        turned = _turned_grasp(robot, pick, pose, T)
+        if turned is not None:
+            sols = np.concatenate([turned[None], sols])
         if not len(sols):
             return None
-        sols = sols[np.argsort(np.linalg.norm(sols - q_from, axis=1), kind="stable")]
         ok = ~np.asarray(w_new.collides(sols, attached=att((oid, support)), allow_touch=oid), bool)
         jac = analytic_jacobian(robot)
         for q in sols[ok][:2]:
@@ -279,18 +264,16 @@ class GeometricPlanner:
                 return ~np.asarray(w_carry.collides(np.atleast_2d(qs), attached=att((oid,))), dtype=bool)
 
             home = np.asarray(robot.home, dtype=np.float64)
-            r1 = _safe_plan(back[-1], home, lo, hi, valid_new, p, rng, cfg)
-            if r1 is None or r1.status is not PlanStatus.FEASIBLE:
+            transit = _direct_or_plan(back[-1], home, lo, hi, valid_new, p, rng, cfg)
+            if transit is None:
                 continue
-            r2 = _safe_plan(q_from, lift[-1], lo, hi, valid_carry, p, rng, cfg)
-            if r2 is None or r2.status is not PlanStatus.FEASIBLE:
+            carry = _direct_or_plan(q_from, lift[-1], lo, hi, valid_carry, p, rng, cfg)
+            if carry is None:
                 continue
-            if r1.path is None or r2.path is None:
+            if not self._certified(w_new, w_carry, transit, carry, lift, back, att, oid, support, T[2, 3], p):
                 continue
-            if not self._certified(w_new, w_carry, r1.path, r2.path, lift, back, att, oid, support, T[2, 3], p):
-                continue
-            carry, down = r2.path, lift[::-1]
-            traj = np.concatenate([carry, down[1:], back[1:], r1.path[1:]])
+            down = lift[::-1]
+            traj = np.concatenate([carry, down[1:], back[1:], transit[1:]])
             a, b, c = len(carry) - 1, len(carry) - 1 + len(down) - 1, len(carry) - 1 + len(down) - 1 + len(back) - 1
             segs = [("carry", 0, a), ("lower", a, b), ("retreat", b, c), ("transit", c, len(traj) - 1)]
             step = Step(
@@ -298,6 +281,30 @@ class GeometricPlanner:
             )
             return step, new
         return None
+
+
+def _segment(step: Step, name: str) -> tuple[int, int]:
+    """(start, end) trajectory indices of segment ``name`` of ``step``."""
+    for n, a, b in step.segments:
+        if n == name:
+            return a, b
+    raise GrnFactoryError(f"{step.action} of {step.object}: no {name!r} segment")
+
+
+def _turned_grasp(robot, pick: Step, pose: Pose, T: np.ndarray) -> np.ndarray | None:
+    """The pick's grasp configuration with the pan joint turned by the placement's yaw change, when
+    it is within the joint limits and FK puts the TCP on ``T`` (1 mm, 0.5 deg); else None."""
+    from grnfactory.annotate.motion import pose_error
+
+    j = pan_axis(pick.robot)[0]
+    q = np.array(pick.trajectory[_segment(pick, "approach")[1]], dtype=np.float64)
+    q[j] += float(np.angle(np.exp(1j * (pose.yaw - pick.object_pose[3]))))
+    if not bool(robot.in_limits(q[None])[0]):
+        return None
+    e = pose_error(T[None], robot.tcp_pose(q[None]))[0]
+    if np.linalg.norm(e[:3]) > 1e-3 or np.linalg.norm(e[3:]) > np.radians(0.5):
+        return None
+    return q
 
 
 def _all_free(verdicts: np.ndarray) -> bool:
@@ -322,16 +329,26 @@ def _grasp_indices(robot, traj: np.ndarray, grasp: np.ndarray, pre: np.ndarray) 
     return ig, int(at_p[-1]) if len(at_p) else 0
 
 
-def _safe_plan(start, goal, lo, hi, valid, p: AnnotateParams, rng: np.random.Generator, cfg):
-    """``planning.plan`` of a place query; None when the backend raised an arithmetic error (seen:
-    an OverflowError in BiTRRT's transition test) -- no plan, never a proof."""
-    from grnfactory.planning import plan
+def _direct_or_plan(start, goal, lo, hi, valid, p: AnnotateParams, rng: np.random.Generator, cfg):
+    """[T, dof] joint path start -> goal of a place query, or None (no path found: never a proof).
 
+    The straight joint-space edge first (kept when every state on it at ``dense_resolution`` is
+    valid; returned at ``plan_resolution`` waypoints, which the caller certifies like any path): a
+    placement on the pick's ring is reached by turning the pan joint, so the edge often is the path.
+    Otherwise ``planning.plan``; None also when its backend raised an arithmetic error (seen: an
+    OverflowError in BiTRRT's transition test)."""
+    from grnfactory.planning import PlanStatus, densify, plan
+
+    start, goal = np.asarray(start, dtype=np.float64), np.asarray(goal, dtype=np.float64)
+    edge = np.stack([start, goal])
+    if bool(np.all(valid(densify(edge, p.dense_resolution)))):
+        return densify(edge, p.plan_resolution)
     try:
-        return plan(start, goal, lo, hi, valid, p.plan_resolution, p.plan_budget_s, rng, p.planner,
-                    dense_resolution=p.dense_resolution, config=cfg)  # fmt: skip
+        r = plan(start, goal, lo, hi, valid, p.plan_resolution, p.plan_budget_s, rng, p.planner,
+                 dense_resolution=p.dense_resolution, config=cfg)  # fmt: skip
     except (OverflowError, FloatingPointError, ZeroDivisionError):
         return None
+    return r.path if r.status is PlanStatus.FEASIBLE and r.path is not None else None
 
 
 def _bitrrt_config(p: AnnotateParams):

@@ -29,6 +29,7 @@ geometric planner and placement sampler; no learned guidance, no use of the labe
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,7 +39,7 @@ import numpy as np
 from grnfactory.errors import GrnFactoryError
 from grnfactory.labels import GRASP_TYPES, ObjectAnnotation
 from grnfactory.scene import Scene
-from grnfactory.tamp.geometry import GeometricPlanner, Step
+from grnfactory.tamp.geometry import CallRecord, GeometricPlanner, Step
 from grnfactory.tamp.problems import Problem
 
 
@@ -65,6 +66,8 @@ class PlanResult:
     grn_queries: int = 0
     geometric_calls: int = 0
     message: str = ""
+    calls: list[CallRecord] = field(default_factory=list)  # the geometric planner's per-call log
+    trace: list[str] = field(default_factory=list)  # the planner's decisions, in order (debugging, bench)
 
 
 def verdict_from_prediction(obj: dict[str, Any]) -> Verdict:
@@ -103,10 +106,20 @@ class GrnOracle:
         self.queries = 0
 
     def query(self, scene: Scene, robot: str) -> dict[str, Verdict]:
+        """One GRN forward pass on ``scene`` for ``robot``: object id -> Verdict. Runs on one torch
+        thread (restored after): a scene graph of tens of nodes is far too small to share, and
+        measured on this 2-core machine 2 threads cost 0.33 CPU s per query against 0.02 s."""
+        import torch
+
         from grnfactory.learn.predict import predict_scene
 
         self.queries += 1
-        pred = predict_scene(self.models[robot], scene, robot=robot, report_threshold=0.02)
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            pred = predict_scene(self.models[robot], scene, robot=robot, report_threshold=0.02)
+        finally:
+            torch.set_num_threads(threads)
         return {o["id"]: verdict_from_prediction(o) for o in pred["objects"]}
 
 
@@ -126,16 +139,28 @@ def alg1(
     t_fixed: float,
     visited: list[str] | None = None,
     stack: frozenset[str] = frozenset(),
+    memo: dict[str, list[Move] | None] | None = None,
 ) -> list[Move] | None:
     """Paper Alg. 1 over per-robot verdicts (robot -> object -> Verdict). ``visited`` collects the
-    objects whose verdicts were read (in order). Returns the moves (blockers first) or None."""
+    objects whose verdicts were read (in order). Returns the moves (blockers first) or None.
+
+    Each candidate (robot, grasp type) of an object predicted infeasible is expanded into its
+    complete sub-plan (its blockers freed recursively), and the candidate whose sub-plan has the
+    fewest moves wins; ties go to the smaller largest fixed-object ratio, then the higher κ. A type
+    predicted infeasible with no movable blocker above T_GO has nothing to free and is no candidate
+    (unless its verdict is an exact label: see ``soft`` below). Each object's sub-plan is computed
+    once per call (``memo``), so the search is linear in the objects, not exponential in the depth."""
+    memo = {} if memo is None else memo
+    if target in memo:
+        return memo[target]
     if visited is not None and target not in visited:
         visited.append(target)
     robots = list(verdicts)
     best = max(robots, key=lambda r: verdicts[r][target].p_action)
     v = verdicts[best][target]
     if v.p_action > t_f:
-        return [Move(target, best, tuple(g for g in GRASP_TYPES if v.p_type[g] > t_f))]
+        memo[target] = [Move(target, best, tuple(g for g in GRASP_TYPES if v.p_type[g] > t_f))]
+        return memo[target]
     if target in stack:
         return None
     options = []
@@ -145,47 +170,65 @@ def alg1(
             if vr.p_ik[g] < t_f:
                 continue
             rho = vr.rho[g]
-            if any(o in fixed and ratio > t_fixed for o, ratio in rho.items()):
+            fixed_max = max((ratio for o, ratio in rho.items() if o in fixed), default=0.0)
+            if fixed_max > t_fixed:
                 continue
             movable = sorted((o for o, ratio in rho.items() if o not in fixed and o != target and ratio > 0),
                              key=lambda o: (-rho[o], o))  # fmt: skip
             blockers = [o for o in movable if rho[o] > t_go]
             soft = False
-            if vr.geometric and not blockers:
+            if not blockers:
+                if not vr.geometric:
+                    continue  # predicted infeasible and nothing movable to blame: nothing to free
                 # labels are exact but marginal: no movable obstructor above T_GO, yet the type failed;
                 # the smaller ones are moved, as many as can be (the verification decides), and the
                 # type is proven unfreeable here when there is none at all
                 if not movable:
                     continue
                 blockers, soft = movable, True
-            options.append((len(blockers), -vr.p_ik[g], r, g, blockers, soft))
-    options.sort(key=lambda t: (t[0], t[1], robots.index(t[2]), GRASP_TYPES.index(t[3])))
-    for _, _, r, g, blockers, soft in options:
+            options.append((fixed_max, -vr.p_ik[g], robots.index(r), GRASP_TYPES.index(g), r, g, blockers, soft))
+    plans = []
+    for fixed_max, neg_ik, ri, gi, r, g, blockers, soft in options:
         sub: list[Move] = []
         freed = True
         for b in blockers:
             if any(m.object == b for m in sub):
                 continue
-            res = alg1(b, verdicts, fixed, t_f, t_go, t_fixed, visited, stack | {target})
+            res = alg1(b, verdicts, fixed, t_f, t_go, t_fixed, visited, stack | {target}, memo)
             if res is None:
                 freed = soft and bool(sub)
                 break
             sub += [m for m in res if not any(m.object == s.object for s in sub)]
         if freed:
-            return sub + [Move(target, r, (g,))]
-    return None
+            plans.append(((len(sub), fixed_max, neg_ik, ri, gi), sub + [Move(target, r, (g,))]))
+    memo[target] = min(plans, key=lambda p: p[0])[1] if plans else None
+    return memo[target]
 
 
 @dataclass
 class Settings:
+    """Planner settings, shared by the GRN planner and the baseline.
+
+    t_f, t_go, t_fixed: Alg. 1 thresholds (module docstring); budget_s: time budget (s, on
+    ``clock``); max_queries: GRN queries (per robot set); max_actions: moves; place_tries: placement
+    poses tried per place (each one geometric-planner call); retries: extra checks of an object whose
+    label is undecided; clock: ``cpu`` (this process's CPU seconds, all threads) or ``wall``.
+    """
+
     t_f: float = 0.5
     t_go: float = 0.5
     t_fixed: float = 0.9
     budget_s: float = 120.0
     max_queries: int = 20
     max_actions: int = 40
-    place_tries: int = 8
+    place_tries: int = 12
     retries: int = 1
+    clock: str = "cpu"  # "cpu": budget and times in this process's CPU seconds; "wall": elapsed seconds
+
+    def timer(self) -> Callable[[], float]:
+        if self.clock not in ("cpu", "wall"):
+            raise GrnFactoryError(f"clock must be cpu or wall, got {self.clock!r}")
+        return time.process_time if self.clock == "cpu" else time.perf_counter
 
 
 def _move(
@@ -195,20 +238,15 @@ def _move(
     oid: str,
     robot: str,
     rng: np.random.Generator,
-    rounds: int = 3,
 ) -> tuple[ObjectAnnotation, list[Step] | None, Scene]:
-    """Pick ``oid`` and place it (the target into its goal regions), trying ``rounds`` × place_tries
-    placement poses; (labels, steps or None, new state)."""
+    """Pick ``oid`` and place it (the target into its goal regions), trying up to ``place_tries``
+    placement poses of the shared sampler; (labels, steps or None, new state)."""
     a = geo.pick(state, robot, oid, rng)
     if not a.action_feasible or a.trajectory is None:
         return a, None, state
     pick = geo.pick_step(state, robot, a)
     regions = problem.goals if oid == problem.target else problem.regions
-    res = None
-    for _ in range(rounds):  # fresh placement samples each round
-        res = geo.place(state, pick, regions, rng)
-        if res is not None:
-            break
+    res = geo.place(state, pick, regions, rng)
     if res is None:
         return a, None, state
     place, new = res
@@ -218,7 +256,8 @@ def _move(
 def grn_plan(problem: Problem, oracle: GrnOracle, settings: Settings | None = None, seed: int = 0) -> PlanResult:
     """Solve ``problem`` with the GRN planner (module docstring)."""
     s = settings or Settings()
-    t0 = time.perf_counter()
+    clock = s.timer()
+    t0 = clock()
     rng = np.random.default_rng([17, seed])
     geo = GeometricPlanner(problem, s.place_tries)
     q0 = oracle.queries
@@ -231,12 +270,13 @@ def grn_plan(problem: Problem, oracle: GrnOracle, settings: Settings | None = No
     retries: dict[tuple[str, str], int] = {}
     tried_clear: set[tuple] = set()
     n_moves = 0
+    trace: list[str] = []
 
     def result(status: str, msg: str = "") -> PlanResult:
-        return PlanResult(status, steps if status == "solved" else [], time.perf_counter() - t0,
-                          oracle.queries - q0, geo.calls, msg)  # fmt: skip
+        return PlanResult(status, steps if status == "solved" else [], clock() - t0,
+                          oracle.queries - q0, geo.calls, msg, geo.log, trace)  # fmt: skip
 
-    while time.perf_counter() - t0 < s.budget_s and n_moves < s.max_actions:
+    while clock() - t0 < s.budget_s and n_moves < s.max_actions:
         verdicts = {
             r: {
                 o.id: verdict_from_labels(labels[(r, o.id)]) if (r, o.id) in labels else preds[r][o.id]
@@ -246,6 +286,10 @@ def grn_plan(problem: Problem, oracle: GrnOracle, settings: Settings | None = No
         }
         visited: list[str] = []
         moves = alg1(problem.target, verdicts, fixed, s.t_f, s.t_go, s.t_fixed, visited)
+        trace.append(
+            "alg1: "
+            + ("none" if moves is None else " ".join(f"{m.object}/{m.robot}/{','.join(m.grasp_types)}" for m in moves))
+        )
         if moves is None:
             if not fresh and oracle.queries - q0 < s.max_queries:
                 preds, fresh = {r: oracle.query(state, r) for r in problem.robots}, True
@@ -352,7 +396,8 @@ def _unproven(a: ObjectAnnotation) -> bool:
 def baseline_plan(problem: Problem, settings: Settings | None = None, seed: int = 0, max_depth: int = 30) -> PlanResult:
     """Non-informed iterative-deepening backtracking (module docstring); same geometric planner."""
     s = settings or Settings()
-    t0 = time.perf_counter()
+    clock = s.timer()
+    t0 = clock()
     rng = np.random.default_rng([29, seed])
     geo = GeometricPlanner(problem, s.place_tries)
     cache: dict[tuple[Any, str, str], tuple[ObjectAnnotation, list[Step] | None, Scene]] = {}
@@ -361,7 +406,7 @@ def baseline_plan(problem: Problem, settings: Settings | None = None, seed: int 
         return tuple(tuple(np.round(o.abs_pose.as_tuple(), 4).tolist()) for o in scene.movable)
 
     def out_of_time() -> bool:
-        return time.perf_counter() - t0 > s.budget_s
+        return clock() - t0 > s.budget_s
 
     def try_move(state: Scene, oid: str, r: str):
         k = (key(state), oid, r)
@@ -394,7 +439,8 @@ def baseline_plan(problem: Problem, settings: Settings | None = None, seed: int 
     for depth in range(max_depth + 1):
         found = search(problem.scene, depth, frozenset())
         if found is not None:
-            return PlanResult("solved", found, time.perf_counter() - t0, 0, geo.calls)
+            return PlanResult("solved", found, clock() - t0, 0, geo.calls, "", geo.log)
         if out_of_time():
             break
-    return PlanResult("no_plan", [], time.perf_counter() - t0, 0, geo.calls, "budget spent or search exhausted")
+    msg = "budget spent or search exhausted"
+    return PlanResult("no_plan", [], clock() - t0, 0, geo.calls, msg, geo.log)

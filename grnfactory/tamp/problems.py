@@ -12,11 +12,13 @@ Families (boxes only; units m, rad):
 - ``access`` (Panda): a counter in front of the robot with a rack on it (a back panel and a shelf
   board over rows 1-2). Movable boxes stand in a 3 × 3 grid (rows along +x, row 0 in front of the
   shelf); the target is the back-middle box, so its Top is under the shelf, its Front against the
-  back panel and its sides and Rear against other boxes. Buffer regions: the counter's free +y end and two side tables beside the robot.
+  back panel and its sides and Rear against other boxes. The target's goal is a square reserved on
+  the counter's free +y end, on the target's circle about the Panda's first joint; the blockers'
+  buffers are two side tables beside the robot and the counter's corner beyond that square.
 - ``access-27`` (Panda): the same rack, wider and deeper: a 4 × 7 grid, 27 blockers around the target.
 - ``clutter`` (PR2, arms ``pr2_right`` and ``pr2_left``): a table; a short target in the middle of a
   3 × 3 cluster of taller boxes (their hands collide above it), plus an outer partial ring. Buffers:
-  the table's left and right ends (|y| 0.5-0.75 m, each mostly reachable by one arm).
+  the table's left and right ends (|y| 0.42-0.8 m, each mostly reachable by one arm).
 - ``handover`` (two Pandas ``panda_a`` at the origin and ``panda_b`` 1.0 m away facing it): a wall
   half-way between them with 3 windows; one object. Used by :mod:`grnfactory.tamp.handover`.
 
@@ -130,19 +132,21 @@ def _scene(seed: int, family: str, robot: str, fixed: list[SceneObject], movable
 
 
 #: the buffer of the Panda problems: two side tables beside the robot, away from the blocked objects
+#: (centre radius 0.43-0.75 m from the Panda's first joint: the rings the place sampler turns blockers onto)
 SIDE_REGIONS = (
-    Region("table1_top", (-0.05, 0.2), (0.42, 0.62)),
-    Region("table2_top", (-0.05, 0.2), (-0.62, -0.42)),
+    Region("table1_top", (-0.12, 0.2), (0.43, 0.72)),
+    Region("table2_top", (-0.12, 0.2), (-0.72, -0.43)),
 )
 
 
 def side_tables(base: SceneObject) -> list[SceneObject]:
-    """Two tables (top z 0.25 m) beside the Panda at y = ±0.52 m, the place buffers."""
+    """Two tables (0.4 x 0.42 m, top z 0.25 m) beside the Panda at y = ±0.6 m, the place buffers
+    (x from -0.16 to 0.24 m: clear of every counter, which starts at x >= 0.25 m)."""
     return [
         box(
             f"table{k}_top",
-            (0.4, 0.3, 0.25),
-            (0.07, sgn * 0.52, 0.125, 0.0),
+            (0.4, 0.42, 0.25),
+            (0.04, sgn * 0.6, 0.125, 0.0),
             base,
             ObjectKind.STRUCTURE,
             True,
@@ -211,10 +215,19 @@ def _rack_problem(family: str, seed: int, rows: int, cols: int, keep: float, rng
         movable.append(box(f"object{k}", d, (x_rows[r], y_cols[c], z0 + d[2] / 2, rng.uniform(-0.05, 0.05)), counter,
                            ObjectKind.MOVABLE))  # fmt: skip
     fixed += side_tables(base)
-    # the counter's free +y end (the rack stands at y < 0.05) and the side tables
-    regions = (Region("counter0_top", (cx - 0.2, cx + 0.0), (0.28, 0.55)), *SIDE_REGIONS)
+    # the target's goal: a square reserved on the counter's free +y end, on the target's ring about
+    # the Panda's first joint (its held Rear grasp is placed by turning that joint), clear of the rack
+    rack_edge = yc_mid + span_y / 2 + 0.02
+    r_t = math.hypot(x_rows[-1], yc)
+    gy = max(rack_edge + 0.1, r_t * math.sin(0.55))
+    gx = math.sqrt(max(r_t**2 - gy**2, 0.0))
+    goal = Region("counter0_top", (gx - 0.06, gx + 0.06), (gy - 0.06, gy + 0.06))
+    # the blockers' buffers: the side tables and the counter's corner beyond the goal square (never
+    # radially inside it, where a box would stand under the arm that reaches the goal)
+    x_lo = cx - counter.dimensions[0] / 2 + 0.06
+    regions = (Region("counter0_top", (x_lo, gx), (gy + 0.14, 0.6)), *SIDE_REGIONS)
     scene = _scene(seed, family, "panda", fixed, movable)
-    return Problem(family, seed, scene, "object0", ("panda",), ((0.0, 0.0, 0.0, 0.0),), regions)
+    return Problem(family, seed, scene, "object0", ("panda",), ((0.0, 0.0, 0.0, 0.0),), regions, (goal,))
 
 
 def _clutter(seed: int, rng: np.random.Generator) -> Problem:
@@ -235,9 +248,11 @@ def _clutter(seed: int, rng: np.random.Generator) -> Problem:
         d = (fx + rng.uniform(-0.004, 0.004), fx + rng.uniform(-0.004, 0.004), h)
         movable.append(box(f"object{k}", d, (cx + i * pitch, cy + j * pitch, z0 + h / 2, rng.uniform(-0.05, 0.05)),
                            table, ObjectKind.MOVABLE))  # fmt: skip
+    # the table's two ends, clear of the cluster's outer ring (|y| <= 0.32 m), each mostly on the
+    # rings of one arm's shoulder pan axis (radius 0.5-1.0 m from (-0.05, ±0.188))
     regions = (
-        Region("table0_top", (cx - 0.2, cx + 0.0), (0.5, 0.75)),
-        Region("table0_top", (cx - 0.2, cx + 0.0), (-0.75, -0.5)),
+        Region("table0_top", (cx - 0.26, cx + 0.1), (0.42, 0.8)),
+        Region("table0_top", (cx - 0.26, cx + 0.1), (-0.8, -0.42)),
     )
     scene = _scene(seed, "clutter", "pr2_right", [base, table], movable)
     pose0 = (0.0, 0.0, 0.0, 0.0)
