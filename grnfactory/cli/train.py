@@ -72,6 +72,22 @@ from grnfactory.cli.common import (
 )
 @click.option("--no-augment", is_flag=True, help="Switch off the dimension-switch / rotation augmentation.")
 @click.option(
+    "--no-ik", is_flag=True, help="GRN ablation: no IK module (no ik stage, self-loop feature 0, edges ungated)."
+)
+@click.option("--no-go", is_flag=True, help="GRN ablation: no GO module (no go stage, blocking-edge feature 0).")
+@click.option(
+    "--conv",
+    type=click.Choice(["egat", "gat"]),
+    default="egat",
+    show_default=True,
+    help="GRN's AGF convolution: egat (messages carry edge embeddings, the paper's) or gat (PyG GATv2, edges steer attention only).",
+)
+@click.option(
+    "--from-scratch",
+    is_flag=True,
+    help="GRN: train the joint stage alone from random weights instead of staged (default 40 epochs, lr 3e-4).",
+)
+@click.option(
     "--init",
     "init",
     default=None,
@@ -103,6 +119,10 @@ def command(
     go_output: str | None,
     go_features: str | None,
     no_augment: bool,
+    no_ik: bool,
+    no_go: bool,
+    conv: str,
+    from_scratch: bool,
     init: str | None,
     limit: int | None,
     device: str,
@@ -132,6 +152,10 @@ def command(
         go_output=go_output,
         go_features=go_features,
         augment=not no_augment,
+        use_ik=not no_ik,
+        use_go=not no_go,
+        conv=conv,
+        from_scratch=from_scratch,
         init=init,
         limit=limit,
         device=device,

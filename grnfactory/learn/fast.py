@@ -31,7 +31,7 @@ from torch import Tensor, nn
 
 from grnfactory.errors import DatasetError, ModelError
 from grnfactory.learn.graph import EDGE_PROXIMITY, EDGE_SELF, EDGE_SUPPORT, NEIGHBOUR_K, TWO_PI
-from grnfactory.learn.layers import relative_pair_features
+from grnfactory.learn.layers import EdgeGATv2Conv, relative_pair_features
 from grnfactory.scene import BASE_ID, WORLD_FRAME, Scene
 
 
@@ -181,6 +181,13 @@ def _run_mlp(h: Tensor, layers: list[tuple[Tensor, Tensor]]) -> Tensor:
     return h
 
 
+def fast_supported(model: nn.Module) -> bool:
+    """Whether :class:`FastGRN` can run ``model``: a full GRN (not an ablation) with the sum attention."""
+    from grnfactory.learn.models import GRN
+
+    return isinstance(model, GRN) and not model.cfg.ablated and getattr(model.agf.conv, "attention", None) == "sum"
+
+
 class FastGRN:
     """The forward of a trained :class:`~grnfactory.learn.models.GRN` on :class:`FastGraphs`, with the
     GRN's own weights (a snapshot: build a new FastGRN after changing the model). CPU or CUDA,
@@ -193,11 +200,11 @@ class FastGRN:
     def __init__(self, model: nn.Module) -> None:
         from grnfactory.learn.models import GRN
 
-        if not isinstance(model, GRN):
-            raise ModelError("FastGRN needs a GRN model")
+        if not fast_supported(model):
+            raise ModelError("FastGRN needs a full GRN (no ablation) with the target-aware (sum) attention")
+        assert isinstance(model, GRN) and model.ik is not None and model.go is not None
         agf, conv = model.agf, model.agf.conv
-        if conv.attention != "sum":
-            raise ModelError("FastGRN supports the target-aware (sum) attention only")
+        assert isinstance(conv, EdgeGATv2Conv)
         self.device = next(model.parameters()).device
         self.ik = _mlp_weights(model.ik.mlp)
         go = _mlp_weights(model.go.mlp)
@@ -284,12 +291,11 @@ class Predictor:
 
     def __init__(self, model: nn.Module, robot: str | None = None) -> None:
         from grnfactory.learn.graph import planning_frame
-        from grnfactory.learn.models import GRN
 
         model.eval()
         self.model, self.robot = model, robot
         self.transform = planning_frame(robot) if robot else None
-        self.fast = FastGRN(model) if isinstance(model, GRN) and model.agf.conv.attention == "sum" else None
+        self.fast = FastGRN(model) if fast_supported(model) else None
 
     @torch.inference_mode()
     def run(self, scenes: Sequence[Scene]) -> tuple[FastGraphs, np.ndarray, np.ndarray | None, np.ndarray | None]:

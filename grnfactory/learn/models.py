@@ -21,6 +21,9 @@ from grnfactory.learn.graph import EDGE_SELF, SUP_DOWN, SUP_UP
 from grnfactory.learn.layers import GO_FEATURES, GO_OUTPUTS, EdgeGATv2Conv, GOEdgeRegressor, mlp
 
 MODEL_NAMES: tuple[str, ...] = ("grn", "mlp", "fgcn", "fgat")
+#: AGF convolutions: ``egat`` (EdgeGATv2Conv, messages carry node and edge embeddings; the paper's)
+#: or ``gat`` (PyG GATv2Conv: edge embeddings enter the attention only; paper Table 3 "GAT")
+CONVS: tuple[str, ...] = ("egat", "gat")
 
 
 @dataclass(frozen=True)
@@ -38,6 +41,10 @@ class ModelConfig:
             ``"hardtanh"`` (plain, MSE) or ``"sigmoid"`` (BCE on the ratio).
         go_features: GO input, ``"raw"`` ([x_u ‖ x_v], paper; older checkpoints) or ``"relative"``
             (the pair in the target's frame, layers.relative_pair_features).
+        use_ik, use_go, conv: GRN ablations (paper Table 3). ``use_ik=False``: no IK module, the
+            self-loop feature is 0 and blocking edges are not gated by κ; ``use_go=False``: no GO
+            module, the blocking-edge feature is 0 (the edges and their one-hot stay); ``conv``: one
+            of CONVS. Defaults are the full GRN (and what checkpoints without these fields mean).
     """
 
     model: str = "grn"
@@ -49,10 +56,17 @@ class ModelConfig:
     baseline_hidden: int = 512
     go_output: str = "hardtanh_st"
     go_features: str = "raw"
+    use_ik: bool = True
+    use_go: bool = True
+    conv: str = "egat"
 
     def __post_init__(self) -> None:
         if self.model not in MODEL_NAMES:
             raise ModelError(f"unknown model {self.model!r}; known: {', '.join(MODEL_NAMES)}")
+        if self.conv not in CONVS:
+            raise ModelError(f"unknown AGF convolution {self.conv!r}; known: {', '.join(CONVS)}")
+        if self.model != "grn" and not (self.use_ik and self.use_go and self.conv == "egat"):
+            raise ModelError(f"the ablations (use_ik, use_go, conv) are GRN options, not {self.model!r} ones")
         if self.go_output not in GO_OUTPUTS:
             raise ModelError(f"unknown GO output {self.go_output!r}; known: {', '.join(GO_OUTPUTS)}")
         if self.go_features not in GO_FEATURES:
@@ -68,6 +82,11 @@ class ModelConfig:
         if unknown:
             raise ModelError(f"unknown model config keys {sorted(unknown)}")
         return ModelConfig(**d)
+
+    @property
+    def ablated(self) -> bool:
+        """True when this is not the full GRN architecture (an ablation of paper Table 3)."""
+        return not (self.use_ik and self.use_go and self.conv == "egat")
 
 
 class ModelOutput(NamedTuple):
@@ -108,11 +127,15 @@ class AGFModule(nn.Module):
     edge_attr [E,7]; movable_index [T] → [T,6].
     """
 
-    def __init__(self, hidden: int = 256, heads: int = 4, attention: str = "sum") -> None:
+    def __init__(self, hidden: int = 256, heads: int = 4, attention: str = "sum", conv: str = "egat") -> None:
         super().__init__()
         self.node_enc = nn.Linear(7, hidden)
         self.edge_enc = nn.Linear(7, hidden)
-        self.conv = EdgeGATv2Conv(hidden, hidden, heads=heads, edge_dim=hidden, attention=attention)
+        self.conv: nn.Module
+        if conv == "egat":
+            self.conv = EdgeGATv2Conv(hidden, hidden, heads=heads, edge_dim=hidden, attention=attention)
+        else:  # GATv2 (its attention is target-aware, as the sum form); edges only steer the attention
+            self.conv = GATv2Conv(hidden, hidden, heads=heads, edge_dim=hidden, add_self_loops=False)
         self.head = mlp([heads * hidden, hidden, 6])
 
     def forward(self, x: Tensor, edge_index: Tensor, edge_attr: Tensor, movable_index: Tensor) -> Tensor:
@@ -129,13 +152,18 @@ class GRN(nn.Module):
     and v = ρ · κ(target) on blocking edges (an obstruction only matters for a reachable side).
     ``mode="predict"`` uses the modules' own κ = σ(IK logits) and ρ = GO output (fine-tuning,
     inference); ``mode="gt"`` uses the labels (AGF pre-training) and skips the IK and GO modules.
+
+    Ablations (ModelConfig.use_ik / use_go / conv): without IK there is no ``ik`` module (``None``),
+    κ ≡ 1 in the edge features (self-loop feature 0, blocking edges carry ρ ungated) and the output's
+    ``ik`` is None; without GO there is no ``go`` module, ρ ≡ 0 and the output's ``go`` is None.
     """
 
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
-        self.ik = IKModule(cfg.ik_hidden)
-        self.go = GOEdgeRegressor(7, cfg.go_hidden, 5, cfg.go_output, cfg.go_features)
-        self.agf = AGFModule(cfg.agf_hidden, cfg.heads, cfg.attention)
+        self.cfg = cfg
+        self.ik = IKModule(cfg.ik_hidden) if cfg.use_ik else None
+        self.go = GOEdgeRegressor(7, cfg.go_hidden, 5, cfg.go_output, cfg.go_features) if cfg.use_go else None
+        self.agf = AGFModule(cfg.agf_hidden, cfg.heads, cfg.attention, cfg.conv)
 
     def forward_tensors(
         self,
@@ -152,17 +180,26 @@ class GRN(nn.Module):
         src, dst = edge_index
         tpos = _target_positions(x.shape[0], movable_index)[dst]
         self_loop = edge_kind == EDGE_SELF
+        ik_logit: Tensor | None = None
+        go: Tensor | None = None
         if mode == "gt":
-            if ik_gt is None or go_gt is None:
+            if (self.ik is not None and ik_gt is None) or (self.go is not None and go_gt is None):
                 raise ModelError("mode 'gt' needs ik_gt and go_gt")
-            kappa, rho, ik_logit, go = ik_gt, go_gt, None, None
+            kappa, rho = ik_gt, go_gt
         elif mode == "predict":
-            ik_logit = self.ik(x[movable_index])
-            kappa = torch.sigmoid(ik_logit)
-            go = self.go(x, edge_index) * (~self_loop).unsqueeze(1)
-            rho = go
+            kappa = rho = None
+            if self.ik is not None:
+                ik_logit = self.ik(x[movable_index])
+                kappa = torch.sigmoid(ik_logit)
+            if self.go is not None:
+                go = self.go(x, edge_index) * (~self_loop).unsqueeze(1)
+                rho = go
         else:
             raise ModelError(f"unknown mode {mode!r}")
+        if self.ik is None or kappa is None:  # w/o IK: every side counts as reachable
+            kappa = x.new_ones((movable_index.numel(), 5))
+        if self.go is None or rho is None:  # w/o GO: no obstruction ratio on blocking edges
+            rho = x.new_zeros((src.numel(), 5))
         k_edge = kappa[tpos]
         v = torch.where(self_loop.unsqueeze(1), 1.0 - k_edge, rho * k_edge)
         onehot = torch.stack([~self_loop, self_loop], dim=1).to(x.dtype)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +18,7 @@ from grnfactory.learn.metrics import format_table, json_safe
 from grnfactory.learn.models import ModelConfig
 from grnfactory.learn.predict import draw_prediction, load_scene_file, predict_scene
 from grnfactory.learn.store import load_store
-from grnfactory.learn.train import BASELINE_STAGES, GRN_STAGES, TrainConfig, Trainer
+from grnfactory.learn.train import SCRATCH_SPEC, TrainConfig, Trainer, model_stages
 
 #: GO activation and input of new GRN trainings (ModelConfig's own defaults stay those of older
 #: checkpoints): relative pair features trained GO to a lower MAE, faster (docs/results-panda-3d-4.md)
@@ -69,15 +70,20 @@ def train_command(
     device: str = "cpu",
     threads: int | None = None,
     seed: int = 0,
+    use_ik: bool = True,
+    use_go: bool = True,
+    conv: str = "egat",
+    from_scratch: bool = False,
     progress: bool = True,
     log: Callable[[str], None] = print,
 ) -> Path:
-    """Load the splits, train, and return the final checkpoint path."""
+    """Load the splits, train, and return the final checkpoint path.
+
+    ``use_ik`` / ``use_go`` / ``conv`` are the GRN ablations (ModelConfig); ``from_scratch`` trains
+    the GRN's joint stage alone from random weights (train.SCRATCH_SPEC unless epochs/lr are given)."""
     device = resolve_device(device)
     if threads is not None:
         torch.set_num_threads(threads)
-    all_stages = GRN_STAGES if model == "grn" else BASELINE_STAGES
-    chosen = tuple(s.strip() for s in stages.split(",") if s.strip()) if stages else all_stages
     # the paper uses a 256-wide GO module for PR2 (App. A)
     mcfg = ModelConfig(
         model=model,
@@ -85,13 +91,25 @@ def train_command(
         go_hidden=256 if robot.startswith("pr2") else 512,
         go_output=go_output or DEFAULT_GO_OUTPUT,
         go_features=go_features or DEFAULT_GO_FEATURES,
+        use_ik=use_ik,
+        use_go=use_go,
+        conv=conv,
     )
-    cfg = TrainConfig(model=mcfg, stages=chosen, seed=seed, augment=augment, device=device).with_overrides(
-        epochs, batch_size, lr
-    )
+    all_stages = model_stages(mcfg)
+    if from_scratch:
+        if model != "grn":
+            raise ModelError("--from-scratch is a GRN option (baselines have one stage anyway)")
+        if stages is not None or init is not None:
+            raise ModelError("--from-scratch trains the joint stage from random weights: drop --stages / --init")
+        stages = "joint"
+    chosen = tuple(s.strip() for s in stages.split(",") if s.strip()) if stages else all_stages
+    base = TrainConfig(model=mcfg, stages=chosen, seed=seed, augment=augment, device=device, from_scratch=from_scratch)
+    if from_scratch:
+        base = replace(base, specs={**base.specs, "joint": SCRATCH_SPEC})
+    cfg = base.with_overrides(epochs, batch_size, lr)
     if init is not None:
         init = resolve_checkpoint(init)
-    if init is None and chosen[0] != all_stages[0]:
+    if init is None and not from_scratch and chosen[0] != all_stages[0]:
         prev = all_stages[all_stages.index(chosen[0]) - 1]
         init = Path(out) / f"{model}-{prev}.pt"
         if not init.is_file():

@@ -48,6 +48,13 @@ GRN_STAGES: tuple[str, ...] = ("ik", "go", "agf", "joint")
 BASELINE_STAGES: tuple[str, ...] = ("f",)
 
 
+def model_stages(cfg: ModelConfig) -> tuple[str, ...]:
+    """The training stages of a model, in order: a GRN ablation without IK (GO) has no ik (go) stage."""
+    if cfg.model != "grn":
+        return BASELINE_STAGES
+    return tuple(s for s in GRN_STAGES if (s != "ik" or cfg.use_ik) and (s != "go" or cfg.use_go))
+
+
 @dataclass(frozen=True)
 class StageSpec:
     """epochs; batch_size (rows for ik/go, scenes for agf/joint/f); lr (Adam)."""
@@ -67,6 +74,9 @@ DEFAULT_SPECS: dict[str, StageSpec] = {
     "joint": StageSpec(epochs=15, batch_size=32, lr=1e-4),
     "f": StageSpec(epochs=20, batch_size=32, lr=3e-4),
 }
+#: the joint stage of a GRN trained from scratch (``TrainConfig.from_scratch``): every module starts
+#: from random weights, so it gets the AGF stage's learning rate and the AGF + joint epochs
+SCRATCH_SPEC = StageSpec(epochs=40, batch_size=32, lr=3e-4)
 
 
 @dataclass(frozen=True)
@@ -80,8 +90,12 @@ class TrainConfig:
     device: str = "cpu"
     eval_batch: int = 256
 
+    from_scratch: bool = False  #: GRN: the joint stage alone from random weights (no staged pre-training)
+
     def __post_init__(self) -> None:
-        allowed = GRN_STAGES if self.model.model == "grn" else BASELINE_STAGES
+        allowed = model_stages(self.model)
+        if self.from_scratch and (self.model.model != "grn" or tuple(self.stages) != ("joint",)):
+            raise ModelError("from_scratch trains a GRN's joint stage alone: stages must be ['joint']")
         bad = [s for s in self.stages if s not in allowed]
         if bad or not self.stages:
             raise ModelError(
@@ -352,14 +366,16 @@ class Trainer:
         s = self.train_store
         rows = np.flatnonzero(s.ik_mask.any(axis=1))
         model: GRN = self.model  # type: ignore[assignment]
+        ik = model.ik
+        assert ik is not None  # model_stages: no ik stage without the IK module
         self._row_stage(
             "ik",
-            list(model.ik.parameters()),
+            list(ik.parameters()),
             [torch.from_numpy(s.x[rows])],
             torch.from_numpy(s.ik[rows]),
             torch.from_numpy(s.ik_mask[rows]),
             None,
-            lambda xs: model.ik(xs[0]),
+            lambda xs: ik(xs[0]),
             _masked_bce,
             self._val("predict", "ik_f1_mean"),
             True,
@@ -370,14 +386,16 @@ class Trainer:
         keep = s.blocking_pairs()
         src, tgt = s.edge_index[:, keep]
         model: GRN = self.model  # type: ignore[assignment]
+        go = model.go
+        assert go is not None  # model_stages: no go stage without the GO module
         self._row_stage(
             "go",
-            list(model.go.parameters()),
+            list(go.parameters()),
             [torch.from_numpy(s.x[tgt]), torch.from_numpy(s.x[src])],
             torch.from_numpy(s.go[keep]),
             torch.from_numpy(s.go_mask[keep]),
             torch.from_numpy(s.is_base[src]),
-            lambda xs: model.go.pairs(xs[0], xs[1]),
+            lambda xs: go.pairs(xs[0], xs[1]),
             go_loss(self.cfg.model.go_output),
             self._val("predict", "go_mae_mean"),
             False,
@@ -401,12 +419,12 @@ class Trainer:
         def loss_of(b: GraphBatch) -> Tensor:
             out = model(b, mode="predict")
             mi = b.movable_index
-            assert out.ik is not None and out.go is not None
-            return (
-                _masked_bce(out.f, b.f[mi], b.f_mask[mi].float())
-                + _masked_bce(out.ik, b.ik[mi], b.ik_mask[mi].float())
-                + eta * l_go(out.go, b.go, b.go_mask.float())
-            )
+            loss = _masked_bce(out.f, b.f[mi], b.f_mask[mi].float())
+            if out.ik is not None:  # absent in a w/o-IK ablation
+                loss = loss + _masked_bce(out.ik, b.ik[mi], b.ik_mask[mi].float())
+            if out.go is not None:  # absent in a w/o-GO ablation
+                loss = loss + eta * l_go(out.go, b.go, b.go_mask.float())
+            return loss
 
         self._scene_stage("joint", list(model.parameters()), loss_of, self._val("predict", "feasibility_f1"))
 
