@@ -146,7 +146,10 @@ def test_train_cli_refuses_bad_ablation_combinations(tmp_path):
     cases = [
         (["--model", "mlp", "--from-scratch"], "Error: --from-scratch is a GRN option"),
         (["--from-scratch", "--stages", "agf,joint"], "Error: --from-scratch trains the joint stage"),
-        (["--model", "fgat", "--no-go"], "Error: the ablations (use_ik, use_go, conv) are GRN options, not 'fgat' ones"),
+        (
+            ["--model", "fgat", "--no-go"],
+            "Error: the ablations (use_ik, use_go, conv) are GRN options, not 'fgat' ones",
+        ),
         (["--no-ik", "--stages", "ik"], "Error: stages ['ik'] invalid for model 'grn'"),
     ]
     for flags, msg in cases:
