@@ -1,4 +1,5 @@
-"""GRN ablations (paper Table 3): w/o IK, w/o GO, GAT instead of EGAT, trained from scratch.
+"""GRN ablations (paper Table 3): w/o IK, w/o GO, GAT instead of EGAT, trained from scratch; and
+``train --val-dataset`` (the validation split read from another dataset directory).
 
 One model class with an ablation config: the switched-off module is absent (no weights, no stage,
 no loss term, no output) and the AGF input no longer depends on what it would have fed."""
@@ -18,7 +19,7 @@ from grnfactory.learn.checkpoint import load_checkpoint, read_checkpoint
 from grnfactory.learn.fast import Predictor, fast_supported
 from grnfactory.learn.graph import build_graph
 from grnfactory.learn.models import ModelConfig, build_model
-from grnfactory.learn.store import GraphStore
+from grnfactory.learn.store import GraphStore, load_store
 from grnfactory.learn.train import GRN_STAGES, TrainConfig, model_stages
 from tests.learn_fixtures import label_scene, make_scene, write_dataset
 
@@ -155,3 +156,19 @@ def test_train_cli_refuses_bad_ablation_combinations(tmp_path):
     for flags, msg in cases:
         r = runner.invoke(main, ["train", str(root), "--robot", "panda", "--out", str(tmp_path / "o"), *flags, *SMALL])
         assert r.exit_code == 1 and r.output.startswith(msg), (flags, r.output)
+
+
+def test_train_reads_the_validation_split_from_another_dataset(tmp_path):
+    root = write_dataset(tmp_path / "ds", {"train": 4}, seed=7, n_fixed=4)
+    other = write_dataset(tmp_path / "vds", {"val": 3}, seed=8, n_fixed=4)
+    out = tmp_path / "o"
+    args = ["train", str(root), "--robot", "panda", "--out", str(out), "--model", "mlp", *SMALL]
+    r = CliRunner().invoke(main, [*args, "--val-dataset", str(other)])
+    assert r.exit_code == 0, r.output
+    ds = read_checkpoint(out / "mlp.pt")["dataset"]
+    assert ds["val_fingerprint"] == load_store(other, "panda", "val", progress=False).fingerprint()
+    assert ds["val_root"] == str(other)
+    r = CliRunner().invoke(main, [*args])  # DATASET has no val split
+    assert r.exit_code == 1 and "val" in r.output
+    r = CliRunner().invoke(main, [*args, "--val-dataset", str(other), "--val-split", "none"])
+    assert r.exit_code == 1 and r.output.startswith("Error: --val-dataset needs a validation split")

@@ -52,6 +52,12 @@ from grnfactory.cli.common import (
 )
 @click.option("--train-split", default="train", show_default=True)
 @click.option(
+    "--val-dataset",
+    type=click.Path(exists=True, file_okay=False, path_type=Path),
+    default=None,
+    help="Read --val-split from this dataset directory instead of DATASET (same robot's labels).",
+)
+@click.option(
     "--attention",
     type=click.Choice(["sum", "concat"]),
     default="sum",
@@ -115,6 +121,7 @@ def command(
     lr: float | None,
     val_split: str,
     train_split: str,
+    val_dataset: Path | None,
     attention: str,
     go_output: str | None,
     go_features: str | None,
@@ -148,6 +155,7 @@ def command(
         lr=lr,
         val_split=None if val_split == "none" else val_split,
         train_split=train_split,
+        val_dataset=val_dataset,
         attention=attention,
         go_output=go_output,
         go_features=go_features,

@@ -61,6 +61,7 @@ def train_command(
     lr: float | None = None,
     val_split: str | None = "val",
     train_split: str = "train",
+    val_dataset: Path | None = None,
     attention: str = "sum",
     go_output: str | None = None,
     go_features: str | None = None,
@@ -80,7 +81,8 @@ def train_command(
     """Load the splits, train, and return the final checkpoint path.
 
     ``use_ik`` / ``use_go`` / ``conv`` are the GRN ablations (ModelConfig); ``from_scratch`` trains
-    the GRN's joint stage alone from random weights (train.SCRATCH_SPEC unless epochs/lr are given)."""
+    the GRN's joint stage alone from random weights (train.SCRATCH_SPEC unless epochs/lr are given).
+    ``val_dataset``: read ``val_split`` from this dataset directory instead of ``dataset``."""
     device = resolve_device(device)
     if threads is not None:
         torch.set_num_threads(threads)
@@ -115,7 +117,9 @@ def train_command(
         if not init.is_file():
             raise ModelError(f"stage {chosen[0]!r} needs the {prev!r} stage first: {init} not found (or pass --init)")
     train = load_store(dataset, robot, train_split, progress=progress, limit=limit)
-    val = load_store(dataset, robot, val_split, progress=progress) if val_split else None
+    if val_dataset is not None and not val_split:
+        raise ModelError("--val-dataset needs a validation split (not --val-split none)")
+    val = load_store(val_dataset or dataset, robot, val_split, progress=progress) if val_split else None
     s = train.summary()
     log(
         f"train: {s['scenes']} scenes, {s['labelled_objects']} labelled objects, {s['edges']} edges"

@@ -191,6 +191,7 @@ class Trainer:
             "robot": train.robot,
             "summary": train.summary(),
             "val_fingerprint": val.fingerprint() if val is not None else None,
+            "val_root": val.info.get("root") if val is not None else None,
         }
 
     # --- stage loops --------------------------------------------------------------------------
