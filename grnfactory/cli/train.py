@@ -52,6 +52,12 @@ from grnfactory.cli.common import (
 )
 @click.option("--train-split", default="train", show_default=True)
 @click.option(
+    "--val-dataset",
+    type=click.Path(exists=True, file_okay=False, path_type=Path),
+    default=None,
+    help="Read --val-split from this dataset directory instead of DATASET (same robot's labels).",
+)
+@click.option(
     "--attention",
     type=click.Choice(["sum", "concat"]),
     default="sum",
@@ -71,6 +77,22 @@ from grnfactory.cli.common import (
     help="GO input: the pair in the target's frame (relative, default) or [x_u, x_v] as in the paper (raw).",
 )
 @click.option("--no-augment", is_flag=True, help="Switch off the dimension-switch / rotation augmentation.")
+@click.option(
+    "--no-ik", is_flag=True, help="GRN ablation: no IK module (no ik stage, self-loop feature 0, edges ungated)."
+)
+@click.option("--no-go", is_flag=True, help="GRN ablation: no GO module (no go stage, blocking-edge feature 0).")
+@click.option(
+    "--conv",
+    type=click.Choice(["egat", "gat"]),
+    default="egat",
+    show_default=True,
+    help="GRN's AGF convolution: egat (messages carry edge embeddings, the paper's) or gat (PyG GATv2, edges steer attention only).",
+)
+@click.option(
+    "--from-scratch",
+    is_flag=True,
+    help="GRN: train the joint stage alone from random weights instead of staged (default 40 epochs, lr 3e-4).",
+)
 @click.option(
     "--init",
     "init",
@@ -99,10 +121,15 @@ def command(
     lr: float | None,
     val_split: str,
     train_split: str,
+    val_dataset: Path | None,
     attention: str,
     go_output: str | None,
     go_features: str | None,
     no_augment: bool,
+    no_ik: bool,
+    no_go: bool,
+    conv: str,
+    from_scratch: bool,
     init: str | None,
     limit: int | None,
     device: str,
@@ -128,10 +155,15 @@ def command(
         lr=lr,
         val_split=None if val_split == "none" else val_split,
         train_split=train_split,
+        val_dataset=val_dataset,
         attention=attention,
         go_output=go_output,
         go_features=go_features,
         augment=not no_augment,
+        use_ik=not no_ik,
+        use_go=not no_go,
+        conv=conv,
+        from_scratch=from_scratch,
         init=init,
         limit=limit,
         device=device,
