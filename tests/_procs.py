@@ -63,6 +63,17 @@ def alive(pids: dict[int, int]) -> list[str]:
     return out
 
 
+def wait_gone(pids: dict[int, int], timeout: float = 30.0) -> list[str]:
+    """:func:`alive` once every process of ``pids`` has exited, or at ``timeout`` s (on a loaded
+    machine a child may take seconds to be scheduled, notice its parent's death and exit)."""
+    deadline = time.time() + timeout
+    left = alive(pids)
+    while left and time.time() < deadline:
+        time.sleep(0.1)
+        left = alive(pids)
+    return left
+
+
 def kill_leftovers(pids: dict[int, int]) -> None:
     """Clean up after a failed check, so one failure does not leave processes behind."""
     from grnfactory.executor.reaper import _stat

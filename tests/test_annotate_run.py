@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,7 @@ from click.testing import CliRunner
 from grnfactory.cli import main
 from grnfactory.dataset import labels_io, layout
 from grnfactory.dataset.labels_io import LABELS_SCHEMA, iter_annotations, read_label_shard, write_label_shard
+from grnfactory.dataset.manifest import LabelsManifest
 from grnfactory.labels import AnnotationStatus, annotation_to_dict
 
 
@@ -129,6 +131,25 @@ def test_a_smaller_limit_never_throws_away_finished_labels(scenes, reference, tm
     )
     assert r.exit_code == 0, r.output
     assert labels(root) == full and len(full) == 2 * N_SCENES
+
+
+def test_rerun_after_a_kill_between_shard_and_manifest_writes_resumes(reference, tmp_path):
+    # SIGKILL after a label shard was renamed into place but before the manifest listed it: the
+    # folder holds one unlisted shard, which readers refuse ("an interrupted annotate: rerun it");
+    # the rerun must then redo that chunk, not refuse it too
+    root = copy_scenes(reference, tmp_path / "orphan")
+    mpath = layout.labels_manifest_path(root, "panda")
+    m = LabelsManifest.read(root, "panda")
+    last = sorted(m.shards)[-1]
+    orphan = layout.labels_dir(root, "panda") / m.shards[last].file
+    replace(m, shards={k: e for k, e in m.shards.items() if k != last}, complete=False).write(root)
+    assert orphan.is_file() and len(json.loads(mpath.read_text())["shards"]) == N_SCENES - 1
+    r = CliRunner().invoke(main, ["stats", str(root)])
+    assert r.exit_code == 1 and "an interrupted annotate: rerun it" in r.output
+    r = run("annotate", str(root), "--robot", "panda", "--workers", "0", "--scenes-per-shard", "1", "-q")
+    assert r.exit_code == 0, r.output
+    assert labels(root) == labels(reference)
+    assert len(json.loads(mpath.read_text())["shards"]) == N_SCENES
 
 
 def test_different_parameters_are_refused(reference):

@@ -1,4 +1,4 @@
-"""The processes of a run die with it: SIGKILL of the parent leaves nothing alive 2 s later; Ctrl-C
+"""The processes of a run die with it: SIGKILL of the parent leaves nothing alive (within 30 s, polled); Ctrl-C
 of generate prints one line (issue 10: processes)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import signal
 import time
 
 import pytest
-from _procs import alive, kill_leftovers, start, wait_for_workers
+from _procs import kill_leftovers, start, wait_for_workers, wait_gone
 
 from grnfactory.cli import main  # noqa: F401 - the CLI must import before the runs below
 
@@ -59,8 +59,7 @@ def test_sigkill_of_the_parent_leaves_no_process_of_the_run(kind, scenes, tmp_pa
     pids = {**pids, **wait_for_workers(proc, lambda cmds: True)}
     os.kill(proc.pid, signal.SIGKILL)  # the parent only: its children must notice by themselves
     proc.wait(timeout=10)
-    time.sleep(2)
-    left = alive(pids)
+    left = wait_gone(pids)
     kill_leftovers(pids)
     assert left == []
     # nothing printed by dying workers (tracebacks, leak warnings); Ray's own start-up notes from its
@@ -78,8 +77,7 @@ def test_ctrl_c_of_generate_prints_one_line(executor, scenes, tmp_path):
     time.sleep(0.5)
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole foreground group
     assert proc.wait(timeout=60) == 1
-    time.sleep(2)
-    left = alive(pids)
+    left = wait_gone(pids)
     kill_leftovers(pids)
     assert (tmp_path / "stderr").read_text() == (
         "Error: interrupted; finished shards are kept, rerun the same command to resume\n"

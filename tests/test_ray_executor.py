@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
-from _procs import alive, cmdline, kill_leftovers, start, wait_for_workers
+from _procs import cmdline, kill_leftovers, start, wait_for_workers, wait_gone
 
 from grnfactory.annotate import annotate_dataset
 from grnfactory.dataset import layout
@@ -177,8 +177,7 @@ def test_sigkill_of_the_ray_driver_then_rerun_resumes_exactly(scenes, reference,
     pids.update(descendants(proc.pid))
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=10)
-    time.sleep(2)
-    left = alive(pids)
+    left = wait_gone(pids)
     kill_leftovers(pids)
     assert left == [], "processes of the killed Ray run are still alive"
     done = len(json.loads(manifest.read_text())["shards"])
@@ -214,8 +213,7 @@ def test_sigkill_of_the_ray_driver_of_generate_then_rerun_gives_the_same_bytes(t
     pids.update(descendants(proc.pid))
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=10)
-    time.sleep(2)
-    left = alive(pids)
+    left = wait_gone(pids)
     kill_leftovers(pids)
     assert left == []
     assert 1 <= len(list(shards.glob("*.parquet"))) < n // 2

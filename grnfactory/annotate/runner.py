@@ -85,7 +85,9 @@ def _file_ok(entry: LabelShardEntry | None, directory: Path) -> bool:
     return path.is_file() and path.stat().st_size == entry.bytes and sha256_of(path) == entry.sha256
 
 
-def _entry_matches(entry: LabelShardEntry | None, chunk: _Chunk, directory: Path, ds: Dataset, robot: str) -> bool:
+def _entry_matches(
+    entry: LabelShardEntry | None, chunk: _Chunk, directory: Path, ds: Dataset, robot: str, scenes_per_shard: int
+) -> bool:
     """The finished shard holds this chunk's scenes: exactly them, or (a run with a larger --limit
     made it) the full shard whose first len(chunk) scenes they are. A shard is never cut down.
     DatasetError if it was made from scene shards that have changed since (stale labels)."""
@@ -97,7 +99,7 @@ def _entry_matches(entry: LabelShardEntry | None, chunk: _Chunk, directory: Path
         return False
     if not _file_ok(entry, directory):
         return False
-    ds.check_label_sources(robot, entry)
+    ds.check_label_sources(robot, entry, scenes_per_shard)
     return True
 
 
@@ -169,7 +171,11 @@ def annotate_dataset(
             raise DatasetError(f"{p}: not a label shard of this layout (stray or copied file): remove it")
 
     chunks = list(_chunks(ds, limit, scenes_per_shard))
-    todo = [c for c in chunks if not _entry_matches(manifest.shards.get(c.key), c, directory, ds, robot_name)]
+    todo = [
+        c
+        for c in chunks
+        if not _entry_matches(manifest.shards.get(c.key), c, directory, ds, robot_name, scenes_per_shard)
+    ]
     total = sum(c.n_objects for c in chunks)
     done_objects = total - sum(c.n_objects for c in todo)
 
@@ -219,7 +225,7 @@ def annotate_dataset(
     for k, e in manifest.shards.items():
         if k in keys or _file_ok(e, directory):
             if k not in keys:
-                ds.check_label_sources(robot_name, e)
+                ds.check_label_sources(robot_name, e, scenes_per_shard)
             kept[k] = e
         else:  # an unlisted file is never read: remove the damaged one
             (directory / e.file).unlink(missing_ok=True)

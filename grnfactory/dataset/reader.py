@@ -337,9 +337,13 @@ class Dataset:
         entries = [e for e in m.shards.values() if split in (None, e.split)]
         return sorted(entries, key=lambda e: (order[e.split], e.shard))
 
-    def check_label_sources(self, robot: str, entry: LabelShardEntry) -> None:
-        """DatasetError unless ``entry`` was made from the scene shards as the scene manifest lists them now."""
-        c = self.labels_manifest(robot).scenes_per_shard
+    def check_label_sources(self, robot: str, entry: LabelShardEntry, scenes_per_shard: int | None = None) -> None:
+        """DatasetError unless ``entry`` was made from the scene shards as the scene manifest lists them now.
+
+        ``scenes_per_shard``: the labels' chunk size when the caller knows it (``annotate`` resuming a
+        run: the labels folder may still hold the unlisted shard the interrupted run wrote last, which
+        reading the checked manifest would refuse); else read from the labels manifest."""
+        c = scenes_per_shard if scenes_per_shard is not None else self.labels_manifest(robot).scenes_per_shard
         start = entry.shard * c
         now = self.scene_sources(entry.split, start, start + entry.n_scenes)
         if tuple(entry.scene_shards) != now:
