@@ -1,5 +1,6 @@
 """A built wheel works outside the source tree: recipes, schemas and robot sphere files travel with it."""
 
+import json
 import os
 import shutil
 import subprocess
@@ -47,7 +48,10 @@ def test_built_wheel_installs_and_runs_outside_the_source_tree(tmp_path):
     assert any(n.endswith(".data/data/share/grnfactory/recipes/panda-3d-4.toml") for n in names)
     assert any(n.endswith(".data/data/share/grnfactory/schemas/recipe.schema.json") for n in names)
     assert "grnfactory/robots/spheres/panda.json" in names and "grnfactory/robots/spheres/pr2.json" in names
-    assert "grnfactory/learn/pretrained/index.json" in names and "grnfactory/learn/pretrained/panda-3d-4.pt" in names
+    assert "grnfactory/learn/pretrained/index.json" in names
+    shipped = json.loads((ROOT / "grnfactory/learn/pretrained/index.json").read_text())
+    assert {"panda-3d-4", "pr2-3d-4-right", "pr2-3d-4-left"} <= set(shipped)
+    assert all(f"grnfactory/learn/pretrained/{e['file']}" in names for e in shipped.values())
 
     # install it into a fresh prefix (the wheel unpacked by pip's installer, offline, no dependencies).
     # --ignore-installed: without it pip first uninstalls the grnfactory of the environment running the
