@@ -18,6 +18,11 @@ loads the numba kernels (compiled once per checkout) so that no run pays for the
 loaded once per family, outside the timer. Every run is appended to DIR/runs.jsonl as it finishes
 (with the geometric planner's per-call log); the first solved plan of each family is drawn to
 DIR/rollout-<family>.png.
+
+    python bench/planner.py --tabulate DIR [DIR ...]
+
+prints the Table 5 form from the runs.jsonl of earlier runs (e.g. one run's seeds split over
+several processes on this 2-core machine), the same table and ratios, nothing re-run.
 """
 
 from __future__ import annotations
@@ -40,9 +45,30 @@ def parse_seeds(text: str) -> list[int]:
     return sorted(out)
 
 
+def tabulate(rows: dict[tuple[str, str], list[dict]]) -> dict[str, dict]:
+    """Print the Table 5 rows (and the baseline / GRN ratios) of run records; the summary dict."""
+    summary: dict[str, dict] = {}
+    print(f"{'problem':<10} {'method':<9} {'runs':>4} {'success':>8} {'time (s)':>9} {'GRN q.':>7} {'geo calls':>9}")
+    for (family, method), recs in rows.items():
+        ok = np.array([r["status"] == "solved" for r in recs])
+        t = np.mean([r["time_s"] for r in recs])
+        q = np.mean([r["grn_queries"] for r in recs])
+        g = np.mean([r["geometric_calls"] for r in recs])
+        summary[f"{family}/{method}"] = {"runs": len(recs), "success": float(ok.mean()), "time_s": float(t),
+                                         "grn_queries": float(q), "geometric_calls": float(g),
+                                         "clock": recs[0]["clock"]}  # fmt: skip
+        print(f"{family:<10} {method:<9} {len(recs):>4} {100 * ok.mean():>7.0f}% {t:>9.2f} {q:>7.1f} {g:>9.1f}")
+    for family in ("access", "clutter", "access-27"):
+        gr, bl = summary.get(f"{family}/grn"), summary.get(f"{family}/baseline")
+        if gr and bl:
+            print(f"{family}: baseline / GRN planner = {bl['time_s'] / max(gr['time_s'], 1e-9):.1f}x time, "
+                  f"{bl['geometric_calls'] / max(gr['geometric_calls'], 1e-9):.1f}x geometric calls")  # fmt: skip
+    return summary
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--panda", type=Path, required=True)
+    ap.add_argument("--panda", type=Path)
     ap.add_argument("--pr2-right", type=Path)
     ap.add_argument("--pr2-left", type=Path)
     ap.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-9"), help="instances, e.g. 0-9 or 0,2,5")
@@ -55,7 +81,25 @@ def main() -> int:
     ap.add_argument("--families", default="access,clutter,access-27,handover")
     ap.add_argument("--methods", default="grn,baseline")
     ap.add_argument("--out", type=Path, default=Path("out/bench-planner"))
+    ap.add_argument(
+        "--tabulate", type=Path, nargs="+", metavar="DIR", help="print the table of earlier runs' runs.jsonl"
+    )
     a = ap.parse_args()
+    if a.tabulate:
+        recs = []
+        for d in a.tabulate:
+            f = d / "runs.jsonl"
+            if not f.is_file():
+                ap.error(f"{f}: no such file")
+            recs += [json.loads(line) for line in f.read_text().splitlines() if line.strip()]
+        print(f"Table 5 form from {len(recs)} runs in {', '.join(map(str, a.tabulate))}")
+        rows: dict[tuple[str, str], list[dict]] = {}
+        for r in recs:
+            rows.setdefault((r["family"], r["method"]), []).append(r)
+        tabulate(rows)
+        return 0
+    if a.panda is None:
+        ap.error("--panda is required (unless --tabulate)")
 
     from grnfactory.tamp.handover import draw_handover, handover_query
     from grnfactory.tamp.planfile import draw_rollout
@@ -145,22 +189,7 @@ def main() -> int:
 
     print(f"\nTable 5 form ({time.perf_counter() - t0:.0f} s wall in all; {a.clock} clock; GRN planner budget "
           f"{a.budget:.0f} s, baseline cap {a.baseline_budget:.0f} s)")  # fmt: skip
-    print(f"{'problem':<10} {'method':<9} {'runs':>4} {'success':>8} {'time (s)':>9} {'GRN q.':>7} {'geo calls':>9}")
-    summary = {}
-    for (family, method), recs in rows.items():
-        ok = np.array([r["status"] == "solved" for r in recs])
-        t = np.mean([r["time_s"] for r in recs])
-        q = np.mean([r["grn_queries"] for r in recs])
-        g = np.mean([r["geometric_calls"] for r in recs])
-        summary[f"{family}/{method}"] = {"runs": len(recs), "success": float(ok.mean()), "time_s": float(t),
-                                         "grn_queries": float(q), "geometric_calls": float(g),
-                                         "clock": a.clock}  # fmt: skip
-        print(f"{family:<10} {method:<9} {len(recs):>4} {100 * ok.mean():>7.0f}% {t:>9.2f} {q:>7.1f} {g:>9.1f}")
-    for family in ("access", "clutter", "access-27"):
-        gr, bl = summary.get(f"{family}/grn"), summary.get(f"{family}/baseline")
-        if gr and bl:
-            print(f"{family}: baseline / GRN planner = {bl['time_s'] / max(gr['time_s'], 1e-9):.1f}x time, "
-                  f"{bl['geometric_calls'] / max(gr['geometric_calls'], 1e-9):.1f}x geometric calls")  # fmt: skip
+    summary = tabulate(rows)
     if ho is not None:
         print(f"handover: {len(ho['positions'])} positions, {100 * ho['fraction_predicted']:.0f}% predicted feasible "
               f"({ho['grn_queries']} GRN queries, {ho['grn_time_s']:.2f} s), {100 * ho['fraction_feasible']:.0f}% "
