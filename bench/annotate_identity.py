@@ -10,10 +10,14 @@ Printed per robot: CPU mean / median ms per object of both trees and the ratio o
 every object whose row differs in any column but the timing columns (``planning_time_s``,
 ``stage_times_s``): status, failing stage, per-type outcome counts, no-IK counts, obstructors,
 planner fields, error text and the trajectory, compared float by float (same shape, every entry
-equal), and the count of such rows (it must be 0: the speed work changes no label).
+equal), and the count of such rows (it must be 0: the speed work changes no label). With
+``--traj-tol TOL`` the trajectory only has to be within TOL (max norm, rad or m) of the base's, same
+shape (for kernels that round differently from the numpy code they replace); every other column
+stays exact. Also printed: how many trajectories are bit-identical and their largest deviation.
 
 Usage: python bench/annotate_identity.py [--base 22fa6e1] [--panda-scenes 8] [--pr2-scenes 4]
        [--base-dir DIR]  (keep the extracted baseline, and its numba cache, between runs)
+       [--traj-tol 1e-9]  (trajectories within this distance; every other column exact)
 """
 
 from __future__ import annotations
@@ -98,8 +102,28 @@ def _same(x, y) -> bool:
     return bool(x == y)
 
 
-def _diff(a: dict, b: dict) -> list[str]:
-    return [k for k in sorted(set(a) | set(b)) if k not in a or k not in b or not _same(a[k], b[k])]
+def _traj_dev(x, y) -> float:
+    """Max |x - y| of two trajectories of the same shape (inf: shapes or presence differ)."""
+    if x is None and y is None:
+        return 0.0
+    if not (isinstance(x, np.ndarray) and isinstance(y, np.ndarray)) or x.shape != y.shape:
+        return np.inf
+    return float(np.abs(x - y).max(initial=0.0))
+
+
+def _diff(a: dict, b: dict, traj_tol: float | None = None) -> list[str]:
+    """Columns of rows a, b that differ: every column exactly, or with ``traj_tol`` the trajectory
+    within that max-norm distance (rad or m) and the others exactly."""
+    out = []
+    for k in sorted(set(a) | set(b)):
+        if k not in a or k not in b:
+            out.append(k)
+        elif k == "trajectory" and traj_tol is not None:
+            if not _traj_dev(a[k], b[k]) <= traj_tol:
+                out.append(k)
+        elif not _same(a[k], b[k]):
+            out.append(k)
+    return out
 
 
 def main() -> None:
@@ -109,6 +133,11 @@ def main() -> None:
     ap.add_argument("--pr2-scenes", type=int, default=4)
     ap.add_argument("--warm", type=int, default=1, help="scenes annotated untimed first, in each process")
     ap.add_argument("--base-dir", type=Path, help="extract the baseline here (kept, with its numba cache)")
+    ap.add_argument(
+        "--traj-tol",
+        type=float,
+        help="trajectories equal within this max-norm distance (rad or m) instead of float by float",
+    )
     ap.add_argument("--worker", nargs=5, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
@@ -151,12 +180,19 @@ def main() -> None:
             changed = 0
             if [r["key"] for r in new] != [r["key"] for r in old]:
                 sys.exit("Error: the two trees annotated different objects")
+            devs = []
             for a, b in zip(old, new):
-                cols = _diff(a["row"], b["row"])
+                cols = _diff(a["row"], b["row"], args.traj_tol)
                 if cols:
                     changed += 1
                     print(f"    {a['key']}: differs in {', '.join(cols)}")
-            print(f"  rows differing in any non-timing column (trajectories float by float): {changed} of {len(new)}")
+                if a["row"].get("trajectory") is not None and b["row"].get("trajectory") is not None:
+                    devs.append(_traj_dev(a["row"]["trajectory"], b["row"]["trajectory"]))
+            how = "float by float" if args.traj_tol is None else f"within {args.traj_tol:g} rad"
+            print(f"  rows differing in any non-timing column (trajectories {how}): {changed} of {len(new)}")
+            if devs:
+                n_exact = sum(d == 0.0 for d in devs)
+                print(f"  trajectories in both: {len(devs)}, bit-identical {n_exact}, max deviation {max(devs):.3g}")
             total += changed
         print(f"total differing rows: {total}")
         if total:

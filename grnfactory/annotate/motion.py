@@ -51,39 +51,65 @@ def jacobian(tcp: TcpFn, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 JacFn = Callable[[np.ndarray], "tuple[np.ndarray, np.ndarray]"]  # q [M,dof] -> (poses [M,4,4], J [M,6,dof])
 
 
-def analytic_jacobian(robot) -> JacFn:
+class AnalyticJacobian:
     """The geometric TCP Jacobian from ONE forward-kinematics pass (``robot.tree.frames``).
 
     For planning joint k with world axis a_k and origin o_k (frame k of ``frames``, which a
     revolute motion about its own axis leaves in place): revolute columns [a_k x (p - o_k); a_k],
     prismatic [a_k; 0]; joints that are not ancestors of the TCP link get zero columns.
-    Tested against :func:`jacobian` (finite differences).
+    Calling it, ``jac(q [M, dof]) -> (poses [M,4,4], J [M,6,dof])``, is the numpy computation
+    (tested against :func:`jacobian`, finite differences); ``geom`` is the same geometry for the
+    numba kernels of robots._dls_kernel (``kernel``: they apply, the tree computes frames with
+    its numba FK).
     """
-    tree = robot.tree
-    tcp_i = tree.link_index[robot.gripper.tcp_link]
-    tcp_frame = int(tree.link_frame[tcp_i])
-    tcp_off = tree.link_offset[tcp_i] @ robot.gripper.tcp_offset
-    ancestors = set()
-    f = tcp_frame
-    while f >= 0:
-        ancestors.add(f)
-        f = int(tree.joint_parent_frame[f])
-    joints = [tree.model.joints[n] for n in tree.planning_joints]
-    axes = np.array([np.asarray(j.axis, dtype=np.float64) / np.linalg.norm(j.axis) for j in joints])
-    prismatic = np.array([j.type == "prismatic" for j in joints])
-    active = np.array([k in ancestors for k in range(len(joints))])
 
-    def jac(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        frames = tree.frames(q)  # [M, dof+1, 4, 4]
-        pose = frames[:, tcp_frame] @ tcp_off
-        a = np.einsum("mkij,kj->mki", frames[:, :-1, :3, :3], axes)  # world axes [M, dof, 3]
+    def __init__(self, robot) -> None:
+        tree = robot.tree
+        tcp_i = tree.link_index[robot.gripper.tcp_link]
+        self.tree = tree
+        self.tcp_frame = int(tree.link_frame[tcp_i])
+        self.tcp_off = tree.link_offset[tcp_i] @ robot.gripper.tcp_offset
+        ancestors = set()
+        f = self.tcp_frame
+        while f >= 0:
+            ancestors.add(f)
+            f = int(tree.joint_parent_frame[f])
+        joints = [tree.model.joints[n] for n in tree.planning_joints]
+        self.axes = np.array([np.asarray(j.axis, dtype=np.float64) / np.linalg.norm(j.axis) for j in joints])
+        self.prismatic = np.array([j.type == "prismatic" for j in joints])
+        self.active = np.array([k in ancestors for k in range(len(joints))])
+        dof = len(joints)
+        self.geom = (
+            np.asarray(tree._prismatic, dtype=np.bool_),
+            np.ascontiguousarray(tree._axes_arr, dtype=np.float64),
+            np.ascontiguousarray(tree.joint_offset, dtype=np.float64),
+            np.ascontiguousarray(tree.joint_parent_frame, dtype=np.int64),
+            self.tcp_frame if self.tcp_frame >= 0 else dof,
+            np.ascontiguousarray(self.tcp_off, dtype=np.float64),
+            np.ascontiguousarray(self.axes),
+            np.ascontiguousarray(self.active, dtype=np.bool_),
+        )
+
+    @property
+    def kernel(self) -> bool:
+        """The numba kernels apply: the tree's frames come from the numba FK they call too."""
+        return bool(getattr(self.tree, "use_numba", False))
+
+    def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        frames = self.tree.frames(q)  # [M, dof+1, 4, 4]
+        pose = frames[:, self.tcp_frame] @ self.tcp_off
+        a = np.einsum("mkij,kj->mki", frames[:, :-1, :3, :3], self.axes)  # world axes [M, dof, 3]
         o = frames[:, :-1, :3, 3]
-        lin = np.where(prismatic[None, :, None], a, np.cross(a, pose[:, None, :3, 3] - o))
-        ang = np.where(prismatic[None, :, None], 0.0, a)
-        j = np.concatenate([lin, ang], axis=2) * active[None, :, None]
+        pr = self.prismatic[None, :, None]
+        lin = np.where(pr, a, np.cross(a, pose[:, None, :3, 3] - o))
+        ang = np.where(pr, 0.0, a)
+        j = np.concatenate([lin, ang], axis=2) * self.active[None, :, None]
         return pose, j.transpose(0, 2, 1)
 
-    return jac
+
+def analytic_jacobian(robot) -> AnalyticJacobian:
+    """:class:`AnalyticJacobian` of ``robot`` (needs ``robot.tree``)."""
+    return AnalyticJacobian(robot)
 
 
 def dls_step(j: np.ndarray, err: np.ndarray) -> np.ndarray:
@@ -112,9 +138,49 @@ def follow_line(
         step: TCP distance per waypoint (m); pos_tol / rot_tol: max deviation from the line (m, rad)
             at every waypoint; the final pose must be within 1 mm and 0.5 deg of the line's end.
         max_joint_step: a larger joint change between waypoints means a branch flip: rejected.
-        jac: (poses, Jacobians) of q [M, dof]; default finite differences through ``tcp``.
+        jac: (poses, Jacobians) of q [M, dof]; default finite differences through ``tcp``. An
+            :class:`AnalyticJacobian` runs the whole follower in one numba call
+            (robots._dls_kernel.follow_line; equal to the numpy reference to rounding).
 
     Returns (Q [M, S+1, dof] waypoints with Q[:, 0] = q0, ok [M] bool: followable within limits).
+    """
+    if not (isinstance(jac, AnalyticJacobian) and jac.kernel):
+        return follow_line_reference(
+            tcp, q0, delta, lower, upper, step, pos_tol, rot_tol, corrections, max_joint_step, jac
+        )
+    from grnfactory.robots._dls_kernel import follow_line as follow_line_kernel
+
+    q0 = np.atleast_2d(np.asarray(q0, dtype=np.float64))
+    m, dof = q0.shape
+    delta = np.array(np.broadcast_to(np.asarray(delta, dtype=np.float64), (m, 3)), order="C")  # writable, C
+    n_steps = max(1, int(math.ceil(float(np.max(np.linalg.norm(delta, axis=1))) / step)))
+    lower = np.asarray(lower, dtype=np.float64)
+    upper = np.asarray(upper, dtype=np.float64)
+    q0 = np.ascontiguousarray(np.clip(q0, lower, upper))  # IK solutions are in limits to JOINT_LIMIT_TOL
+    out = np.empty((m, n_steps + 1, dof))
+    ok = np.zeros(m, dtype=np.bool_)
+    follow_line_kernel(
+        q0, delta, lower, upper, n_steps, float(pos_tol), float(rot_tol), max(1, int(corrections)),
+        float(max_joint_step), float(JOINT_LIMIT_TOL), _DAMPING, jac.geom, out, ok,
+    )  # fmt: skip
+    return out, ok
+
+
+def follow_line_reference(
+    tcp: TcpFn,
+    q0: np.ndarray,
+    delta: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    step: float,
+    pos_tol: float,
+    rot_tol: float,
+    corrections: int = 2,
+    max_joint_step: float = 0.3,
+    jac: JacFn | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`follow_line` in numpy (the reference of the numba kernel; used without an
+    :class:`AnalyticJacobian`).
     """
     q0 = np.atleast_2d(np.asarray(q0, dtype=np.float64))
     m, dof = q0.shape

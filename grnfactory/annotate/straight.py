@@ -53,6 +53,7 @@ DFS_CHECKS = MAX_CHECKS // 2
 MAX_JOINT_JUMP = 0.2  # rad (m for prismatic joints) per joint between consecutive waypoints
 #: a continuation state within this max-norm distance (rad or m) of a grid state is represented by it
 CONTINUATION_MERGE = 0.02
+CONTINUATION_STEPS = 3  # damped least-squares steps of a continuation
 
 
 @dataclass(frozen=True)
@@ -196,17 +197,40 @@ class StraightSearch:
         few damped least-squares steps on the robot's FK, kept if FK-verified in limits (robots.ik
         verify_solutions) within MAX_JOINT_JUMP. It follows each branch through regions where the
         free-parameter grid's solutions jump (near singularities of that parameterisation).
+        The steps run in one numba call (robots._dls_kernel.continue_to; equal to
+        :meth:`_continue_rows_reference` to rounding).
         Returns (continued states [M, dof] clipped to the limits, kept [M] bool)."""
+        if not self._jac.kernel:
+            return self._continue_rows_reference(q, target)
+        from grnfactory.annotate.motion import _DAMPING
+        from grnfactory.robots._dls_kernel import continue_to
+
+        if not len(q):
+            return q.copy(), np.zeros(0, dtype=bool)
+        x = np.empty_like(q, dtype=np.float64)
+        continue_to(
+            np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(target, dtype=np.float64),
+            CONTINUATION_STEPS, _DAMPING, self._jac.geom, x,
+        )  # fmt: skip
+        return self._continue_check(q, x, target)
+
+    def _continue_rows_reference(self, q: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_continue_rows` in numpy (the kernel's reference)."""
         from grnfactory.annotate.motion import dls_step, pose_error
-        from grnfactory.robots.ik import verify_solutions
 
         if not len(q):
             return q.copy(), np.zeros(0, dtype=bool)
         x = q.copy()
         tgt = np.broadcast_to(target, (len(q), 4, 4))
-        for _ in range(3):
+        for _ in range(CONTINUATION_STEPS):
             pose, jm = self._jac(x)
             x = x + dls_step(jm, pose_error(tgt, pose))
+        return self._continue_check(q, x, target)
+
+    def _continue_check(self, q: np.ndarray, x: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(x clipped to the limits, kept [M]): continuations x [M, dof] of q FK-verified at target."""
+        from grnfactory.robots.ik import verify_solutions
+
         lo, hi = np.asarray(self.robot.lower), np.asarray(self.robot.upper)
         ok = verify_solutions(self.robot, x, target) & (np.max(np.abs(x - q), axis=1) <= MAX_JOINT_JUMP)
         return np.clip(x, lo, hi), ok

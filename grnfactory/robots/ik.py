@@ -413,10 +413,41 @@ def _refine(robot: Robot, targets: np.ndarray, todo: np.ndarray) -> list[np.ndar
     return [np.concatenate(f) if f else np.zeros((0, robot.dof)) for f in found]
 
 
+#: polish iterations between two FK verifications (a verified seed stops its target's seeds)
+POLISH_CHECK_EVERY = 10
+POLISH_MAX_STEP = 0.1  # rad or m per joint and iteration
+
+
 def _polish(robot: Robot, targets: np.ndarray, q0: np.ndarray, owner: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Damped least squares on our FK from seeds q0 [K,dof] (clipped into the limits) towards
     targets [K,4,4], staying in the limits; deterministic. The seeds of a target (same ``owner``
-    [K]) stop once one of them is verified. Returns (q [K,dof], FK-verified [K])."""
+    [K]) stop once one of them is verified. Returns (q [K,dof], FK-verified [K]). The iterations
+    run in numba (robots._dls_kernel.polish_steps, equal to :func:`_polish_reference` to rounding)."""
+    from grnfactory.annotate.motion import analytic_jacobian
+    from grnfactory.robots._dls_kernel import polish_steps
+
+    jac = analytic_jacobian(robot)
+    if not jac.kernel:
+        return _polish_reference(robot, targets, q0, owner)
+    lo, hi = np.asarray(robot.lower, dtype=np.float64), np.asarray(robot.upper, dtype=np.float64)
+    q = np.ascontiguousarray(np.clip(q0, lo, hi), dtype=np.float64)
+    tg = np.ascontiguousarray(targets, dtype=np.float64)
+    ok = np.zeros(len(q), dtype=bool)
+    live = np.arange(len(q))
+    done = 0
+    while done < POLISH_ITERATIONS and len(live):
+        n = min(POLISH_CHECK_EVERY - done % POLISH_CHECK_EVERY, POLISH_ITERATIONS - done)
+        polish_steps(q, tg, live, n, POLISH_DAMPING, POLISH_MAX_STEP, lo, hi, jac.geom)
+        done += n
+        ok[live] = _fk_ok(robot, q[live], targets[live])
+        live = live[~np.isin(owner[live], owner[ok])]
+    return q, ok
+
+
+def _polish_reference(
+    robot: Robot, targets: np.ndarray, q0: np.ndarray, owner: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_polish` in numpy (the kernel's reference)."""
     from grnfactory.annotate.motion import analytic_jacobian, pose_error
 
     jac = analytic_jacobian(robot)
@@ -429,8 +460,8 @@ def _polish(robot: Robot, targets: np.ndarray, q0: np.ndarray, owner: np.ndarray
         err = pose_error(targets[live], pose)
         jjt = j @ np.swapaxes(j, 1, 2) + POLISH_DAMPING**2 * eye
         dq = np.einsum("mji,mj->mi", j, np.linalg.solve(jjt, err[..., None])[..., 0])
-        q[live] = np.clip(q[live] + np.clip(dq, -0.1, 0.1), robot.lower, robot.upper)
-        if it % 10 == 9 or it == POLISH_ITERATIONS - 1:
+        q[live] = np.clip(q[live] + np.clip(dq, -POLISH_MAX_STEP, POLISH_MAX_STEP), robot.lower, robot.upper)
+        if it % POLISH_CHECK_EVERY == POLISH_CHECK_EVERY - 1 or it == POLISH_ITERATIONS - 1:
             ok[live] = _fk_ok(robot, q[live], targets[live])
             live = live[~np.isin(owner[live], owner[ok])]
             if len(live) == 0:

@@ -33,6 +33,7 @@ def warm_up(robot_name: str = "panda") -> None:
     certify_segments(world, q[:-1], q[1:], allow_touch=oid)
     certify_segments(world, q[:-1], q[1:], allow_touch=oid, attached=att, endpoints_checked=True)
     warm_up_joint_sets(robot.dof)
+    warm_up_dls(robot_name)
     warm_up_ik(robot_name)
 
 
@@ -47,6 +48,23 @@ def warm_up_joint_sets(dof: int) -> None:
     near = jump <= 0.2
     flags = np.zeros(3, dtype=bool)
     nearest_sources(jump, near, flags, flags, np.ones(2, dtype=bool))
+
+
+def warm_up_dls(robot_name: str) -> None:
+    """Call the damped-least-squares kernels (robots._dls_kernel: line follower, continuation,
+    IK polish) with their run-time types."""
+    from grnfactory.annotate.motion import analytic_jacobian, follow_line
+    from grnfactory.annotate.straight import StraightSearch
+    from grnfactory.robots import get_robot
+    from grnfactory.robots.ik import _polish
+
+    robot = get_robot(robot_name)
+    q = robot.sample_configurations(2, np.random.default_rng(2))
+    follow_line(robot.tcp_pose, q, np.array([0.0, 0.0, 0.02]), robot.lower, robot.upper, 0.01, 0.003, 0.02,
+                jac=analytic_jacobian(robot))  # fmt: skip
+    target = robot.tcp_pose(q[:1])[0]
+    StraightSearch(robot, None, None, 0.1, 0.02)._continue_rows(q, target)
+    _polish(robot, robot.tcp_pose(q), q, np.arange(2))
 
 
 def warm_up_ik(robot_name: str) -> None:
