@@ -136,7 +136,7 @@ def test_unreachable_goal_is_timeout_not_infeasible(backend):
     )
     assert r.status is PlanStatus.TIMEOUT and r.undecided and not r.feasible
     assert r.path is None
-    assert 0.25 <= r.time_s <= 3.0 and r.budget_s == 0.3
+    assert r.time_s >= 0.25 and r.budget_s == 0.3  # (time_s is wall time: no upper bound on a loaded machine)
 
 
 def test_iteration_cap_is_timeout():
@@ -153,6 +153,24 @@ def test_iteration_cap_is_timeout():
         config=BiTRRTConfig(max_iterations=50),
     )
     assert r.status is PlanStatus.TIMEOUT and r.iterations == 50 and r.time_s < 30
+
+
+def test_budget_is_cpu_time_so_a_stalled_machine_does_not_end_the_search():
+    # Each check sleeps 20 ms (wall time, no CPU): 40 iterations take >= 0.8 s of wall time but far
+    # less than the 0.3 s budget of CPU time, so the iteration cap, not the budget, must end the
+    # search. With a wall-clock deadline this stopped after ~15 iterations: labels then depended
+    # on how loaded the machine was.
+    import time
+
+    shell = BoxWorld([([0.2, 0.2], [0.8, 0.3]), ([0.2, 0.7], [0.8, 0.8]), ([0.2, 0.2], [0.3, 0.8]), ([0.7, 0.2], [0.8, 0.8])])
+
+    def stalled(q: np.ndarray) -> np.ndarray:
+        time.sleep(0.02)
+        return shell(q)
+
+    r = plan(np.array([-0.5, -0.5]), np.array([0.5, 0.5]), LO2, HI2, stalled, 0.02, 0.3, np.random.default_rng(0),
+             config=BiTRRTConfig(max_iterations=40))  # fmt: skip
+    assert r.status is PlanStatus.TIMEOUT and r.iterations == 40 and r.time_s >= 0.8
 
 
 def test_bitrrt_is_deterministic_given_rng():

@@ -110,9 +110,29 @@ def test_deterministic_and_batch_equals_single(robot):
         np.testing.assert_array_equal(x, y)
         np.testing.assert_array_equal(x, ik.solve_ik(robot, t))
         assert x.shape[1] == robot.dof
+        assert ik.verify_solutions(robot, x, t).all()
         if len(x) > 1:
             d = np.linalg.norm(x[:, None] - x[None], axis=-1)[np.triu_indices(len(x), 1)]
             assert d.min() >= ik.DISTINCT_DIST
+
+
+def test_refined_solutions_are_checked_against_their_own_target():
+    # panda-3d-4 test seed 20261221 scene_56/object1, Top candidates 0 and 1: 0 is solved on the
+    # coarse grid, 1 has no solution and goes to the adaptive search. That search once FK-checked
+    # its branches against targets[i] instead of targets[todo[i]] (here: candidate 0's pose), so
+    # the batch returned 2 solutions for candidate 1 that miss its pose (verify found the label).
+    panda = get_robot("panda")
+    rot = np.array([[-0.2943130452109351, 0.955709072583632, 0.0], [0.955709072583632, 0.2943130452109351, 0.0],
+                    [0.0, 0.0, -1.0]])  # fmt: skip
+    T = np.tile(np.eye(4), (2, 1, 1))
+    T[:, :3, :3] = rot
+    T[0, :3, 3] = [0.708618526589881, 0.37580532568291497, 0.05566530046587497]
+    T[1, :3, 3] = [0.703195229186996, 0.3934161472744001, 0.05566530046587497]
+    batch = ik.solve_ik_batch(panda, T)
+    for s, t in zip(batch, T, strict=True):
+        assert ik.verify_solutions(panda, s, t).all()
+        np.testing.assert_array_equal(s, ik.solve_ik(panda, t))
+    assert [len(s) for s in batch] == [8, 0]
 
 
 def test_raw_solutions_batch_matches_single(robot):

@@ -18,7 +18,8 @@ class AnnotateParams:
     """Pick-pipeline settings (metres, radians, seconds).
 
     planner: "bitrrt" (default) or "rrtconnect-ompl".
-    plan_budget_s: wall-clock budget of one home -> pre-grasp query (a backstop; see plan_max_iterations).
+    plan_budget_s: budget of one home -> pre-grasp query in CPU seconds of the worker thread (a
+        backstop that the load of other processes does not move; see plan_max_iterations).
     plan_max_iterations: BiTRRT iteration cap per query. Labels are reproducible whatever the load
         as long as this cap, not the wall clock, ends unsuccessful searches.
     plan_resolution: max per-joint step of edge checks while planning (rad).

@@ -177,8 +177,9 @@ class BiTRRT:
         self, start: np.ndarray, goal: np.ndarray, deadline: float, rng: np.random.Generator
     ) -> np.ndarray | None:
         """A path [T, dof] start -> goal whose edges are valid at ``resolution``, or None when the
-        deadline (time.perf_counter value) or the iteration cap is reached first. Start and goal
-        must already be known valid."""
+        deadline (a :func:`time.thread_time` value: CPU seconds of the calling thread, so that
+        the load of other processes cannot end a search early) or the iteration cap is reached
+        first. Start and goal must already be known valid."""
         c_start, c_goal = (float(c) for c in self.cost(np.stack([start, goal])))
         self._note_cost(c_start)
         self._note_cost(c_goal)
@@ -187,7 +188,7 @@ class BiTRRT:
             return np.stack([start, goal])
         trees = [_Tree(start, c_start, self.distance), _Tree(goal, c_goal, self.distance)]
         a = 0  # index of the tree extended this iteration (0 = start tree)
-        while self.iterations < self.config.max_iterations and time.perf_counter() < deadline:
+        while self.iterations < self.config.max_iterations and time.thread_time() < deadline:
             self.iterations += 1
             ta, tb = trees[a], trees[1 - a]
             q_rand = self.sample(rng)

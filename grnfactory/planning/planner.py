@@ -56,7 +56,10 @@ def plan(
         start, goal: [dof] configurations; lower, upper: [dof] joint bounds.
         check_batch: [B, dof] -> [B] bool, True = valid (collision-free).
         resolution: max per-joint step of the edge checks while planning (rad / m).
-        budget_s: wall-time budget (s); backend: "bitrrt" (default) or "rrtconnect-ompl".
+        budget_s: budget (s) in CPU seconds of the calling thread (:func:`time.thread_time`), not
+            wall time, so that another process's load cannot turn a query into a timeout (BiTRRT's
+            iteration cap is the first limit; this is the backstop); OMPL's own solve takes what is
+            left of it as a wall-clock limit. backend: "bitrrt" (default) or "rrtconnect-ompl".
         rng: the query's generator (BiTRRT is fully determined by it; see ompl_backend for OMPL).
         dense_resolution: max per-joint step of the final re-check (<= resolution is enforced).
         config, cost: BiTRRT tuning and state cost; shortcut_attempts: random shortcut tries.
@@ -103,7 +106,7 @@ def plan(
     if not goal_ok or not ends[1]:
         return result(PlanStatus.INVALID_GOAL, message="goal out of bounds" if not goal_ok else "goal in collision")
 
-    deadline = t0 + budget_s
+    deadline = time.thread_time() + budget_s  # CPU seconds of this thread (see budget_s)
     iterations = 0
     res = float(resolution)
     if backend == "bitrrt":
@@ -116,13 +119,13 @@ def plan(
             path = shortcut(path, checker, res, rng, shortcut_attempts)
             if path_valid(path, checker, dense_resolution):
                 return result(PlanStatus.FEASIBLE, path, iterations)
-            if res <= dense_resolution or time.perf_counter() >= deadline:
+            if res <= dense_resolution or time.thread_time() >= deadline:
                 return result(PlanStatus.TIMEOUT, iterations=iterations, message="no densely valid path within budget")
             res = max(res / 2.0, dense_resolution)
     from grnfactory.planning.ompl_backend import solve_rrtconnect
 
     for attempt_res in (res, dense_resolution):
-        remaining = deadline - time.perf_counter()
+        remaining = deadline - time.thread_time()
         if remaining <= 0:
             break
         name, path = solve_rrtconnect(start, goal, lower, upper, checker, attempt_res, remaining, rng)

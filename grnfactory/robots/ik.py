@@ -374,7 +374,7 @@ def _refine(robot: Robot, targets: np.ndarray, todo: np.ndarray) -> list[np.ndar
             rest //= n_lat[d] + 1
         free = g.free_lo + pts * step
         q, v, m = branches(robot, targets, todo[rest], free)
-        qs, ti = _verified(robot, targets, rest, q, v)
+        qs, ti = _verified(robot, targets[todo], rest, q, v)  # rest: index into todo
         # nearest misses (small violation, or a clamped domain argument) seed the final polish
         score = v + np.maximum(-m, 0.0)
         pi, bi = np.nonzero(score < POLISH_SCORE)
