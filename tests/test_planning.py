@@ -162,7 +162,9 @@ def test_budget_is_cpu_time_so_a_stalled_machine_does_not_end_the_search():
     # on how loaded the machine was.
     import time
 
-    shell = BoxWorld([([0.2, 0.2], [0.8, 0.3]), ([0.2, 0.7], [0.8, 0.8]), ([0.2, 0.2], [0.3, 0.8]), ([0.7, 0.2], [0.8, 0.8])])
+    shell = BoxWorld(
+        [([0.2, 0.2], [0.8, 0.3]), ([0.2, 0.7], [0.8, 0.8]), ([0.2, 0.2], [0.3, 0.8]), ([0.7, 0.2], [0.8, 0.8])]
+    )
 
     def stalled(q: np.ndarray) -> np.ndarray:
         time.sleep(0.02)

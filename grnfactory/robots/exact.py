@@ -87,20 +87,32 @@ class ExactChecker:
             raise RobotError(f"allow_touch: no object {allow_touch!r} in {self.scene.scene_id}")
         return self.object_ids.index(allow_touch)
 
-    def _links_vs_boxes(self, poses: np.ndarray, rows: list[int], touch: int) -> np.ndarray:
-        hit = np.zeros(len(self._boxes), dtype=bool)
-        for i in rows:
-            self._objs[i].setTransform(_tf(poses[i]))
-        for k, box in enumerate(self._boxes):
-            for i in rows:
-                if (k == self._base_k and i in self._static_ground) or (k == touch and i in self._finger):
-                    continue
-                # cheap bounding-sphere reject before the mesh test
-                if np.linalg.norm(poses[i][:3, 3] - self._box_c[k]) > self._link_r[i] + self._box_r[k]:
-                    continue
-                if self._collide(self._objs[i], box):
-                    hit[k] = True
-                    break
+    def _skip(self, touch: int) -> np.ndarray:
+        """[L, N] bool: link-box pairs never tested (static ground links vs ``base``, fingers vs
+        the allow_touch object)."""
+        skip = np.zeros((len(self.links), len(self._boxes)), dtype=bool)
+        if self._base_k >= 0:
+            skip[sorted(self._static_ground), self._base_k] = True
+        if touch >= 0:
+            skip[sorted(self._finger), touch] = True
+        return skip
+
+    def _links_vs_boxes(self, P: np.ndarray, rows: list[int], touch: int) -> np.ndarray:
+        """Links ``rows`` at poses P [B, L, 4, 4] against every box: hit [B, N]. A bounding-sphere reject for every (state, link, box) at once;
+        only the pairs it leaves go to the mesh test."""
+        B, L, N = len(P), len(self.links), len(self._boxes)
+        hit = np.zeros((B, N), dtype=bool)
+        near = np.zeros((B, L, N), dtype=bool)
+        if N and rows:
+            pos = P[:, rows][:, :, :3, 3]  # [B, R, 3]
+            d = np.linalg.norm(pos[:, :, None, :] - self._box_c[None, None], axis=-1)
+            reach = self._link_r[rows][None, :, None] + self._box_r[None, None, :]
+            near[:, rows] = (d <= reach) & ~self._skip(touch)[rows][None]
+        for b in range(B):
+            for i in np.flatnonzero(near[b].any(axis=1)):
+                self._objs[i].setTransform(_tf(P[b, i]))
+            for k in np.flatnonzero(near[b].any(axis=0)):
+                hit[b, k] = any(self._collide(self._objs[i], self._boxes[k]) for i in np.flatnonzero(near[b, :, k]))
         return hit
 
     def check(
@@ -109,18 +121,21 @@ class ExactChecker:
         q = np.atleast_2d(np.asarray(q, dtype=np.float64))
         touch = self._touch_index(allow_touch)
         P = self.robot.link_poses(q, list(self.links))
-        B, N = len(q), len(self._boxes)
-        objs = np.zeros((B, N), dtype=bool)
+        B = len(q)
         selfc = np.zeros(B, dtype=bool)
         rows = list(range(len(self.links)))
+        objs = self._links_vs_boxes(P, rows, touch)
+        # self-collision: the same bounding-sphere reject for every (state, link pair) at once
+        pos = P[..., :3, 3]  # [B, L, 3]
+        pi = np.array([p[0] for p in self._pairs], dtype=np.int64)
+        pj = np.array([p[1] for p in self._pairs], dtype=np.int64)
+        dp = np.linalg.norm(pos[:, pi] - pos[:, pj], axis=-1)  # [B, M]
+        near_pair = dp <= self._link_r[pi][None] + self._link_r[pj][None]
         for b in range(B):
-            objs[b] = self._links_vs_boxes(P[b], rows, touch)
-            for i, j in self._pairs:
-                if np.linalg.norm(P[b, i][:3, 3] - P[b, j][:3, 3]) > self._link_r[i] + self._link_r[j]:
-                    continue
-                if self._collide(self._objs[i], self._objs[j]):
-                    selfc[b] = True
-                    break
+            ii, jj = pi[near_pair[b]], pj[near_pair[b]]
+            for i in {*ii.tolist(), *jj.tolist()}:
+                self._objs[i].setTransform(_tf(P[b, i]))
+            selfc[b] = any(self._collide(self._objs[i], self._objs[j]) for i, j in zip(ii, jj, strict=True))
         if attached is not None:
             fcl = self._fcl
             T = self.robot.tcp_pose(q) @ attached.tcp_T_box
@@ -145,10 +160,7 @@ class ExactChecker:
         Ph = self.robot.link_poses(home, list(self.links))[0]
         inv = np.linalg.inv(self.robot.tcp_pose(home)[0])
         rel = {i: inv @ Ph[i] for i in self._hand}
-        out = np.zeros((len(T), len(self._boxes)), dtype=bool)
-        for b in range(len(T)):
-            poses = np.repeat(np.eye(4)[None], len(self.links), axis=0)
-            for i in self._hand:
-                poses[i] = T[b] @ rel[i]
-            out[b] = self._links_vs_boxes(poses, self._hand, touch)
-        return out
+        poses = np.tile(np.eye(4), (len(T), len(self.links), 1, 1))
+        for i in self._hand:
+            poses[:, i] = T @ rel[i]
+        return self._links_vs_boxes(poses, self._hand, touch)
