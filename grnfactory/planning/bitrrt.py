@@ -188,7 +188,11 @@ class BiTRRT:
             return np.stack([start, goal])
         trees = [_Tree(start, c_start, self.distance), _Tree(goal, c_goal, self.distance)]
         a = 0  # index of the tree extended this iteration (0 = start tree)
-        while self.iterations < self.config.max_iterations and time.thread_time() < deadline:
+        while self.iterations < self.config.max_iterations:
+            # the CPU clock is a system call (~5 us here, far more under a profiler): read it every
+            # 8th iteration only; it is the backstop, the iteration cap is what ends a search
+            if self.iterations % 8 == 0 and time.thread_time() >= deadline:
+                break
             self.iterations += 1
             ta, tb = trees[a], trees[1 - a]
             q_rand = self.sample(rng)
