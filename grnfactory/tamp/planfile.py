@@ -1,4 +1,4 @@
-"""The plan file (format ``grnfactory.plan`` v1, /work/wt/PLAN_FORMAT.md) and the rollout picture.
+"""The plan file (format ``grnfactory.plan`` v1, fields in README "Planning with GRN") and the rollout picture.
 
 Fields added to the fixed format: per step ``grasp_index`` (candidate index within its type),
 ``support`` (the object's support after the step) and ``segments`` (``[name, start, end]`` index

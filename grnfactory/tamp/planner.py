@@ -4,9 +4,9 @@
 type g, F_a(O), F_g(O), κ_g(O) and ρ_g(O, O'). :func:`alg1` builds a task plan recursively: if
 max over robots F_a(O) > T_F, Move(O) with the robot of highest F_a (multi-arm rule); otherwise every
 (robot, g) with κ_g ≥ T_F and no fixed neighbour with ρ_g > T_FIXED is a candidate, its movable
-blockers are those with ρ_g > T_GO, ranked by ρ; candidates are tried with the fewest blockers
-first, each blocker planned the same way, and the first one whose blockers can all be moved gives
-``blockers' plans + Move(O, g)``. The plan is then executed and verified step by step with the
+blockers are those with ρ_g > T_GO, ranked by ρ; each candidate is expanded into its complete
+sub-plan (every blocker planned the same way) and the candidate whose sub-plan has the fewest moves
+gives ``blockers' plans + Move(O, g)`` (ties: see :func:`alg1`). The plan is then executed and verified step by step with the
 geometric planner (:class:`~grnfactory.tamp.geometry.GeometricPlanner`: the annotator's pick
 pipeline, placement with the object attached, a carry motion plan). When a step fails, the labels
 the geometric planner returned for that pick replace GRN's predictions of that object in that state
