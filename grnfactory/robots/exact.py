@@ -69,10 +69,15 @@ class ExactChecker:
         self._box_c, self._box_h = c, h
         self._box_r = np.linalg.norm(h, axis=1)
         self._link_r = np.array([np.max(np.linalg.norm(meshes[l][0], axis=1)) for l in self.links])
-        self._pairs = [tuple(p) for p in model.pairs]
-        self._static_ground = {i for i, l in enumerate(self.links) if l in robot.static_ground_links}
-        self._base_k = self.object_ids.index(BASE_ID) if BASE_ID in self.object_ids else -1
-        self._finger = {i for i, l in enumerate(self.links) if l in robot.gripper.finger_links}
+        pairs = np.array([tuple(p) for p in model.pairs], dtype=np.int64).reshape(-1, 2)
+        self._pair_i, self._pair_j = pairs[:, 0], pairs[:, 1]  # self-collision link pairs
+        self._pair_r = self._link_r[self._pair_i] + self._link_r[self._pair_j]
+        base_k = self.object_ids.index(BASE_ID) if BASE_ID in self.object_ids else -1
+        # link-box pairs never tested: the static ground links against ``base``
+        self._never = np.zeros((len(self.links), len(self._boxes)), dtype=bool)
+        if base_k >= 0:
+            self._never[[i for i, l in enumerate(self.links) if l in robot.static_ground_links], base_k] = True
+        self._finger = [i for i, l in enumerate(self.links) if l in robot.gripper.finger_links]
         self._hand = [i for i, l in enumerate(self.links) if l in robot.gripper.hand_links]
         self._req = fcl.CollisionRequest()
 
@@ -88,18 +93,17 @@ class ExactChecker:
         return self.object_ids.index(allow_touch)
 
     def _skip(self, touch: int) -> np.ndarray:
-        """[L, N] bool: link-box pairs never tested (static ground links vs ``base``, fingers vs
-        the allow_touch object)."""
-        skip = np.zeros((len(self.links), len(self._boxes)), dtype=bool)
-        if self._base_k >= 0:
-            skip[sorted(self._static_ground), self._base_k] = True
-        if touch >= 0:
-            skip[sorted(self._finger), touch] = True
+        """[L, N] bool: link-box pairs not tested (static ground links vs ``base``, and the fingers
+        vs the allow_touch object ``touch``, -1 for none)."""
+        if touch < 0:
+            return self._never
+        skip = self._never.copy()
+        skip[self._finger, touch] = True
         return skip
 
     def _links_vs_boxes(self, P: np.ndarray, rows: list[int], touch: int) -> np.ndarray:
-        """Links ``rows`` at poses P [B, L, 4, 4] against every box: hit [B, N]. A bounding-sphere reject for every (state, link, box) at once;
-        only the pairs it leaves go to the mesh test."""
+        """Links ``rows`` at poses P [B, L, 4, 4] against every box: hit [B, N]. One bounding-sphere
+        reject for every (state, link, box) at once; only the pairs it leaves get the mesh test."""
         B, L, N = len(P), len(self.links), len(self._boxes)
         hit = np.zeros((B, N), dtype=bool)
         near = np.zeros((B, L, N), dtype=bool)
@@ -127,10 +131,8 @@ class ExactChecker:
         objs = self._links_vs_boxes(P, rows, touch)
         # self-collision: the same bounding-sphere reject for every (state, link pair) at once
         pos = P[..., :3, 3]  # [B, L, 3]
-        pi = np.array([p[0] for p in self._pairs], dtype=np.int64)
-        pj = np.array([p[1] for p in self._pairs], dtype=np.int64)
-        dp = np.linalg.norm(pos[:, pi] - pos[:, pj], axis=-1)  # [B, M]
-        near_pair = dp <= self._link_r[pi][None] + self._link_r[pj][None]
+        pi, pj = self._pair_i, self._pair_j
+        near_pair = np.linalg.norm(pos[:, pi] - pos[:, pj], axis=-1) <= self._pair_r[None]  # [B, M]
         for b in range(B):
             ii, jj = pi[near_pair[b]], pj[near_pair[b]]
             for i in {*ii.tolist(), *jj.tolist()}:
