@@ -160,3 +160,46 @@ def test_the_depth_first_probe_finds_a_certified_lift_from_a_seed(panda):
     assert np.all(np.abs(np.diff(r.lift, axis=0)) <= MAX_JOINT_JUMP + 1e-12)
     att = _attachment(obj, c.pose, (obj.id, obj.frame_id))
     assert certify_path(ann.world, r.lift, allow_touch="object0", attached=att) is Segment.FREE
+
+
+def test_the_hand_and_held_box_refute_a_lift_as_the_ik_states_do(panda):
+    # low_ceiling(0.06): room for side grasps, none for the 10 cm lift: the held box meets the board
+    # whatever the arm does. The rigid-part check (CollisionWorld.tcp_blocked at the waypoint poses:
+    # hand, fingers, held box) proves `lift` before any IK state is computed; the search through the
+    # IK states alone (rigid check off: verify's way) and the exhaustive layered pass must agree.
+    from grnfactory.robots.ik import solve_ik
+
+    scene = S.low_ceiling(0.06)
+    obj = scene.get("object0")
+    ann = ObjectAnnotator(panda, scene, default_params("panda"))
+    cands = ann._stages_1_to_3(obj, np.random.default_rng(0), dict.fromkeys(STAGES, 0.0))
+    live = [c for c in cands if c.outcome is None]
+    picked = [next(c for c in live if c.grasp_type == g) for g in dict.fromkeys(c.grasp_type for c in live)]
+    search = ann.straight
+    by_rigid = [c for c in picked if search._rigid_blocked(obj, c.pose, c.pregrasp) is Outcome.LIFT]
+    assert by_rigid, [c.grasp_type for c in picked]
+    for c in picked:
+        search.rigid_check = True
+        fast = search.search(obj, c.pose, c.pregrasp).outcome
+        search.rigid_check = False
+        full = search.search(obj, c.pose, c.pregrasp).outcome
+        layered = search.search(obj, c.pose, c.pregrasp, method="layered").outcome
+        assert fast is full is layered, (c.grasp_type, c.index, fast, full, layered)
+    search.rigid_check = True
+    # what the check claims, state by state: every IK solution at the lifted pose collides (lift rules)
+    c = by_rigid[0]
+    top = c.pose.copy()
+    top[2, 3] += ann.params.lift_height
+    sols = solve_ik(panda, top, max_solutions=8)
+    assert len(sols)
+    att = _attachment(obj, c.pose, (obj.id,))
+    assert ann.world.collides(np.asarray(sols), allow_touch=obj.id, attached=att).all()
+    assert ann.world.tcp_blocked(top[None], allow_touch=obj.id, attached=att).all()
+    # and nothing is refuted where the object is free
+    free = S.free_object()
+    ann2 = ObjectAnnotator(panda, free, default_params("panda"))
+    fobj = free.get("object0")
+    fc = [
+        c for c in ann2._stages_1_to_3(fobj, np.random.default_rng(0), dict.fromkeys(STAGES, 0.0)) if c.outcome is None
+    ]
+    assert fc and all(ann2.straight._rigid_blocked(fobj, c.pose, c.pregrasp) is None for c in fc)

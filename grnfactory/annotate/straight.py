@@ -96,6 +96,10 @@ class _CountingWorld:
             raise _BudgetSpent
         return self._w.collides(q, **kw)
 
+    def tcp_blocked(self, tcp_poses: np.ndarray, **kw) -> np.ndarray:
+        """CollisionWorld.tcp_blocked (TCP poses, not configurations: not charged)."""
+        return self._w.tcp_blocked(tcp_poses, **kw)
+
     def certify(self, qa: np.ndarray, qb: np.ndarray, **kw) -> tuple[np.ndarray, int]:
         """robots.certify.certify_checks, its configurations charged like those of ``collides``."""
         v, n = certify_checks(self._w, qa, qb, **kw)
@@ -159,6 +163,9 @@ class StraightSearch:
         self._method = "full"
         self._at_grasp = False  # a certified path reaches the grasp (a budget stop: lift_undecided)
         self._motion_refuted = False  # the relaxed graph proved that no straight motion exists
+        #: the rigid-part refutation of :meth:`_rigid_blocked` runs first (``verify`` turns it off, so
+        #: that its re-run of the search checks these verdicts through the IK states instead)
+        self.rigid_check = True
         self.min_step = MIN_STEP  # certification: smallest sub-segment before UNCERTAIN (rad or m)
         self.max_checks = MAX_CHECKS
         self.dfs_checks = DFS_CHECKS
@@ -309,6 +316,16 @@ class StraightSearch:
             g = relaxed_graph(self, obj, grasp, poses, n_a, seed_q)
             found = certified_dfs(self, obj, grasp, poses, n_a, g, seeds, self.max_checks)
             return found or StraightResult(Outcome.APPROACH_UNDECIDED)
+        # the hand (and the held box) at the waypoint poses: a hit there refutes every state of that
+        # layer at once, with no IK
+        blocked = self._rigid_blocked(obj, grasp, pregrasp, approach=not seeds) if self.rigid_check else None
+        if blocked is Outcome.APPROACH:
+            return StraightResult(Outcome.APPROACH)
+        if blocked is Outcome.LIFT:
+            self._motion_refuted = True  # as when the relaxed graph refutes the motion (below)
+            if seeds:
+                return StraightResult(Outcome.LIFT)
+            return self._search(obj, grasp, pregrasp, seeds, until_grasp=True)
         # with seeds (stage 6: the follower's approach exists, its lift failed) a lift from a seed's
         # grasp state is usually there, and the probe finds it without the layered passes
         probe = self._probe(obj, grasp, pregrasp, seeds) if seeds else None
@@ -332,6 +349,28 @@ class StraightSearch:
         if dfs is not None:
             return dfs
         return self._search(obj, grasp, pregrasp, seeds)
+
+    def _rigid_blocked(self, obj, grasp: np.ndarray, pregrasp: np.ndarray, approach: bool = True) -> Outcome | None:
+        """What the parts rigid in the TCP frame prove alone (CollisionWorld.tcp_blocked: the hand
+        and fingers, during the lift also the held box, at the waypoint poses under each layer's
+        rules): a hit at waypoint k means every state of layer k collides, whatever IK branch or
+        continuation it came from, so the layered graph has no path (the relaxed graph's dead end,
+        found without computing a state). APPROACH: a hit at a waypoint up to the grasp, approach
+        rules (``approach`` False: not tested; seeds already certify an approach); LIFT: a hit at the
+        grasp waypoint under the lift rules or at a lift waypoint, i.e. no straight motion exists (the
+        caller still has to decide the approach alone); None: no hit, nothing proven."""
+        poses, n_a = self._waypoints(grasp, pregrasp)
+        world = self.world
+        if approach and np.any(world.tcp_blocked(poses[: n_a + 1], allow_touch=obj.id)):
+            return Outcome.APPROACH
+        groups: dict[tuple[str, ...], list[int]] = {}
+        for k in range(n_a, len(poses)):
+            groups.setdefault(self._rules(obj, grasp, k, n_a)["attached"].ignore, []).append(k)
+        for ks in groups.values():
+            rules = self._rules(obj, grasp, ks[0], n_a)
+            if np.any(world.tcp_blocked(poses[ks], **rules)):
+                return Outcome.LIFT
+        return None
 
     def relaxed(
         self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...] = ()

@@ -195,6 +195,8 @@ class LabelVerifier:
             return []
         if self._annotator is None:
             self._annotator = ObjectAnnotator(self.robot, self.scene, self.params, world=self.fast)
+            # through the IK states only: the annotator's rigid-part shortcut is what this re-checks
+            self._annotator.straight.rigid_check = False
         ann = self._annotator
         cands = ann._stages_1_to_3(obj, np.random.default_rng(0), dict.fromkeys(STAGES, 0.0))
         out = []

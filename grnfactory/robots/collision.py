@@ -498,6 +498,38 @@ class CollisionWorld:
         out_obj, _ = check_spheres(self._hand, T[:, None], allowed, self._boxes, self.narrow_phase)
         return out_obj
 
+    def tcp_blocked(
+        self, tcp_poses: np.ndarray, allow_touch: str | None = None, attached: Attachment | None = None
+    ) -> np.ndarray:
+        """[B] bool: what is rigid in the TCP frame (hand and fingers, and the held box when
+        ``attached``) hits a scene object at TCP poses [B,4,4], under the rules of :meth:`collides`
+        (the same link-object pairs, ``allow_touch`` for the fingers, the held box's ``ignore``).
+
+        A True pose collides for EVERY arm configuration that puts the TCP there, whatever the arm
+        does: the hand's spheres and triangles are the arm model's own, expressed in the TCP frame,
+        and the held box is tested against the scene's boxes by the attached kernel's exact tests.
+        (The held box against the arm depends on the configuration and is not part of it.)"""
+        from grnfactory.robots._attached_kernel import check_attached
+
+        T = np.ascontiguousarray(np.asarray(tcp_poses, dtype=np.float64).reshape(-1, 4, 4))
+        allowed = np.ascontiguousarray(self._allowed_for(allow_touch)[self._hand_rows])
+        out_obj, _ = check_spheres(self._hand, T[:, None], allowed, self._boxes, self.narrow_phase, first_hit=True)
+        hit = out_obj.any(axis=1)
+        if attached is not None:
+            B, N = len(T), len(self.object_ids)
+            a_obj = np.zeros((B, N), dtype=np.bool_)
+            a_self = np.zeros(B, dtype=np.bool_)
+            ignore = np.array([oid in attached.ignore for oid in self.object_ids], dtype=np.bool_)
+            m = self.model
+            check_attached(
+                T[:, None], 0, np.ascontiguousarray(attached.tcp_T_box, dtype=np.float64),
+                np.ascontiguousarray(attached.half_extents, dtype=np.float64), np.zeros(0), self.box_c, self.box_R,
+                self.box_h, ignore, np.zeros(0, dtype=np.int64), m.l_frame, m.l_bc, m.l_br, m.l_first, m.l_count,
+                m.s_local, m.s_rad, np.zeros((0, len(m.links))), hit.copy(), True, a_obj, a_self,
+            )  # fmt: skip
+            hit |= a_obj.any(axis=1)
+        return hit
+
 
 def check_attached_reference(
     world: CollisionWorld, q: np.ndarray, F: np.ndarray, att: Attachment, pads: Pads | None = None
