@@ -33,7 +33,7 @@ def _spied(panda, scene):
 
     def spy_plan(c, *a):
         out = plan_c(c, *a)
-        if out is Outcome.FEASIBLE:
+        if out[0] is Outcome.FEASIBLE:
             events.append((c.grasp_type, "feasible"))
         return out
 

@@ -9,7 +9,7 @@ import _annot_scenes as S
 import numpy as np
 import pytest
 
-from grnfactory.annotate import ObjectAnnotator, default_params
+from grnfactory.annotate import ObjectAnnotator, default_params, task_rng
 from grnfactory.annotate.pipeline import STAGES, _attachment
 from grnfactory.annotate.straight import MAX_JOINT_JUMP, far_from, raw_solutions_batch, waypoints
 from grnfactory.labels import Outcome
@@ -175,33 +175,49 @@ def _recording_plan(monkeypatch):
     return calls
 
 
-def test_planner_escalation_reasks_timed_out_queries_with_four_times_the_budget(panda, monkeypatch):
+def test_planner_escalation_reasks_a_types_timed_out_candidates_once_none_was_feasible(panda, monkeypatch):
     # the wall between robot and counter blocks the direct home -> pre-grasp edge; one BiTRRT
-    # iteration does not get around it: every query times out, then the same queries are asked
-    # with 4x the seconds and iterations (which may solve one); with plan_escalation 1 they are not
+    # iteration does not get around it: every query of the base round times out. A type that found
+    # no feasible candidate at the base budget asks its timed-out candidates again, in order, with 4x
+    # the seconds and iterations, until one is feasible; with plan_escalation 1 nothing is re-asked
     calls = _recording_plan(monkeypatch)
     scene = S.walled_object()
-    obj = scene.get("object0")
     base = replace(default_params("panda"), plan_max_iterations=1)
     for esc in (4.0, 1.0):
-        ann, live = _live(panda, scene, params=replace(base, plan_escalation=esc))
-        times = dict.fromkeys(STAGES, 0.0)
-        c = next(c for c in live if ann._decide_approach(c, obj, times))
+        ann = ObjectAnnotator(panda, scene, replace(base, plan_escalation=esc))
+        log: list[tuple[str, int, float, Outcome]] = []  # (type, candidate, scale, outcome) per call
+        real = ann._plan_candidate
+
+        def spy(c, obj, rng, home_ok, times, scale=1.0, real=real, log=log):
+            out = real(c, obj, rng, home_ok, times, scale)
+            log.append((c.grasp_type, c.index, scale, out[0]))
+            return out
+
+        ann._plan_candidate = spy
         calls.clear()
-        out = ann._plan_candidate(c, obj, np.random.default_rng(1), ann.home_valid(), times)
-        first = [x for x in calls if x[1] == 1]
-        assert first and all(st is PlanStatus.TIMEOUT for _, _, st in first)
-        assert calls[: len(first)] == first  # the base round comes first
-        later = calls[len(first) :]
+        a = ann.annotate("object0", task_rng(panda.name, scene.split, scene.scene_id, "object0"))
+        a.validate()
+        base_calls = [x for x in calls if x[1] == 1]
+        later = calls[len(base_calls) :]
+        assert base_calls and all(st is PlanStatus.TIMEOUT for _, _, st in base_calls)
         if esc == 1.0:
-            assert not later and out is Outcome.PLANNER_TIMEOUT
+            assert all(x[1] == 1 for x in calls) and all(s == 1.0 for _, _, s, _ in log)
             continue
-        assert later and {(b, it) for b, it, _ in later} == {(4 * base.plan_budget_s, 4)}
-        assert len(later) <= len(first)
-        if out is Outcome.FEASIBLE:
-            assert later[-1][2] is PlanStatus.FEASIBLE
-        else:
-            assert out is Outcome.PLANNER_TIMEOUT and all(st is PlanStatus.TIMEOUT for _, _, st in later)
+        assert {(b, it) for b, it, _ in calls if it != 1} == {(4 * base.plan_budget_s, 4)}
+        escalated = 0
+        for g in dict.fromkeys(t for t, _, _, _ in log):
+            rows = [r for r in log if r[0] == g]
+            first = [r for r in rows if r[2] == 1.0]
+            again = [r for r in rows if r[2] != 1.0]
+            assert rows == first + again  # a type's base round, then its escalation, then the next type
+            assert all(r[3] is Outcome.PLANNER_TIMEOUT for r in first)
+            assert [r[1] for r in again] == [r[1] for r in first][: len(again)]  # in order
+            assert all(r[3] is Outcome.PLANNER_TIMEOUT for r in again[:-1])  # stops at the first feasible
+            escalated += len(again)
+            t = a.type_labels(g)
+            assert t.feasible == any(r[3] is Outcome.FEASIBLE for r in again)
+        assert escalated
+        assert later  # the escalated queries come after the base ones of their type
 
 
 def test_a_solved_query_is_not_escalated(panda, monkeypatch):
@@ -211,7 +227,7 @@ def test_a_solved_query_is_not_escalated(panda, monkeypatch):
     ann, live = _live(panda, scene)
     times = dict.fromkeys(STAGES, 0.0)
     c = next(c for c in live if ann._decide_approach(c, obj, times))
-    out = ann._plan_candidate(c, obj, np.random.default_rng(1), ann.home_valid(), times)
+    out, _ = ann._plan_candidate(c, obj, np.random.default_rng(1), ann.home_valid(), times)
     assert out is Outcome.FEASIBLE
     assert calls[-1][2] is PlanStatus.FEASIBLE and all(it == ann.params.plan_max_iterations for _, it, _ in calls)
 

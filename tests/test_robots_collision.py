@@ -22,7 +22,7 @@ def test_conservative_and_agreeing(name: str, n: int) -> None:
     q = near_obstacle_configurations(robot, scene, n, rng)
     fast = CollisionWorld(robot, scene).check(q)
     exact = ExactChecker(robot, scene).check(q)
-    assert exact.objects.any(axis=1).mean() > 0.1  # the sample really is near obstacles
+    assert exact.objects.any(axis=1).mean() > 0.1  # the sample really is in a generated scene
     assert not np.any(exact.objects & ~fast.objects)  # never free where the meshes touch
     assert not np.any(exact.self_collision & ~fast.self_collision)
     assert not np.any(exact.in_collision & ~fast.in_collision)
@@ -148,6 +148,40 @@ def test_collides_is_checks_verdict(name: str) -> None:
     np.testing.assert_array_equal(world.collides(q, allow_touch=oid), world.check(q, allow_touch=oid).in_collision)
     att = Attachment(np.eye(4), np.array([0.03, 0.03, 0.05]), ignore=(oid,))
     np.testing.assert_array_equal(world.collides(q, attached=att), world.check(q, attached=att).in_collision)
+
+
+@pytest.mark.parametrize("name,recipe", [("panda", "panda-3d-4"), ("pr2_right", "pr2-3d-4")])
+def test_the_one_call_edge_test_is_the_batched_one(name: str, recipe: str) -> None:
+    # CollisionWorld.edge_free (the planners' edges in one kernel call) against CountingChecker's
+    # own two batches over collides: the same verdict and the same number of configurations checked,
+    # on edges of every length (one state, fewer than 2 x coarse_every, many) in a generated scene
+    from grnfactory.generate import generate_scene
+    from grnfactory.planning.path import CountingChecker
+    from grnfactory.recipes import load_recipe
+    from grnfactory.robots.collision import StateValidity
+
+    robot = get_robot(name)
+    rng = np.random.default_rng(12)
+    scene = generate_scene(load_recipe(recipe), "test", 3)
+    world = CollisionWorld(robot, scene)
+    valid = StateValidity(world)
+    lo, hi = np.asarray(robot.lower), np.asarray(robot.upper)
+    around_home = np.clip(np.asarray(robot.home) + rng.normal(0.0, 0.4, (400, robot.dof)), lo, hi)
+    q = np.concatenate([near_obstacle_configurations(robot, scene, 400, rng), around_home])
+    ends = q[valid(q)][:240]  # edges leave a free state (edge_valid leaves a out)
+    assert len(ends) >= 100
+    fast, slow = CountingChecker(valid), CountingChecker(lambda q: ~world.collides(q))
+    verdicts = []
+    for i in range(0, len(ends) - 1, 2):
+        a = ends[i]
+        b = a + (ends[i + 1] - a) * rng.choice([0.004, 0.05, 0.3, 1.0])
+        for res in (0.05, 0.01):
+            got, n0 = fast.edge_valid(a, b, res), fast.n_checks
+            want, n1 = slow.edge_valid(a, b, res), slow.n_checks
+            assert got == want and n0 == n1, (i, res)
+            verdicts.append(got)
+    assert 10 <= sum(verdicts) <= len(verdicts) - 10  # both kinds of edge, many times
+    np.testing.assert_array_equal(valid(q), ~world.check(q).in_collision)
 
 
 def test_kernel_contract_names_the_kernels_positional_arguments():

@@ -15,8 +15,9 @@ Stages per grasp candidate, in order; the first failed stage is its outcome:
    ``approach_undecided`` / ``lift_undecided`` (undecided), ``lift`` (an approach exists, no lift
    continues it: decided before any planning), or a certified straight motion;
 5. motion plan home -> the pre-grasp configuration of a certified straight motion (BiTRRT or OMPL);
-   a found transit path counts once certified (else re-planned once); when every query of the
-   candidate timed out they are asked once more with the budget (seconds and BiTRRT iterations)
+   a found transit path counts once certified (else re-planned once); when no candidate of the
+   type was feasible at the base budget, the candidates every query of which timed out are asked
+   once more, in order until one is feasible, with the budget (seconds and BiTRRT iterations)
    times ``plan_escalation`` -> home in collision is
    ``motion_planning`` (a proof); a spent budget or a backend ERROR is ``planner_timeout``
    (undecided; the row's ``error`` field names how many queries erred and why); joint limits are
@@ -41,6 +42,7 @@ neither feasible nor infeasible, and the type is feasible or undecided anyway).
 
 from __future__ import annotations
 
+import functools
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -114,8 +116,12 @@ class ObjectAnnotator:
         )
 
     # --- helpers -----------------------------------------------------------------------------
-    def _valid(self, q: np.ndarray) -> np.ndarray:
-        return ~np.asarray(self.world.collides(np.atleast_2d(q)), dtype=bool)
+    @functools.cached_property
+    def _valid(self):
+        """The planner's check (robots.collision.StateValidity): q [B, dof] -> [B] collision-free."""
+        from grnfactory.robots.collision import StateValidity
+
+        return StateValidity(self.world)
 
     def home_valid(self) -> bool:
         if self._home_valid is None:
@@ -338,20 +344,29 @@ class ObjectAnnotator:
         self._lift(obj, firsts)
         times["lift"] += time.perf_counter() - t
 
-        # 5 (+ 6 where not yet done) per type, in candidate order, stopping after the first feasible
+        # 5 (+ 6 where not yet done) per type, in candidate order, stopping after the first feasible;
+        # the budget escalation only for a type that found none at the base budget
         home_ok = self.home_valid()
         for g in GRASP_TYPES:
             done = False
             timeouts = 0
+            timed_out: list[_Candidate] = []  # every query timed out at the base budget (no ERROR)
             for c in (c for c in cands if c.grasp_type == g and c.outcome is None):
                 if done or timeouts >= p.max_timeouts_per_type:
                     c.outcome = Outcome.NOT_PLANNED  # stage 4 onwards not computed (see the docstring)
                     continue
                 if not self._decide_approach(c, obj, times):
                     continue
-                c.outcome = self._plan_candidate(c, obj, rng, home_ok, times)
+                c.outcome, all_timeouts = self._plan_candidate(c, obj, rng, home_ok, times)
                 done = c.outcome is Outcome.FEASIBLE
                 timeouts += c.outcome is Outcome.PLANNER_TIMEOUT
+                if all_timeouts:
+                    timed_out.append(c)
+            if p.plan_escalation > 1.0:
+                for c in timed_out if not done else ():
+                    c.outcome, _ = self._plan_candidate(c, obj, rng, home_ok, times, p.plan_escalation)
+                    if c.outcome is Outcome.FEASIBLE:
+                        break
 
         types = []
         for g in GRASP_TYPES:
@@ -428,57 +443,52 @@ class ObjectAnnotator:
         return r.outcome
 
     def _plan_candidate(
-        self, c: _Candidate, obj, rng: np.random.Generator, home_ok: bool, times: dict[str, float]
-    ) -> Outcome:
+        self, c: _Candidate, obj, rng: np.random.Generator, home_ok: bool, times: dict[str, float], scale: float = 1.0
+    ) -> tuple[Outcome, bool]:
         """Stage 5 (home -> the pre-grasp state of a certified straight motion) of one candidate
-        that passed stage 4; returns its outcome. A found transit path counts only once certified
-        (robots.certify); one that is not is re-planned once, then the query is undecided."""
+        that passed stage 4, with the budget (seconds and BiTRRT iterations) times ``scale``:
+        (its outcome, whether every query timed out). A found transit path counts only once
+        certified (robots.certify); one that is not is re-planned once, then the query is undecided."""
         from grnfactory.robots.certify import Segment, certify_path
 
         p = self.params
         options = self._straight_options(c, obj, times)
         if isinstance(options, Outcome):
-            return options
+            return options, False
         if not home_ok:
-            return Outcome.MOTION_PLANNING  # home in collision: no plan from home exists
-        # every query of the candidate timed out: once more with the budget x plan_escalation (a
-        # hard goal region needs more samples; the verdict stays a plan found or undecided)
-        scales = (1.0, p.plan_escalation) if p.plan_escalation > 1.0 else (1.0,)
-        for scale in scales:
-            statuses: list[PlanStatus] = []
-            for approach, lift in options:
-                for _attempt in range(2):
-                    t = time.perf_counter()
-                    r = plan(
-                        self.home,
-                        approach[0],
-                        self.lower,
-                        self.upper,
-                        self._valid,
-                        p.plan_resolution,
-                        p.plan_budget_s * scale,
-                        rng,
-                        p.planner,
-                        dense_resolution=p.dense_resolution,
-                        config=_bitrrt_config(p, scale),
-                    )
-                    certified = r.status is not PlanStatus.FEASIBLE or (
-                        r.path is not None and certify_path(self.world, r.path) is Segment.FREE
-                    )
-                    times["planning"] += time.perf_counter() - t
-                    statuses.append(r.status)
-                    if not certified:
-                        continue  # a path that is not certified between its states: re-plan
-                    if r.status is PlanStatus.ERROR:  # undecided like a timeout, but named in the row's `error`
-                        self._plan_errors.append(f"{c.grasp_type} grasp {c.index}: {r.message or 'planner error'}")
-                    if r.status is PlanStatus.FEASIBLE and r.path is not None:
-                        c.trajectory = np.concatenate([r.path, approach[1:], lift[1:]], axis=0)
-                        return Outcome.FEASIBLE
-                    break
-            if any(st is not PlanStatus.TIMEOUT for st in statuses):
+            return Outcome.MOTION_PLANNING, False  # home in collision: no plan from home exists
+        statuses: list[PlanStatus] = []
+        for approach, lift in options:
+            for _attempt in range(2):
+                t = time.perf_counter()
+                r = plan(
+                    self.home,
+                    approach[0],
+                    self.lower,
+                    self.upper,
+                    self._valid,
+                    p.plan_resolution,
+                    p.plan_budget_s * scale,
+                    rng,
+                    p.planner,
+                    dense_resolution=p.dense_resolution,
+                    config=_bitrrt_config(p, scale),
+                )
+                certified = r.status is not PlanStatus.FEASIBLE or (
+                    r.path is not None and certify_path(self.world, r.path) is Segment.FREE
+                )
+                times["planning"] += time.perf_counter() - t
+                statuses.append(r.status)
+                if not certified:
+                    continue  # a path that is not certified between its states: re-plan
+                if r.status is PlanStatus.ERROR:  # undecided like a timeout, but named in the row's `error`
+                    self._plan_errors.append(f"{c.grasp_type} grasp {c.index}: {r.message or 'planner error'}")
+                if r.status is PlanStatus.FEASIBLE and r.path is not None:
+                    c.trajectory = np.concatenate([r.path, approach[1:], lift[1:]], axis=0)
+                    return Outcome.FEASIBLE, False
                 break
         # sampling planners never prove infeasibility (PlanStatus.INFEASIBLE is never returned)
-        return Outcome.PLANNER_TIMEOUT
+        return Outcome.PLANNER_TIMEOUT, all(st is PlanStatus.TIMEOUT for st in statuses)
 
     def pick_queries(self, object_id: str, rng: np.random.Generator) -> list[tuple[str, np.ndarray]]:
         """(grasp type, pre-grasp configuration [dof]) of the first candidate of each type that passes

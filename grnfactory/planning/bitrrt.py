@@ -144,7 +144,10 @@ class BiTRRT:
         self.range = config.range if config.range is not None else 0.2 * extent
         self.connect_range = config.connect_range if config.connect_range is not None else math.inf
         self.cost = cost if cost is not None else joint_limit_cost(self.lower, self.upper)
-        self.sample = sample if sample is not None else (lambda rng: rng.uniform(self.lower, self.upper))
+        span = self.upper - self.lower
+        # rng.uniform(lower, upper) is lower + (upper - lower) * random(): the same draws, bit for
+        # bit, without its per-call argument broadcasting
+        self.sample = sample if sample is not None else (lambda rng: self.lower + span * rng.random(len(span)))
         self.distance = distance if distance is not None else euclidean
         self.temperature = config.init_temperature
         self.best_cost = math.inf

@@ -52,7 +52,15 @@ class CountingChecker:
 
         Two batches: every ``coarse_every``-th state first (most colliding edges fail there, at a
         fraction of the cost), then the others. The verdict is exactly that of checking all states.
+        A check with an ``edge_valid(a, b, resolution, coarse_every) -> (verdict, configurations
+        checked)`` method of its own (robots.collision.StateValidity: the same states and batches
+        in one kernel call) answers instead.
         """
+        own = getattr(self._check, "edge_valid", None)
+        if own is not None:
+            ok, n = own(a, b, resolution, coarse_every)
+            self.n_checks += n
+            return bool(ok)
         states = interpolate_edge(a, b, resolution, include_start=False)
         if len(states) <= 2 * coarse_every:
             return bool(np.all(self(states)))

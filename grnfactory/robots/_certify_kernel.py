@@ -18,6 +18,8 @@ Arguments are grouped in tuples (robots.certify.certify_kernel builds them):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -149,3 +151,40 @@ def certify(qa, qb, endpoints_checked, min_step, fk, geom, allowed, boxes, exact
         seg = np.concatenate((seg, seg))
         a, b = np.concatenate((a, mid)), np.concatenate((mid, b))
     return checks
+
+
+@njit(cache=True)
+def edge_free(a, b, resolution, coarse_every, fk, geom, allowed, boxes, exact, no_att):
+    """(every state of the edge a -> b, a excluded, collision-free; configurations checked) at
+    per-joint steps <= ``resolution``: planning.path.CountingChecker.edge_valid in one call, the
+    same states (planning.path.interpolate_edge's arithmetic), the same two batches (every
+    ``coarse_every``-th state and the last first, then the others, when there are more than
+    ``2 * coarse_every``) and the same count of configurations checked."""
+    dof = a.shape[0]
+    d = b - a
+    m = 0.0
+    for j in range(dof):
+        m = max(m, abs(d[j]))
+    n = max(1, int(math.ceil(m / resolution - 1e-12)))
+    states = np.empty((n, dof))
+    for i in range(n):
+        t = np.float64(i + 1) / n
+        for j in range(dof):
+            states[i, j] = a[j] + t * d[j]
+    L = geom[9].shape[0]
+    P = geom[14].shape[0]
+    no_pad, no_pair, no_grow, no_lgrow = np.zeros((0, L)), np.zeros((0, P)), np.zeros(0), np.zeros((0, L))
+    if n <= 2 * coarse_every:
+        hit = _collides(states, fk, geom, allowed, boxes, exact, no_pad, no_pair, False, no_att, no_grow, no_lgrow)
+        return not hit.any(), n
+    coarse = np.zeros(n, dtype=np.bool_)
+    for i in range(coarse_every - 1, n, coarse_every):
+        coarse[i] = True
+    coarse[n - 1] = True
+    first = states[coarse]
+    hit = _collides(first, fk, geom, allowed, boxes, exact, no_pad, no_pair, False, no_att, no_grow, no_lgrow)
+    if hit.any():
+        return False, first.shape[0]
+    rest = states[~coarse]
+    hit = _collides(rest, fk, geom, allowed, boxes, exact, no_pad, no_pair, False, no_att, no_grow, no_lgrow)
+    return not hit.any(), n

@@ -411,6 +411,21 @@ class CollisionWorld:
         step = MIN_STEP if min_step is None else min_step
         return certify_kernel(self, qa, qb, allow_touch, attached, step, endpoints_checked)
 
+    def edge_free(self, a: np.ndarray, b: np.ndarray, resolution: float, coarse_every: int = 4) -> tuple[bool, int]:
+        """(every interpolated state of the joint edge a -> b, a excluded, is collision-free, the
+        configurations checked): planning.path.CountingChecker.edge_valid over :meth:`collides`
+        (nothing may touch) in one kernel call (robots._certify_kernel.edge_free): the same
+        states, batches, verdict and count, without a Python round trip per batch."""
+        from grnfactory.robots._certify_kernel import edge_free
+        from grnfactory.robots.certify import _kernel_args
+
+        fk, geom, boxes, no_att, _ = _kernel_args(self)
+        ok, n = edge_free(
+            np.ascontiguousarray(a, dtype=np.float64), np.ascontiguousarray(b, dtype=np.float64), float(resolution),
+            int(coarse_every), fk, geom, self._allowed, boxes, self.narrow_phase, no_att,
+        )  # fmt: skip
+        return bool(ok), int(n)
+
     def _run_kernel(
         self, q: np.ndarray, allow_touch: str | None, first_hit: bool, pads: Pads | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -529,6 +544,21 @@ class CollisionWorld:
             )  # fmt: skip
             hit |= a_obj.any(axis=1)
         return hit
+
+
+class StateValidity:
+    """A planner's ``check_batch`` over a CollisionWorld (nothing may touch): q [B, dof] -> [B]
+    True where collision-free, and the edge test planning.path.CountingChecker uses when its
+    check has one (:meth:`CollisionWorld.edge_free`: the same verdicts, one kernel call)."""
+
+    def __init__(self, world: CollisionWorld) -> None:
+        self.world = world
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        return ~np.asarray(self.world.collides(np.atleast_2d(q)), dtype=bool)
+
+    def edge_valid(self, a: np.ndarray, b: np.ndarray, resolution: float, coarse_every: int) -> tuple[bool, int]:
+        return self.world.edge_free(a, b, resolution, coarse_every)
 
 
 def check_attached_reference(
