@@ -22,8 +22,8 @@ def _spied(panda, scene):
     held: dict = {}
     follow, search, plan_c = ann._follow, ann.straight.search, ann._plan_candidate
 
-    def spy_follow(obj, rng, times):
-        held["cands"] = follow(obj, rng, times)
+    def spy_follow(obj, rng, times, **kw):
+        held["cands"] = follow(obj, rng, times, **kw)
         return held["cands"]
 
     def spy_search(obj, grasp, pregrasp, seeds=()):

@@ -131,6 +131,9 @@ def test_a_search_call_rechecks_no_state(panda):
                 self.seen += [(rules, r.tobytes()) for r in np.atleast_2d(q)]
             return world.collides(q, attached=attached, allow_touch=allow_touch, pads=pads)
 
+        def tcp_blocked(self, tcp_poses, **kw):  # TCP poses, not states: nothing to record
+            return world.tcp_blocked(tcp_poses, **kw)
+
     rec = Recording()
     ann.straight.world = rec
     lifted = [c for c in cands if c.outcome is None and c.grasp_type in ("Left", "Right", "Front", "Rear")]

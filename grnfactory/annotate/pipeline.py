@@ -34,10 +34,12 @@ candidates ended in ``planner_timeout`` (neighbouring grasps of a type share the
 so more searches mostly burn time); the rest are ``not_planned`` too: neither feasible nor
 infeasible, and the type stays *undecided* unless another candidate decided it.
 
-Stage 4's complete search runs lazily, candidate by candidate in type order, just before the
-candidate would be planned: once a type has stopped planning no label needs it, so its later
-candidates are ``not_planned`` whatever the follower did (their stage 4 is not decided; they are
-neither feasible nor infeasible, and the type is feasible or undecided anyway).
+Stage 4 runs lazily, candidate by candidate in type order, just before the candidate would be
+planned (the follower of each type's first candidate in one batch up front, the others' when they
+are reached; the complete search when the follower gave up): once a type has stopped planning
+no label needs it, so its later candidates are ``not_planned`` whatever the follower did (their
+stage 4 is not decided; they are neither feasible nor infeasible, and the type is feasible or
+undecided anyway).
 """
 
 from __future__ import annotations
@@ -77,6 +79,7 @@ class _Candidate:
     obstructors: tuple[str, ...] = ()
     solutions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # [k, dof], set at stage 2
     free: list[int] = field(default_factory=list)  # collision-free solution indices, nearest home first
+    followed: bool = False  # the follower's rounds ran (stage 4, ``approach``)
     approach: dict[int, np.ndarray | None] = field(default_factory=dict)  # sol -> [S, dof] pre -> grasp
     lift: dict[int, np.ndarray | None] = field(default_factory=dict)  # sol -> [S, dof] grasp -> up
     straight: StraightResult | None = None  # the complete search's verdict, once it ran
@@ -287,14 +290,30 @@ class ObjectAnnotator:
             self._decide_approach(c, obj, times)
         return cands
 
-    def _follow(self, obj, rng: np.random.Generator, times: dict[str, float]) -> list[_Candidate]:
-        """Stages 1-3 and the fast follower of stage 4 (``approach``: its certified lines)."""
+    def _follow(
+        self, obj, rng: np.random.Generator, times: dict[str, float], firsts_only: bool = False
+    ) -> list[_Candidate]:
+        """Stages 1-3 and the fast follower of stage 4 (``approach``: its certified lines) for every
+        candidate that passed stages 1-3, or (``firsts_only``: ``annotate``) for the first of each
+        type only; :meth:`_decide_approach` runs it for the others when they are reached."""
         cands = self._stages_1_to_3(obj, rng, times)
+        live = [c for c in cands if c.outcome is None]
+        if firsts_only:
+            live = [c for c in live if c is next(d for d in live if d.grasp_type == c.grasp_type)]
+        self._follow_candidates(obj.id, live, times)
+        # the complete search of the candidates the follower gave up on runs lazily, in type order
+        # (:meth:`_decide_approach`): a type that stops planning never pays for it
+        return cands
+
+    def _follow_candidates(self, object_id: str, cands: list[_Candidate], times: dict[str, float]) -> None:
+        """The follower's certified approach lines of candidates that passed stages 1-3, in one
+        batch per round: nearest-home solution first, the next one only for those that failed (each
+        line is followed and certified on its own, so the batch changes no result)."""
         p = self.params
-        object_id = obj.id
-        # 4. approach: nearest-home solution first; the next one only for candidates that failed
         t = time.perf_counter()
-        pending = [c for c in cands if c.outcome is None]
+        pending = [c for c in cands if not c.followed]
+        for c in pending:
+            c.followed = True
         for rnd in range(p.max_ik):
             pairs = [(c, c.free[rnd]) for c in pending if rnd < len(c.free)]
             self._approach(object_id, pairs)
@@ -302,9 +321,6 @@ class ObjectAnnotator:
             if not pending:
                 break
         times["approach"] += time.perf_counter() - t
-        # the complete search of the candidates the follower gave up on runs lazily, in type order
-        # (:meth:`_decide_approach`): a type that stops planning never pays for it
-        return cands
 
     def _decide_approach(self, c: _Candidate, obj, times: dict[str, float]) -> bool:
         """Stage 4 of a candidate that passed stages 1-3: True if it passes (the follower's
@@ -312,6 +328,8 @@ class ObjectAnnotator:
         ``approach_undecided``, ``lift_undecided`` or ``lift``)."""
         if c.outcome is not None:
             return False
+        if not c.followed:
+            self._follow_candidates(obj.id, [c], times)
         if any(v is not None for v in c.approach.values()) or c.straight is not None:
             return True
         # the follower gave up: no proof; the complete search decides
@@ -330,7 +348,7 @@ class ObjectAnnotator:
         self._plan_errors: list[str] = []
         obj = self.scene.get(object_id)
         col = {oid: i for i, oid in enumerate(self.ids)}
-        cands = self._follow(obj, rng, times)
+        cands = self._follow(obj, rng, times, firsts_only=True)
 
         # 6 first, batched, for the first approach-valid solution of each type's first live
         # candidate: usually the only ones that get planned

@@ -317,15 +317,14 @@ class StraightSearch:
             found = certified_dfs(self, obj, grasp, poses, n_a, g, seeds, self.max_checks)
             return found or StraightResult(Outcome.APPROACH_UNDECIDED)
         # the hand (and the held box) at the waypoint poses: a hit there refutes every state of that
-        # layer at once, with no IK
+        # layer at once, with no IK. With seeds (an approach exists) a blocked lift is `lift`; without,
+        # a blocked approach is `approach`, and a blocked lift alone is left to the relaxed graph,
+        # whose state checks may also refute the approach (cheaper than the layered pass on it)
         blocked = self._rigid_blocked(obj, grasp, pregrasp, approach=not seeds) if self.rigid_check else None
         if blocked is Outcome.APPROACH:
             return StraightResult(Outcome.APPROACH)
-        if blocked is Outcome.LIFT:
-            self._motion_refuted = True  # as when the relaxed graph refutes the motion (below)
-            if seeds:
-                return StraightResult(Outcome.LIFT)
-            return self._search(obj, grasp, pregrasp, seeds, until_grasp=True)
+        if blocked is Outcome.LIFT and seeds:
+            return StraightResult(Outcome.LIFT)
         # with seeds (stage 6: the follower's approach exists, its lift failed) a lift from a seed's
         # grasp state is usually there, and the probe finds it without the layered passes
         probe = self._probe(obj, grasp, pregrasp, seeds) if seeds else None
@@ -357,8 +356,8 @@ class StraightSearch:
         continuation it came from, so the layered graph has no path (the relaxed graph's dead end,
         found without computing a state). APPROACH: a hit at a waypoint up to the grasp, approach
         rules (``approach`` False: not tested; seeds already certify an approach); LIFT: a hit at the
-        grasp waypoint under the lift rules or at a lift waypoint, i.e. no straight motion exists (the
-        caller still has to decide the approach alone); None: no hit, nothing proven."""
+        grasp waypoint under the lift rules or at a lift waypoint, i.e. no straight motion exists (a
+        ``lift`` verdict once an approach exists); None: no hit, nothing proven."""
         poses, n_a = self._waypoints(grasp, pregrasp)
         world = self.world
         if approach and np.any(world.tcp_blocked(poses[: n_a + 1], allow_touch=obj.id)):
