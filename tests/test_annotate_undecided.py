@@ -237,3 +237,22 @@ def test_plan_escalation_below_one_is_refused():
 
     with pytest.raises(PlanningError, match="plan_escalation must be >= 1"):
         replace(default_params("panda"), plan_escalation=0.5)
+
+
+def test_a_candidates_follower_line_does_not_depend_on_its_batch(panda):
+    # follow_line takes its waypoint count from the longest line of a batch; the pipeline batches
+    # by waypoint count, so a candidate's approach line is the same alone and beside a longer one
+    from dataclasses import replace as dc_replace
+
+    scene = S.free_object()
+    ann, live = _live(panda, scene)
+    c = next(c for c in live if c.free)
+    s = c.free[0]
+    alone = dc_replace(c, approach={})
+    ann._approach("object0", [(alone, s)])
+    assert alone.approach[s] is not None
+    far = c.pregrasp.copy()
+    far[:3, 3] = c.pose[:3, 3] + 1.6 * (c.pregrasp[:3, 3] - c.pose[:3, 3])  # more waypoints
+    mixed, longer = dc_replace(c, approach={}), dc_replace(c, pregrasp=far, approach={})
+    ann._approach("object0", [(mixed, s), (longer, s)])
+    assert np.array_equal(mixed.approach[s], alone.approach[s])

@@ -152,18 +152,27 @@ class ObjectAnnotator:
         p = self.params
         q0 = np.stack([c.solutions[s] for c, s in pairs])
         delta = np.stack([c.pregrasp[:3, 3] - c.pose[:3, 3] for c, _ in pairs])
-        lines, ok = follow_line(
-            self.robot.tcp_pose,
-            q0,
-            delta,
-            self.lower,
-            self.upper,
-            p.cartesian_step,
-            p.line_pos_tol,
-            p.line_rot_tol,
-            corrections=p.line_corrections,
-            jac=self._jac,
-        )
+        # follow_line takes its number of waypoints from the longest line of its batch: one batch
+        # per waypoint count, so that a candidate's line does not depend on which others share it
+        n_steps = np.maximum(1, np.ceil(np.linalg.norm(delta, axis=1) / p.cartesian_step)).astype(int)
+        lines: list[np.ndarray] = [np.zeros((0, 0))] * len(pairs)
+        ok = np.zeros(len(pairs), dtype=bool)
+        for n in np.unique(n_steps):
+            rows = np.flatnonzero(n_steps == n)
+            got, good = follow_line(
+                self.robot.tcp_pose,
+                q0[rows],
+                delta[rows],
+                self.lower,
+                self.upper,
+                p.cartesian_step,
+                p.line_pos_tol,
+                p.line_rot_tol,
+                corrections=p.line_corrections,
+                jac=self._jac,
+            )
+            for j, i in enumerate(rows):
+                lines[i], ok[i] = got[j], good[j]
         idx = [i for i in range(len(pairs)) if ok[i]]
         free = self._certified([lines[i] for i in idx], allow_touch=oid)
         good = {i for i, f in zip(idx, free) if f}
