@@ -113,8 +113,10 @@ def _dedupe(q: np.ndarray, tol: float = 1e-6) -> np.ndarray:
     """q [K, dof] without near-duplicates (equal after rounding to tol), first occurrence kept."""
     if len(q) < 2:
         return q
-    _, first = np.unique(np.round(q / tol).astype(np.int64), axis=0, return_index=True)
-    return q[np.sort(first)]
+    keys = np.round(q / tol).astype(np.int64)
+    seen: set[bytes] = set()
+    keep = [i for i, k in enumerate(keys) if not (k.tobytes() in seen or seen.add(k.tobytes()))]
+    return q[keep]
 
 
 def far_from(cont: np.ndarray, grid: np.ndarray) -> np.ndarray:
@@ -155,6 +157,7 @@ class StraightSearch:
         self._jac = analytic_jacobian(robot)
         self._grid_key: tuple[bytes, bytes] | None = None  # IK sets of the last candidate's waypoints
         self._grid: dict[int, np.ndarray] = {}
+        self._att: dict[tuple, object] = {}  # held boxes of the last candidate (emptied with the grid)
         # verdicts computed in this search call (exact reuse between its probe, relaxed graph,
         # depth-first and layered passes): state checks and edge certifications, keyed by rules
         # tag and bytes
@@ -176,7 +179,11 @@ class StraightSearch:
             return {"allow_touch": obj.id}
         rise = (k - n_a) * self.lift_height / self._n_l
         ignore = (obj.id, obj.frame_id) if rise < self.allowance else (obj.id,)
-        return {"allow_touch": obj.id, "attached": self.attachment(obj, grasp, ignore)}
+        key = (obj.id, grasp.tobytes(), ignore)
+        att = self._att.get(key)
+        if att is None:  # built once per candidate and rule set
+            att = self._att[key] = self.attachment(obj, grasp, ignore)
+        return {"allow_touch": obj.id, "attached": att}
 
     def _memoised(self, tag: bytes, rows: np.ndarray, compute) -> np.ndarray:
         """[K] int8: ``compute(rows[miss])`` for the rows [K, n] not seen before under ``tag``, the
@@ -391,7 +398,7 @@ class StraightSearch:
         self._n_l = len(poses) - 1 - n_a
         key = (grasp.tobytes(), pregrasp.tobytes())
         if self._grid_key != key:
-            self._grid_key, self._grid = key, {}
+            self._grid_key, self._grid, self._att = key, {}, {}
         return poses, n_a
 
     def _layer_states(self, poses: np.ndarray, k: int, x: np.ndarray) -> np.ndarray:
