@@ -206,3 +206,18 @@ def test_the_hand_and_held_box_refute_a_lift_as_the_ik_states_do(panda):
         c for c in ann2._stages_1_to_3(fobj, np.random.default_rng(0), dict.fromkeys(STAGES, 0.0)) if c.outcome is None
     ]
     assert fc and all(ann2.straight._rigid_blocked(fobj, c.pose, c.pregrasp) is None for c in fc)
+
+
+def test_dedupe_keeps_the_first_of_each_rounded_row_in_order():
+    from grnfactory.annotate.straight import _dedupe
+
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        n = int(rng.integers(0, 30))
+        q = rng.normal(size=(n, 7)) * 1e-5
+        if n > 3:
+            q[rng.integers(0, n, 4)] = q[rng.integers(0, n, 4)]  # exact repeats
+            q[rng.integers(0, n, 2)] += 1e-8  # within the rounding of 1e-6
+        keys = np.round(q / 1e-6).astype(np.int64)
+        _, first = np.unique(keys, axis=0, return_index=True)  # the definition
+        np.testing.assert_array_equal(_dedupe(q), q[np.sort(first)] if n >= 2 else q)

@@ -26,7 +26,9 @@ def warm_up(robot_name: str = "panda") -> None:
     world.check(q)
     world.collides(q, allow_touch=oid)
     world.check_gripper(robot.tcp_pose(q), allow_touch=oid)
+    world.edge_free(q[0], q[1], 0.05)  # the planners' one-call edge test (robots._certify_kernel)
     att = Attachment(np.eye(4), np.full(3, 0.02), (oid,))
+    world.tcp_blocked(robot.tcp_pose(q), allow_touch=oid, attached=att)
     world.collides(q, attached=att, allow_touch=oid)  # the held-box kernel (robots._attached_kernel)
     world.check(q, attached=att)
     # robots._certify_kernel, with and without a held box, endpoints checked or not
