@@ -2,7 +2,7 @@
 
 Generates ``--scenes`` test scenes of a recipe, annotates every object with the default
 parameters, then re-annotates every object whose action is infeasible or undecided with the
-planning budget (wall-clock backstop and BiTRRT iteration cap) multiplied by ``--factor``, and
+planning budget (CPU-time backstop and BiTRRT iteration cap) multiplied by ``--factor``, and
 reports how many action labels flip (feasible / infeasible / undecided), per robot, plus the
 undecided rate of the first run.
 

@@ -47,7 +47,7 @@ def test_no_complete_search_after_the_type_stopped_planning(panda):
     from grnfactory.generate import generate_scene
     from grnfactory.recipes import load_recipe
 
-    skipped = 0
+    lazy = 0
     for idx in (33, 34, 35):
         scene = generate_scene(load_recipe("panda-3d-4"), "test", idx)
         ann, events, held = _spied(panda, scene)
@@ -61,8 +61,10 @@ def test_no_complete_search_after_the_type_stopped_planning(panda):
                 if c.outcome is Outcome.NOT_PLANNED:
                     t = a.type_labels(c.grasp_type)
                     assert t.feasible or t.undecided  # never in a type without a decision
-                    # passed stages 1-3; stage 4 was left undecided (the follower gave up, no search)
-                    if all(v is None for v in c.approach.values()):
-                        assert c.straight is None
-                        skipped += 1
-    assert skipped > 0  # the eager pipeline searched (and labelled) every one of these
+                    # passed stages 1-3; stage 4 was left undecided: no search, and the follower
+                    # never ran for it (it runs when the type reaches a candidate)
+                    assert c.straight is None
+                    if not c.followed:
+                        assert not c.approach
+                        lazy += 1
+    assert lazy > 0  # the eager pipeline followed and searched (and labelled) every one of these

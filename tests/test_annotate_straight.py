@@ -188,6 +188,22 @@ def test_the_hand_and_held_box_refute_a_lift_as_the_ik_states_do(panda):
         full = search.search(obj, c.pose, c.pregrasp).outcome
         layered = search.search(obj, c.pose, c.pregrasp, method="layered").outcome
         assert fast is full is layered, (c.grasp_type, c.index, fast, full, layered)
+    # stage 6: with the follower's certified approaches as seeds the shortcut answers `lift` at once;
+    # the search through the IK states (from the same seeds) and the layered pass must agree
+    seeded = 0
+    for c in picked:
+        ann._follow_candidates(obj.id, [c], dict.fromkeys(STAGES, 0.0))
+        seeds = tuple(v for v in c.approach.values() if v is not None)
+        if not seeds:
+            continue
+        seeded += search._rigid_blocked(obj, c.pose, c.pregrasp, approach=False) is Outcome.LIFT
+        search.rigid_check = True
+        fast = search.search(obj, c.pose, c.pregrasp, seeds=seeds).outcome
+        search.rigid_check = False
+        full = search.search(obj, c.pose, c.pregrasp, seeds=seeds).outcome
+        layered = search.search(obj, c.pose, c.pregrasp, seeds=seeds, method="layered").outcome
+        assert fast is full is layered, (c.grasp_type, c.index, fast, full, layered)
+    assert seeded  # the shortcut decided some seeded search
     search.rigid_check = True
     # what the check claims, state by state: every IK solution at the lifted pose collides (lift rules)
     c = by_rigid[0]

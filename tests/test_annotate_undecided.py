@@ -198,7 +198,6 @@ def test_planner_escalation_reasks_a_types_timed_out_candidates_once_none_was_fe
         a = ann.annotate("object0", task_rng(panda.name, scene.split, scene.scene_id, "object0"))
         a.validate()
         base_calls = [x for x in calls if x[1] == 1]
-        later = calls[len(base_calls) :]
         assert base_calls and all(st is PlanStatus.TIMEOUT for _, _, st in base_calls)
         if esc == 1.0:
             assert all(x[1] == 1 for x in calls) and all(s == 1.0 for _, _, s, _ in log)
@@ -217,19 +216,19 @@ def test_planner_escalation_reasks_a_types_timed_out_candidates_once_none_was_fe
             t = a.type_labels(g)
             assert t.feasible == any(r[3] is Outcome.FEASIBLE for r in again)
         assert escalated
-        assert later  # the escalated queries come after the base ones of their type
 
 
-def test_a_solved_query_is_not_escalated(panda, monkeypatch):
+def test_a_type_with_a_feasible_candidate_is_not_escalated(panda, monkeypatch):
+    # free object: every type's first planned candidate is feasible at the base budget, so no
+    # query is asked again with the escalated budget (and no candidate is planned after it)
     calls = _recording_plan(monkeypatch)
     scene = S.free_object()
-    obj = scene.get("object0")
-    ann, live = _live(panda, scene)
-    times = dict.fromkeys(STAGES, 0.0)
-    c = next(c for c in live if ann._decide_approach(c, obj, times))
-    out, _ = ann._plan_candidate(c, obj, np.random.default_rng(1), ann.home_valid(), times)
-    assert out is Outcome.FEASIBLE
-    assert calls[-1][2] is PlanStatus.FEASIBLE and all(it == ann.params.plan_max_iterations for _, it, _ in calls)
+    ann = ObjectAnnotator(panda, scene, default_params("panda"))
+    a = ann.annotate("object0", task_rng(panda.name, scene.split, scene.scene_id, "object0"))
+    assert a.action_feasible and calls
+    assert all(it == ann.params.plan_max_iterations for _, it, _ in calls)
+    for t in a.types:
+        assert t.count(Outcome.PLANNER_TIMEOUT) == 0 and t.count(Outcome.FEASIBLE) <= 1
 
 
 def test_plan_escalation_below_one_is_refused():

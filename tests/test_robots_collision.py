@@ -22,7 +22,7 @@ def test_conservative_and_agreeing(name: str, n: int) -> None:
     q = near_obstacle_configurations(robot, scene, n, rng)
     fast = CollisionWorld(robot, scene).check(q)
     exact = ExactChecker(robot, scene).check(q)
-    assert exact.objects.any(axis=1).mean() > 0.1  # the sample really is in a generated scene
+    assert exact.objects.any(axis=1).mean() > 0.1  # the sample really is near obstacles
     assert not np.any(exact.objects & ~fast.objects)  # never free where the meshes touch
     assert not np.any(exact.self_collision & ~fast.self_collision)
     assert not np.any(exact.in_collision & ~fast.in_collision)
@@ -182,6 +182,47 @@ def test_the_one_call_edge_test_is_the_batched_one(name: str, recipe: str) -> No
             verdicts.append(got)
     assert 10 <= sum(verdicts) <= len(verdicts) - 10  # both kinds of edge, many times
     np.testing.assert_array_equal(valid(q), ~world.check(q).in_collision)
+
+
+@pytest.mark.parametrize("name,recipe", [("panda", "panda-3d-4"), ("pr2_right", "pr2-3d-4")])
+def test_a_blocked_tcp_pose_blocks_every_configuration_within_tolerance(name: str, recipe: str) -> None:
+    # tcp_blocked (the straight search's rigid-part refutation) claims: every configuration whose
+    # TCP is within 1 mm / 0.5 deg of a blocked pose collides. Checked on configurations near the
+    # scene's objects, at their own TCP pose moved by a random error within that tolerance, with and
+    # without a held box
+    from grnfactory.generate import generate_scene
+    from grnfactory.recipes import load_recipe
+
+    robot = get_robot(name)
+    rng = np.random.default_rng(5)
+    scene = generate_scene(load_recipe(recipe), "test", 6)
+    world = CollisionWorld(robot, scene)
+    oid = scene.movable[0].id
+    q = near_obstacle_configurations(robot, scene, 2000, rng)
+    T = robot.tcp_pose(q)
+    err = T.copy()
+    axis = rng.normal(size=(len(q), 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    ang = rng.uniform(0, np.radians(0.5), len(q))
+    K = np.zeros((len(q), 3, 3))  # Rodrigues: rotations by ang about axis
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+    K -= K.transpose(0, 2, 1)
+    rot = np.eye(3) + np.sin(ang)[:, None, None] * K + (1 - np.cos(ang))[:, None, None] * (K @ K)
+    err[:, :3, :3] = T[:, :3, :3] @ rot
+    step = rng.normal(size=(len(q), 3))
+    err[:, :3, 3] += step / np.linalg.norm(step, axis=1, keepdims=True) * rng.uniform(0, 1e-3, (len(q), 1))
+    att = Attachment(
+        np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.03], [0, 0, 0, 1.0]]), np.array([0.03, 0.04, 0.05]), (oid,)
+    )
+    for kw in ({"allow_touch": oid}, {"allow_touch": oid, "attached": att}):
+        blocked = world.tcp_blocked(err, **kw)
+        assert blocked.sum() >= 10, int(blocked.sum())  # the claim is exercised
+        assert world.collides(q[blocked], **kw).all()
+        assert not blocked[~world.collides(q, **kw)].any()
+    # the margin only removes hits: nothing blocked with the tolerance is free without it
+    assert (
+        world.tcp_blocked(T, allow_touch=oid) <= world.tcp_blocked(T, allow_touch=oid, pos_tol=0.0, rot_tol=0.0)
+    ).all()
 
 
 def test_kernel_contract_names_the_kernels_positional_arguments():

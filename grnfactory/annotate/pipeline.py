@@ -315,9 +315,9 @@ class ObjectAnnotator:
         return cands
 
     def _follow_candidates(self, object_id: str, cands: list[_Candidate], times: dict[str, float]) -> None:
-        """The follower's certified approach lines of candidates that passed stages 1-3, in one
-        batch per round: nearest-home solution first, the next one only for those that failed (each
-        line is followed and certified on its own, so the batch changes no result)."""
+        """The follower's certified approach lines of candidates that passed stages 1-3, in rounds:
+        nearest-home solution first, the next one only for those that failed; each round batched
+        per waypoint count (:meth:`_approach`), so a line does not depend on its batch-mates."""
         p = self.params
         t = time.perf_counter()
         pending = [c for c in cands if not c.followed]

@@ -22,7 +22,11 @@ proven impossible): proofs at that resolution; otherwise ``approach_undecided`` 
 reaches the grasp) or ``lift_undecided``.
 
 Order of work (a returned path is always certified, a returned proof always holds for the
-layered graph defined above): with seeds, a depth-first probe
+layered graph defined above): first the parts rigid in the TCP frame (hand and fingers, during
+the lift the held box) at the waypoint poses (CollisionWorld.tcp_blocked, with a margin that
+covers the IK states' pose tolerance): a hit empties that layer, so a blocked approach is
+``approach`` and, with seeds, a blocked lift is ``lift``, with no IK state computed; then, with
+seeds, a depth-first probe
 (nearest next states, FREE edges only) may return a path at once; then the relaxed graph
 (annotate.straight_relaxed: no edge checks; it contains this graph) proves ``approach``, or that
 no straight motion exists (then only the approach question is searched: ``approach`` if refuted,

@@ -196,7 +196,12 @@ class LabelVerifier:
         if self._annotator is None:
             self._annotator = ObjectAnnotator(self.robot, self.scene, self.params, world=self.fast)
             # through the IK states only: the annotator's rigid-part shortcut is what this re-checks
+            # (with 4x the check budget: a proof the shortcut found cheaply may take the states more)
+            from grnfactory.annotate.straight import DFS_CHECKS, MAX_CHECKS
+
             self._annotator.straight.rigid_check = False
+            self._annotator.straight.max_checks = 4 * MAX_CHECKS
+            self._annotator.straight.dfs_checks = 4 * DFS_CHECKS
         ann = self._annotator
         cands = ann._stages_1_to_3(obj, np.random.default_rng(0), dict.fromkeys(STAGES, 0.0))
         out = []

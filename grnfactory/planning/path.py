@@ -52,11 +52,11 @@ class CountingChecker:
 
         Two batches: every ``coarse_every``-th state first (most colliding edges fail there, at a
         fraction of the cost), then the others. The verdict is exactly that of checking all states.
-        A check with an ``edge_valid(a, b, resolution, coarse_every) -> (verdict, configurations
+        A check with an ``edge_free(a, b, resolution, coarse_every) -> (verdict, configurations
         checked)`` method of its own (robots.collision.StateValidity: the same states and batches
         in one kernel call) answers instead.
         """
-        own = getattr(self._check, "edge_valid", None)
+        own = getattr(self._check, "edge_free", None)
         if own is not None:
             ok, n = own(a, b, resolution, coarse_every)
             self.n_checks += n

@@ -514,33 +514,61 @@ class CollisionWorld:
         return out_obj
 
     def tcp_blocked(
-        self, tcp_poses: np.ndarray, allow_touch: str | None = None, attached: Attachment | None = None
+        self,
+        tcp_poses: np.ndarray,
+        allow_touch: str | None = None,
+        attached: Attachment | None = None,
+        pos_tol: float = 1e-3,
+        rot_tol: float = float(np.radians(0.5)),
     ) -> np.ndarray:
         """[B] bool: what is rigid in the TCP frame (hand and fingers, and the held box when
-        ``attached``) hits a scene object at TCP poses [B,4,4], under the rules of :meth:`collides`
-        (the same link-object pairs, ``allow_touch`` for the fingers, the held box's ``ignore``).
+        ``attached``) enters a scene object by a margin at TCP poses [B,4,4], under the rules of
+        :meth:`collides` (the same link-object pairs, ``allow_touch`` for the fingers, the held
+        box's ``ignore``).
 
-        A True pose collides for EVERY arm configuration that puts the TCP there, whatever the arm
-        does: the hand's spheres and triangles are the arm model's own, expressed in the TCP frame,
-        and the held box is tested against the scene's boxes by the attached kernel's exact tests.
-        (The held box against the arm depends on the configuration and is not part of it.)"""
+        A True pose collides for EVERY arm configuration whose TCP is within ``pos_tol`` (m) and
+        ``rot_tol`` (rad) of it, whatever the arm does: the hand's spheres and triangles are the arm
+        model's own, expressed in the TCP frame, and the held box is tested by the attached
+        kernel's exact tests; both against the scene's boxes shrunk by the farthest any of their
+        points moves under such a pose error (pos_tol + rot_tol x its distance from the TCP, plus a
+        rounding margin), so a hit at this pose is a hit at every pose within tolerance (defaults:
+        robots.ik's POS_TOL / ROT_TOL, what IK states and the follower's lines meet). Boxes thinner
+        than the margin are left out. (The held box against the arm depends on the configuration
+        and is not part of it.)"""
         from grnfactory.robots._attached_kernel import check_attached
 
         T = np.ascontiguousarray(np.asarray(tcp_poses, dtype=np.float64).reshape(-1, 4, 4))
-        allowed = np.ascontiguousarray(self._allowed_for(allow_touch)[self._hand_rows])
-        out_obj, _ = check_spheres(self._hand, T[:, None], allowed, self._boxes, self.narrow_phase, first_hit=True)
+        B, N = len(T), len(self.object_ids)
+
+        def shrunk(reach: float) -> tuple[KernelBoxes, np.ndarray]:
+            d = (pos_tol + rot_tol * reach) * (1.0 + 1e-6) + 1e-9
+            h = self.box_h - d
+            keep = np.all(h > 0.0, axis=1)
+            return KernelBoxes(self.box_c, self.box_R, np.ascontiguousarray(np.where(keep[:, None], h, 0.0))), keep
+
+        g = self._hand
+        reach = max(
+            float(np.max(np.linalg.norm(g.s_local, axis=1) + g.s_rad)), float(np.max(np.linalg.norm(g.tri, axis=2)))
+        )
+        boxes, keep = shrunk(reach)
+        allowed = np.ascontiguousarray(self._allowed_for(allow_touch)[self._hand_rows] & keep[None])
+        out_obj, _ = check_spheres(g, T[:, None], allowed, boxes, self.narrow_phase, first_hit=True)
         hit = out_obj.any(axis=1)
         if attached is not None:
-            B, N = len(T), len(self.object_ids)
+            h = np.asarray(attached.half_extents, dtype=np.float64)
+            corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * h
+            tcp_T_box = np.ascontiguousarray(attached.tcp_T_box, dtype=np.float64)
+            boxes, keep = shrunk(
+                float(np.max(np.linalg.norm(corners @ tcp_T_box[:3, :3].T + tcp_T_box[:3, 3], axis=1)))
+            )
             a_obj = np.zeros((B, N), dtype=np.bool_)
             a_self = np.zeros(B, dtype=np.bool_)
-            ignore = np.array([oid in attached.ignore for oid in self.object_ids], dtype=np.bool_)
+            ignore = np.array([oid in attached.ignore for oid in self.object_ids], dtype=np.bool_) | ~keep
             m = self.model
             check_attached(
-                T[:, None], 0, np.ascontiguousarray(attached.tcp_T_box, dtype=np.float64),
-                np.ascontiguousarray(attached.half_extents, dtype=np.float64), np.zeros(0), self.box_c, self.box_R,
-                self.box_h, ignore, np.zeros(0, dtype=np.int64), m.l_frame, m.l_bc, m.l_br, m.l_first, m.l_count,
-                m.s_local, m.s_rad, np.zeros((0, len(m.links))), hit.copy(), True, a_obj, a_self,
+                T[:, None], 0, tcp_T_box, np.ascontiguousarray(h), np.zeros(0), boxes.centre, boxes.rotation,
+                boxes.half_extents, ignore, np.zeros(0, dtype=np.int64), m.l_frame, m.l_bc, m.l_br, m.l_first,
+                m.l_count, m.s_local, m.s_rad, np.zeros((0, len(m.links))), hit.copy(), True, a_obj, a_self,
             )  # fmt: skip
             hit |= a_obj.any(axis=1)
         return hit
@@ -548,8 +576,8 @@ class CollisionWorld:
 
 class StateValidity:
     """A planner's ``check_batch`` over a CollisionWorld (nothing may touch): q [B, dof] -> [B]
-    True where collision-free, and the edge test planning.path.CountingChecker uses when its
-    check has one (:meth:`CollisionWorld.edge_free`: the same verdicts, one kernel call)."""
+    True where collision-free, and ``edge_free``, the edge test planning.path.CountingChecker uses
+    when its check has one (:meth:`CollisionWorld.edge_free`: the same verdicts, one kernel call)."""
 
     def __init__(self, world: CollisionWorld) -> None:
         self.world = world
@@ -557,7 +585,8 @@ class StateValidity:
     def __call__(self, q: np.ndarray) -> np.ndarray:
         return ~np.asarray(self.world.collides(np.atleast_2d(q)), dtype=bool)
 
-    def edge_valid(self, a: np.ndarray, b: np.ndarray, resolution: float, coarse_every: int) -> tuple[bool, int]:
+    def edge_free(self, a: np.ndarray, b: np.ndarray, resolution: float, coarse_every: int) -> tuple[bool, int]:
+        """(verdict, configurations checked) of the edge a -> b: :meth:`CollisionWorld.edge_free`."""
         return self.world.edge_free(a, b, resolution, coarse_every)
 
 
