@@ -159,7 +159,7 @@ class ObjectAnnotator:
         ok = np.zeros(len(pairs), dtype=bool)
         for n in np.unique(n_steps):
             rows = np.flatnonzero(n_steps == n)
-            got, good = follow_line(
+            got, fine = follow_line(
                 self.robot.tcp_pose,
                 q0[rows],
                 delta[rows],
@@ -171,8 +171,8 @@ class ObjectAnnotator:
                 corrections=p.line_corrections,
                 jac=self._jac,
             )
-            for j, i in enumerate(rows):
-                lines[i], ok[i] = got[j], good[j]
+            for j, r in enumerate(rows):
+                lines[r], ok[r] = got[j], fine[j]
         idx = [i for i in range(len(pairs)) if ok[i]]
         free = self._certified([lines[i] for i in idx], allow_touch=oid)
         good = {i for i, f in zip(idx, free) if f}

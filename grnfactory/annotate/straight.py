@@ -119,7 +119,12 @@ def _dedupe(q: np.ndarray, tol: float = 1e-6) -> np.ndarray:
         return q
     keys = np.round(q / tol).astype(np.int64)
     seen: set[bytes] = set()
-    keep = [i for i, k in enumerate(keys) if not (k.tobytes() in seen or seen.add(k.tobytes()))]
+    keep = []
+    for i, k in enumerate(keys):
+        b = k.tobytes()
+        if b not in seen:
+            seen.add(b)
+            keep.append(i)
     return q[keep]
 
 

@@ -571,7 +571,7 @@ class CollisionWorld:
                 m.l_count, m.s_local, m.s_rad, np.zeros((0, len(m.links))), hit.copy(), True, a_obj, a_self,
             )  # fmt: skip
             hit |= a_obj.any(axis=1)
-        return hit
+        return np.asarray(hit, dtype=bool)
 
 
 class StateValidity:
