@@ -146,17 +146,14 @@ class ObjectAnnotator:
         return ~np.bincount(owner, weights=bad, minlength=len(paths)).astype(bool)
 
     # --- stage 4 and 6 for a batch of (candidate, solution) pairs -------------------------------
-    def _approach(self, oid: str, pairs: list[tuple[_Candidate, int]]) -> None:
-        if not pairs:
-            return
+    def _lines(self, q0: np.ndarray, delta: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+        """The follower's lines [S+1, dof] from q0 [M, dof] moving the TCP by delta [M, 3], and ok
+        [M]. follow_line takes its number of waypoints from the longest line of its batch: one
+        batch per waypoint count, so that a line does not depend on which others share it."""
         p = self.params
-        q0 = np.stack([c.solutions[s] for c, s in pairs])
-        delta = np.stack([c.pregrasp[:3, 3] - c.pose[:3, 3] for c, _ in pairs])
-        # follow_line takes its number of waypoints from the longest line of its batch: one batch
-        # per waypoint count, so that a candidate's line does not depend on which others share it
         n_steps = np.maximum(1, np.ceil(np.linalg.norm(delta, axis=1) / p.cartesian_step)).astype(int)
-        lines: list[np.ndarray] = [np.zeros((0, 0))] * len(pairs)
-        ok = np.zeros(len(pairs), dtype=bool)
+        lines: list[np.ndarray] = [np.zeros((0, 0))] * len(q0)
+        ok = np.zeros(len(q0), dtype=bool)
         for n in np.unique(n_steps):
             rows = np.flatnonzero(n_steps == n)
             got, fine = follow_line(
@@ -173,6 +170,13 @@ class ObjectAnnotator:
             )
             for j, r in enumerate(rows):
                 lines[r], ok[r] = got[j], fine[j]
+        return lines, ok
+
+    def _approach(self, oid: str, pairs: list[tuple[_Candidate, int]]) -> None:
+        if not pairs:
+            return
+        q0 = np.stack([c.solutions[s] for c, s in pairs])
+        lines, ok = self._lines(q0, np.stack([c.pregrasp[:3, 3] - c.pose[:3, 3] for c, _ in pairs]))
         idx = [i for i in range(len(pairs)) if ok[i]]
         free = self._certified([lines[i] for i in idx], allow_touch=oid)
         good = {i for i, f in zip(idx, free) if f}
@@ -184,18 +188,7 @@ class ObjectAnnotator:
             return
         p = self.params
         q0 = np.stack([c.solutions[s] for c, s in pairs])
-        lines, ok = follow_line(
-            self.robot.tcp_pose,
-            q0,
-            np.array([0.0, 0.0, p.lift_height]),
-            self.lower,
-            self.upper,
-            p.cartesian_step,
-            p.line_pos_tol,
-            p.line_rot_tol,
-            corrections=p.line_corrections,
-            jac=self._jac,
-        )
+        lines, ok = self._lines(q0, np.tile([0.0, 0.0, p.lift_height], (len(pairs), 1)))
         from grnfactory.robots.certify import Segment, certify_segments
 
         for i, (c, s) in enumerate(pairs):
