@@ -35,8 +35,9 @@ class AnnotateParams:
     max_ik: IK solutions per candidate (<= 8).
     max_plans_per_candidate: home -> pre-grasp queries tried per grasp candidate (one per IK
         solution, nearest to home first).
-    plan_escalation: when every query of a candidate timed out, they are asked once more with
-        ``plan_budget_s`` and ``plan_max_iterations`` times this factor (1: never).
+    plan_escalation: when no candidate of a grasp type was feasible at the base budget, the
+        candidates every query of which timed out are asked once more, in order until one is
+        feasible, with ``plan_budget_s`` and ``plan_max_iterations`` times this factor (1: never).
     max_timeouts_per_type: after this many candidates of a type ended in planner_timeout, its
         remaining candidates are not planned (``not_planned``: undecided, never infeasible).
     line_pos_tol, line_rot_tol: max TCP deviation from the straight line while following it (m, rad).
