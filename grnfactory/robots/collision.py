@@ -518,8 +518,8 @@ class CollisionWorld:
         tcp_poses: np.ndarray,
         allow_touch: str | None = None,
         attached: Attachment | None = None,
-        pos_tol: float = 1e-3,
-        rot_tol: float = float(np.radians(0.5)),
+        pos_tol: float | None = None,
+        rot_tol: float | None = None,
     ) -> np.ndarray:
         """[B] bool: what is rigid in the TCP frame (hand and fingers, and the held box when
         ``attached``) enters a scene object by a margin at TCP poses [B,4,4], under the rules of
@@ -531,17 +531,21 @@ class CollisionWorld:
         model's own, expressed in the TCP frame, and the held box is tested by the attached
         kernel's exact tests; both against the scene's boxes shrunk by the farthest any of their
         points moves under such a pose error (pos_tol + rot_tol x its distance from the TCP, plus a
-        rounding margin), so a hit at this pose is a hit at every pose within tolerance (defaults:
+        margin of 1e-7 m for rounding and for the clip of states onto the joint limits after their
+        FK check), so a hit at this pose is a hit at every pose within tolerance (defaults:
         robots.ik's POS_TOL / ROT_TOL, what IK states and the follower's lines meet). Boxes thinner
         than the margin are left out. (The held box against the arm depends on the configuration
         and is not part of it.)"""
         from grnfactory.robots._attached_kernel import check_attached
+        from grnfactory.robots.ik import POS_TOL, ROT_TOL
 
+        p_tol = POS_TOL if pos_tol is None else float(pos_tol)
+        r_tol = ROT_TOL if rot_tol is None else float(rot_tol)
         T = np.ascontiguousarray(np.asarray(tcp_poses, dtype=np.float64).reshape(-1, 4, 4))
         B, N = len(T), len(self.object_ids)
 
         def shrunk(reach: float) -> tuple[KernelBoxes, np.ndarray]:
-            d = (pos_tol + rot_tol * reach) * (1.0 + 1e-6) + 1e-9
+            d = (p_tol + r_tol * reach) * (1.0 + 1e-6) + 1e-7
             h = self.box_h - d
             keep = np.all(h > 0.0, axis=1)
             return KernelBoxes(self.box_c, self.box_R, np.ascontiguousarray(np.where(keep[:, None], h, 0.0))), keep
