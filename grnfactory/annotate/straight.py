@@ -336,7 +336,7 @@ class StraightSearch:
         # layer at once, with no IK. With seeds (an approach exists) a blocked lift is `lift`; without,
         # a blocked approach is `approach`, and a blocked lift alone is left to the relaxed graph,
         # whose state checks may also refute the approach (cheaper than the layered pass on it)
-        blocked = self._rigid_blocked(obj, grasp, pregrasp, approach=not seeds) if self.rigid_check else None
+        blocked = self._rigid_blocked(obj, grasp, pregrasp, not seeds, bool(seeds)) if self.rigid_check else None
         if blocked is Outcome.APPROACH:
             return StraightResult(Outcome.APPROACH)
         if blocked is Outcome.LIFT and seeds:
@@ -365,10 +365,13 @@ class StraightSearch:
             return dfs
         return self._search(obj, grasp, pregrasp, seeds)
 
-    def _rigid_blocked(self, obj, grasp: np.ndarray, pregrasp: np.ndarray, approach: bool = True) -> Outcome | None:
+    def _rigid_blocked(
+        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, approach: bool = True, lift: bool = True
+    ) -> Outcome | None:
         """What the parts rigid in the TCP frame prove alone (CollisionWorld.tcp_blocked: the hand
         and fingers, during the lift also the held box, at the waypoint poses under each layer's
-        rules): a hit at waypoint k means every state of layer k collides, whatever IK branch or
+        rules; ``approach`` / ``lift``: which half is tested): a hit at waypoint k means every state
+        of layer k collides, whatever IK branch or
         continuation it came from, so the layered graph has no path (the relaxed graph's dead end,
         found without computing a state). APPROACH: a hit at a waypoint up to the grasp, approach
         rules (``approach`` False: not tested; seeds already certify an approach); LIFT: a hit at the
@@ -378,6 +381,8 @@ class StraightSearch:
         world = self.world
         if approach and np.any(world.tcp_blocked(poses[: n_a + 1], allow_touch=obj.id)):
             return Outcome.APPROACH
+        if not lift:
+            return None
         groups: dict[tuple[str, ...], list[int]] = {}
         for k in range(n_a, len(poses)):
             groups.setdefault(self._rules(obj, grasp, k, n_a)["attached"].ignore, []).append(k)

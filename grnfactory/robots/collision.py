@@ -298,6 +298,7 @@ class CollisionWorld:
         self._att_cache: dict[tuple, AttachedArgs] = {}
         self._certify_args: tuple | None = None  # robots.certify's kernel tuples, built on first use
         self._certify_att: dict[tuple, tuple[tuple, tuple]] = {}  # and per held box (by content)
+        self._hand_reach: float | None = None  # tcp_blocked's margin, computed on first use
         # hand spheres in the TCP frame (rigid: fingers are frozen)
         Ph = robot.link_poses(robot.home[None], list(self.model.links))[0]
         Tt = robot.tcp_pose(robot.home[None])[0]
@@ -551,10 +552,11 @@ class CollisionWorld:
             return KernelBoxes(self.box_c, self.box_R, np.ascontiguousarray(np.where(keep[:, None], h, 0.0))), keep
 
         g = self._hand
-        reach = max(
-            float(np.max(np.linalg.norm(g.s_local, axis=1) + g.s_rad)), float(np.max(np.linalg.norm(g.tri, axis=2)))
-        )
-        boxes, keep = shrunk(reach)
+        if self._hand_reach is None:  # farthest point of the hand's spheres and triangles from the TCP
+            self._hand_reach = max(
+                float(np.max(np.linalg.norm(g.s_local, axis=1) + g.s_rad)), float(np.max(np.linalg.norm(g.tri, axis=2)))
+            )
+        boxes, keep = shrunk(self._hand_reach)
         allowed = np.ascontiguousarray(self._allowed_for(allow_touch)[self._hand_rows] & keep[None])
         out_obj, _ = check_spheres(g, T[:, None], allowed, boxes, self.narrow_phase, first_hit=True)
         hit = out_obj.any(axis=1)
