@@ -371,9 +371,8 @@ class StraightSearch:
         """What the parts rigid in the TCP frame prove alone (CollisionWorld.tcp_blocked: the hand
         and fingers, during the lift also the held box, at the waypoint poses under each layer's
         rules; ``approach`` / ``lift``: which half is tested): a hit at waypoint k means every state
-        of layer k collides, whatever IK branch or
-        continuation it came from, so the layered graph has no path (the relaxed graph's dead end,
-        found without computing a state). APPROACH: a hit at a waypoint up to the grasp, approach
+        of layer k collides, whatever IK branch or continuation it came from, so the layered graph
+        has no path (the relaxed graph's dead end, found without computing a state). APPROACH: a hit at a waypoint up to the grasp, approach
         rules (``approach`` False: not tested; seeds already certify an approach); LIFT: a hit at the
         grasp waypoint under the lift rules or at a lift waypoint, i.e. no straight motion exists (a
         ``lift`` verdict once an approach exists); None: no hit, nothing proven."""
