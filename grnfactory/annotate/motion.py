@@ -118,6 +118,12 @@ def dls_step(j: np.ndarray, err: np.ndarray) -> np.ndarray:
     return np.einsum("mji,mj->mi", j, np.linalg.solve(jjt, err[..., None])[..., 0])
 
 
+def line_steps(delta: np.ndarray, step: float) -> np.ndarray:
+    """[M] waypoint count of each line of TCP translations delta [M, 3]: ceil(|delta_i| / step), at
+    least 1. :func:`follow_line` gives every line of a batch the largest count of the batch."""
+    return np.maximum(1, np.ceil(np.linalg.norm(delta, axis=1) / step)).astype(np.int64)
+
+
 def follow_line(
     tcp: TcpFn,
     q0: np.ndarray,
@@ -153,7 +159,7 @@ def follow_line(
     q0 = np.atleast_2d(np.asarray(q0, dtype=np.float64))
     m, dof = q0.shape
     delta = np.array(np.broadcast_to(np.asarray(delta, dtype=np.float64), (m, 3)), order="C")  # writable, C
-    n_steps = max(1, int(math.ceil(float(np.max(np.linalg.norm(delta, axis=1))) / step)))
+    n_steps = int(np.max(line_steps(delta, step)))
     lower = np.asarray(lower, dtype=np.float64)
     upper = np.asarray(upper, dtype=np.float64)
     q0 = np.ascontiguousarray(np.clip(q0, lower, upper))  # IK solutions are in limits to JOINT_LIMIT_TOL
@@ -185,7 +191,7 @@ def follow_line_reference(
     q0 = np.atleast_2d(np.asarray(q0, dtype=np.float64))
     m, dof = q0.shape
     delta = np.broadcast_to(np.asarray(delta, dtype=np.float64), (m, 3))
-    n_steps = max(1, int(math.ceil(float(np.max(np.linalg.norm(delta, axis=1))) / step)))
+    n_steps = int(np.max(line_steps(delta, step)))
     jac_fn = jac if jac is not None else (lambda qq: jacobian(tcp, qq))
     out = np.empty((m, n_steps + 1, dof))
     q0 = np.clip(q0, lower, upper)  # IK solutions are in limits to JOINT_LIMIT_TOL

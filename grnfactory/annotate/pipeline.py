@@ -52,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from grnfactory.annotate.motion import analytic_jacobian, follow_line
+from grnfactory.annotate.motion import analytic_jacobian, follow_line, line_steps
 from grnfactory.annotate.params import AnnotateParams
 from grnfactory.annotate.straight import StraightResult, StraightSearch
 from grnfactory.labels import (
@@ -149,9 +149,10 @@ class ObjectAnnotator:
     def _lines(self, q0: np.ndarray, delta: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
         """The follower's lines [S+1, dof] from q0 [M, dof] moving the TCP by delta [M, 3], and ok
         [M]. follow_line takes its number of waypoints from the longest line of its batch: one
-        batch per waypoint count, so that a line does not depend on which others share it."""
+        batch per waypoint count (motion.line_steps), so that a line does not depend on which
+        others share it."""
         p = self.params
-        n_steps = np.maximum(1, np.ceil(np.linalg.norm(delta, axis=1) / p.cartesian_step)).astype(int)
+        n_steps = line_steps(delta, p.cartesian_step)
         lines: list[np.ndarray] = [np.zeros((0, 0))] * len(q0)
         ok = np.zeros(len(q0), dtype=bool)
         for n in np.unique(n_steps):
@@ -301,7 +302,10 @@ class ObjectAnnotator:
         cands = self._stages_1_to_3(obj, rng, times)
         live = [c for c in cands if c.outcome is None]
         if firsts_only:
-            live = [c for c in live if c is next(d for d in live if d.grasp_type == c.grasp_type)]
+            firsts: dict[str, _Candidate] = {}
+            for c in live:
+                firsts.setdefault(c.grasp_type, c)
+            live = list(firsts.values())
         self._follow_candidates(obj.id, live, times)
         # the complete search of the candidates the follower gave up on runs lazily, in type order
         # (:meth:`_decide_approach`): a type that stops planning never pays for it
@@ -382,8 +386,8 @@ class ObjectAnnotator:
                 timeouts += c.outcome is Outcome.PLANNER_TIMEOUT
                 if all_timeouts:
                     timed_out.append(c)
-            if p.plan_escalation > 1.0:
-                for c in timed_out if not done else ():
+            if p.plan_escalation > 1.0 and not done:
+                for c in timed_out:
                     c.outcome, _ = self._plan_candidate(c, obj, rng, home_ok, times, p.plan_escalation)
                     if c.outcome is Outcome.FEASIBLE:
                         break

@@ -339,7 +339,7 @@ class StraightSearch:
         blocked = self._rigid_blocked(obj, grasp, pregrasp, not seeds, bool(seeds)) if self.rigid_check else None
         if blocked is Outcome.APPROACH:
             return StraightResult(Outcome.APPROACH)
-        if blocked is Outcome.LIFT and seeds:
+        if blocked is Outcome.LIFT:  # only tested with seeds
             return StraightResult(Outcome.LIFT)
         # with seeds (stage 6: the follower's approach exists, its lift failed) a lift from a seed's
         # grasp state is usually there, and the probe finds it without the layered passes
@@ -372,21 +372,22 @@ class StraightSearch:
         and fingers, during the lift also the held box, at the waypoint poses under each layer's
         rules; ``approach`` / ``lift``: which half is tested): a hit at waypoint k means every state
         of layer k collides, whatever IK branch or continuation it came from, so the layered graph
-        has no path (the relaxed graph's dead end, found without computing a state). APPROACH: a hit at a waypoint up to the grasp, approach
-        rules (``approach`` False: not tested; seeds already certify an approach); LIFT: a hit at the
-        grasp waypoint under the lift rules or at a lift waypoint, i.e. no straight motion exists (a
-        ``lift`` verdict once an approach exists); None: no hit, nothing proven."""
+        has no path (the relaxed graph's dead end, found without computing a state). APPROACH: a
+        hit at a waypoint up to the grasp, approach rules (not tested with seeds: they already
+        certify an approach); LIFT: a hit at the grasp waypoint under the lift rules or at a lift
+        waypoint, i.e. no straight motion exists (a ``lift`` verdict once an approach exists);
+        None: no hit, nothing proven."""
         poses, n_a = self._waypoints(grasp, pregrasp)
         world = self.world
         if approach and np.any(world.tcp_blocked(poses[: n_a + 1], allow_touch=obj.id)):
             return Outcome.APPROACH
         if not lift:
             return None
-        groups: dict[tuple[str, ...], list[int]] = {}
+        groups: dict[tuple[str, ...], tuple[dict, list[int]]] = {}  # held-box ignore -> (rules, waypoints)
         for k in range(n_a, len(poses)):
-            groups.setdefault(self._rules(obj, grasp, k, n_a)["attached"].ignore, []).append(k)
-        for ks in groups.values():
-            rules = self._rules(obj, grasp, ks[0], n_a)
+            rules = self._rules(obj, grasp, k, n_a)
+            groups.setdefault(rules["attached"].ignore, (rules, []))[1].append(k)
+        for rules, ks in groups.values():
             if np.any(world.tcp_blocked(poses[ks], **rules)):
                 return Outcome.LIFT
         return None
