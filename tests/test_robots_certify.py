@@ -116,3 +116,81 @@ def test_pad_none_and_zero_agree() -> None:
     assert np.array_equal(w.collides(q), w.collides(q, pads=zero))
     v = certify_segments(w, q[:-1], q[1:])
     assert set(np.unique(v)) <= {int(s) for s in Segment}
+
+
+def _link_points(robot, per_link: int = 40) -> list[tuple[int, np.ndarray]]:
+    """Per collision link (moving frame, [V, 3] triangle vertices and sphere centres in that frame),
+    at most ``per_link`` points (an evenly spaced subset)."""
+    m = sphere_model(robot)
+    out = []
+    for k in range(len(m.links)):
+        s = slice(m.l_first[k], m.l_first[k] + m.l_count[k])
+        tris = [m.tri[m.s_tfirst[i] : m.s_tfirst[i] + m.s_tcount[i]].reshape(-1, 3) for i in range(s.start, s.stop)]
+        pts = np.concatenate([m.s_local[s], *tris]) if m.l_count[k] else np.zeros((0, 3))
+        if len(pts) > per_link:
+            pts = pts[np.linspace(0, len(pts) - 1, per_link).astype(int)]
+        out.append((int(m.l_frame[k]), pts))
+    return out
+
+
+def _world(F: np.ndarray, frame: int, pts: np.ndarray) -> np.ndarray:
+    """[B, V, 3] points ``pts`` of moving ``frame`` at the frames F [B, dof+1, 4, 4]."""
+    return np.einsum("bij,vj->bvi", F[:, frame, :3, :3], pts) + F[:, frame, None, :3, 3]
+
+
+@pytest.mark.parametrize("name", ["panda", "pr2_right"])
+def test_configuration_dependent_pads_bound_every_point_of_the_segment(name: str) -> None:
+    """The midpoint pads of certification bound, for every state of a segment (sampled densely),
+    how far each link's points move from the midpoint, how much the distance between two links of a
+    self-collision pair changes, and how far the held box's corners move; and they are tighter than
+    the configuration-independent pads (never looser)."""
+    from grnfactory.robots.certify import segment_pads
+    from grnfactory.robots.collision import Attachment
+
+    robot = get_robot(name)
+    m = sphere_model(robot)
+    rng = np.random.default_rng(11)
+    pts = _link_points(robot)
+    T = np.eye(4)
+    T[:3, 3] = (0.0, 0.0, 0.06)
+    att = Attachment(T, (0.04, 0.05, 0.06), ())
+    corners = (
+        np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * 0.5 * np.array([0.08, 0.1, 0.12])
+    )
+    tcp_li = robot.tree.link_index[robot.gripper.tcp_link]
+    box_frame = int(robot.tree.link_frame[tcp_li])
+    frame_T_box = robot.tree.link_offset[tcp_li] @ robot.gripper.tcp_offset @ T
+    box_pts = corners @ frame_T_box[:3, :3].T + frame_T_box[:3, 3]
+    ts = np.linspace(0.0, 1.0, 41)
+    ratios = []
+    for trial, q in enumerate(robot.sample_configurations(8, rng)):
+        step = 0.15 if trial % 2 else 0.02
+        dq = rng.uniform(-step, step, robot.dof)
+        qa = np.clip(q - dq / 2, robot.lower, robot.upper)
+        qb = np.clip(q + dq / 2, robot.lower, robot.upper)
+        mid, d = 0.5 * (qa + qb), qb - qa
+        pads = segment_pads(robot, d[None], att, mid[None])
+        old = segment_pads(robot, d[None], att)
+        for got, bound in ((pads.links, old.links), (pads.pairs, old.pairs), (pads.attached, old.attached)):
+            assert np.all(got <= bound * (1 + 1e-9) + 1e-12)
+        ratios.append(pads.links.sum() / old.links.sum())
+        F = robot.tree.frames(np.concatenate([mid[None], qa + ts[:, None] * d]))
+        world = [_world(F, f, p) for f, p in pts]  # per link [1 + len(ts), V, 3]
+        for k, w in enumerate(world):
+            move = np.linalg.norm(w[1:] - w[:1], axis=2)
+            assert move.size == 0 or move.max() <= pads.links[0, k], (k, move.max(), pads.links[0, k])
+        for p, (i, k) in enumerate(m.pairs):
+            a, b = world[i], world[k]
+            if not a.shape[1] or not b.shape[1]:
+                continue
+            dist = np.linalg.norm(a[:, :, None] - b[:, None], axis=3)  # [S, Vi, Vk]
+            change = np.abs(dist[1:] - dist[:1]).max()
+            assert change <= pads.pairs[0, p], (i, k, change, pads.pairs[0, p])
+        box = _world(F, box_frame, box_pts)
+        assert np.linalg.norm(box[1:] - box[:1], axis=2).max() <= pads.attached[0]
+        for k, w in enumerate(world):
+            if not w.shape[1]:
+                continue
+            dist = np.linalg.norm(box[:, :, None] - w[:, None], axis=3)
+            assert np.abs(dist[1:] - dist[:1]).max() <= pads.attached_links[0, k]
+    assert np.mean(ratios) < 0.9, ratios  # the midpoint's geometry tightens the bound

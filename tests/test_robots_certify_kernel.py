@@ -65,3 +65,34 @@ def test_certify_kernel_empty_batch() -> None:
     world = CollisionWorld(robot, random_box_scene(robot, np.random.default_rng(0)))
     v, n = certify_kernel(world, np.zeros((0, robot.dof)), np.zeros((0, robot.dof)))
     assert v.shape == (0,) and n == 0
+
+
+@pytest.mark.parametrize("robot_name", ["panda", "pr2_right"])
+def test_kernel_pads_match_segment_pads(robot_name: str) -> None:
+    """The kernel's configuration-dependent midpoint pads equal robots.certify.segment_pads (the
+    definition that test_robots_certify checks against dense motion), to rounding."""
+    from grnfactory.robots._certify_kernel import _pads
+    from grnfactory.robots.certify import _attached_kernel_args, _kernel_args, segment_pads
+
+    robot = get_robot(robot_name)
+    rng = np.random.default_rng(5)
+    world = CollisionWorld(robot, random_box_scene(robot, rng))
+    mid = robot.sample_configurations(30, rng)
+    dq = rng.uniform(-0.1, 0.1, mid.shape)
+    T = np.eye(4)
+    T[:3, 3] = (0.01, -0.02, 0.05)
+    attached = Attachment(T, (0.03, 0.04, 0.05), ())
+    fk, geom, _boxes, no_att, radii = _kernel_args(world)
+    F = robot.tree.frames(mid)
+    for att in (None, attached):
+        if att is None:
+            got = _pads(F, dq, fk, geom, radii, False, no_att)
+        else:
+            kernel_att, kernel_radii = _attached_kernel_args(world, att)
+            got = _pads(F, dq, fk, geom, kernel_radii, True, kernel_att)
+        ref = segment_pads(robot, dq, att, mid)
+        np.testing.assert_allclose(got[0], ref.links, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(got[1], ref.pairs, rtol=1e-12, atol=1e-15)
+        if att is not None:
+            np.testing.assert_allclose(got[2], ref.attached, rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(got[3], ref.attached_links, rtol=1e-12, atol=1e-15)

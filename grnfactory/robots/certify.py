@@ -2,11 +2,16 @@
 
 labels.md, "Between checked states": for a joint step dq, no point of link k moves further than
 B_k = sum_j |dq_j| r_jk, where r_jk bounds the distance from joint j's axis to link k's geometry
-(prismatic joints: r_jk = 1). Here r_jk is a configuration-independent bound: the distance from
-joint j's origin (on its axis) to the origin of link k's moving frame, bounded by the sum of the
-frame-to-frame distances along the chain (exact per link; maximised over the prismatic range),
-plus the farthest point of link k's collision spheres from that frame (the spheres cover the
-collision triangles, robots/collision.py).
+(prismatic joints: r_jk = 1). Two bounds are used, the tighter per joint and link:
+
+- configuration-independent (:func:`link_radii`): the distance from joint j's origin (on its axis)
+  to the origin of link k's moving frame, bounded by the sum of the frame-to-frame distances along
+  the chain (exact per link; maximised over the prismatic range), plus the farthest point of link
+  k's collision spheres from that frame (the spheres cover the collision triangles,
+  robots/collision.py);
+- configuration-dependent (:func:`body_radii`): the distance from joint j's axis at the segment's
+  midpoint to the centre of link k's bounding ball, plus the ball's radius, plus how far the joints
+  between j and link k can move it within the segment.
 
 A segment [qa, qb] is checked at its midpoint with every link grown by B_k / 2 (every state of the
 segment is within dq / 2 of the midpoint, joint by joint): spheres grown by the pad, triangles
@@ -115,9 +120,9 @@ def link_radii(robot: Robot) -> np.ndarray:
     return out
 
 
-def attached_radii(robot: Robot, att: Attachment) -> tuple[np.ndarray, np.ndarray]:
-    """([dof] r_j of the box held at the TCP (its corners' reach from the TCP link's moving frame),
-    [dof, L] the same per arm link for the box-vs-link distance, as in :func:`pair_radii`)."""
+def _attached_body(robot: Robot, att: Attachment) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """(moving frame of the TCP link, the held box's pose in it [4,4], its half extents [3], its
+    configuration-independent radii [dof]: its corners' reach from that frame's origin)."""
     tree = robot.tree
     li = tree.link_index[robot.gripper.tcp_link]
     frame_T_box = tree.link_offset[li] @ robot.gripper.tcp_offset @ att.tcp_T_box
@@ -125,7 +130,13 @@ def attached_radii(robot: Robot, att: Attachment) -> tuple[np.ndarray, np.ndarra
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * h
     pts = corners @ frame_T_box[:3, :3].T + frame_T_box[:3, 3]
     frame = int(tree.link_frame[li])
-    r_att = _chain_radii(robot, frame, float(np.max(np.linalg.norm(pts, axis=1))))
+    return frame, frame_T_box, h, _chain_radii(robot, frame, float(np.max(np.linalg.norm(pts, axis=1))))
+
+
+def attached_radii(robot: Robot, att: Attachment) -> tuple[np.ndarray, np.ndarray]:
+    """([dof] r_j of the box held at the TCP (its corners' reach from the TCP link's moving frame),
+    [dof, L] the same per arm link for the box-vs-link distance, as in :func:`pair_radii`)."""
+    frame, _, _, r_att = _attached_body(robot, att)
     anc = _ancestors(robot, frame)
     R, A = link_radii(robot), link_ancestors(robot)
     return r_att, r_att[:, None] * ~A + R * ~anc[:, None]
@@ -135,14 +146,77 @@ def _grow(x: np.ndarray) -> np.ndarray:
     return x * (1.0 + _ROUND) + _ROUND
 
 
-def segment_pads(robot: Robot, dq: np.ndarray, att: Attachment | None = None) -> Pads:
+def body_radii(
+    robot: Robot, F: np.ndarray, h: np.ndarray, frame: int, centre: np.ndarray, rad: float, cap: np.ndarray
+) -> np.ndarray:
+    """[n, dof] configuration-dependent r_j of a rigid body hanging from moving ``frame`` whose
+    points lie within ``rad`` of ``centre`` (frame coordinates), for segments whose midpoints have
+    the moving frames F [n, dof+1, 4, 4] and whose half joint steps are h [n, dof].
+
+    Every state of a segment lies in the box |q_i - mid_i| <= h_i. Over that box the distance of a
+    body point from joint j's axis depends only on the joints between j and the body (the joints
+    before j move both together), and going from their midpoint values to any in the box, one at a
+    time, moves the point by at most sum_{i distal to j} h_i r_i (r_i a bound over the box, by
+    induction from the body's end of the chain). So r_j = min(cap_j, dist(centre, axis_j) at the
+    midpoint + rad + sum_{i distal to j} h_i r_i) bounds the point's speed per unit of joint j over
+    the whole box; a prismatic joint moves every point by its own step: r_j = 1. Going from the
+    midpoint to any state of the box one joint at a time then moves the point by at most
+    sum_j h_j r_j, the body's pad.
+    ``cap`` [dof] is the body's configuration-independent bound (:func:`_chain_radii`)."""
+    tree = robot.tree
+    n = len(h)
+    out = np.zeros((n, robot.dof))
+    if not 0 <= frame < robot.dof:
+        return out
+    c = F[:, frame, :3, :3] @ np.asarray(centre, dtype=np.float64) + F[:, frame, :3, 3]
+    distal = np.zeros(n)
+    j = frame
+    while j >= 0:
+        if tree._prismatic[j]:
+            out[:, j] = 1.0
+        else:
+            u = F[:, j, :3, :3] @ tree._axes_arr[j]
+            dist = np.linalg.norm(np.cross(c - F[:, j, :3, 3], u), axis=1) / np.linalg.norm(u, axis=1)
+            out[:, j] = np.minimum(cap[j], dist + rad + distal)
+        distal = distal + h[:, j] * out[:, j]
+        j = int(tree.joint_parent_frame[j])
+    return out
+
+
+def segment_pads(robot: Robot, dq: np.ndarray, att: Attachment | None = None, mid: np.ndarray | None = None) -> Pads:
     """Midpoint pads (m) of segments with joint steps dq [M, dof]: half the motion bound of each
-    link, pair and held box (every state of a segment is within dq / 2 of its midpoint)."""
+    link, pair and held box (every state of a segment is within dq / 2 of its midpoint, joint by
+    joint). With the midpoints ``mid`` [M, dof] the radii are configuration-dependent
+    (:func:`body_radii`, what certification uses); without them the configuration-independent
+    bounds (:func:`link_radii`, :func:`pair_radii`, :func:`attached_radii`)."""
     a = 0.5 * np.abs(np.asarray(dq, dtype=np.float64))
+    if mid is None:
+        if att is None:
+            return Pads(_grow(a @ link_radii(robot)), _grow(a @ pair_radii(robot)))
+        r_att, r_att_links = attached_radii(robot, att)
+        return Pads(
+            _grow(a @ link_radii(robot)), _grow(a @ pair_radii(robot)), _grow(a @ r_att), _grow(a @ r_att_links)
+        )
+    m = sphere_model(robot)
+    F = robot.tree.frames(np.asarray(mid, dtype=np.float64))
+    R, A = link_radii(robot), link_ancestors(robot)
+    rho = np.stack(
+        [body_radii(robot, F, a, int(m.l_frame[k]), m.l_bc[k], float(m.l_br[k]), R[:, k]) for k in range(len(m.links))],
+        axis=2,
+    )  # [M, dof, L]
+    i, k = m.pairs[:, 0], m.pairs[:, 1]
+    links = np.einsum("mj,mjl->ml", a, rho)
+    # a joint moving both links of a pair turns (or shifts) them together: its terms drop out
+    common = np.einsum("mj,mjp->mp", a, (rho[:, :, i] + rho[:, :, k]) * (A[:, i] & A[:, k])[None])
+    pairs = links[:, i] + links[:, k] - common
+    unmoved = ~A
     if att is None:
-        return Pads(_grow(a @ link_radii(robot)), _grow(a @ pair_radii(robot)))
-    r_att, r_att_links = attached_radii(robot, att)
-    return Pads(_grow(a @ link_radii(robot)), _grow(a @ pair_radii(robot)), _grow(a @ r_att), _grow(a @ r_att_links))
+        return Pads(_grow(links), _grow(pairs))
+    frame, frame_T_box, h, cap = _attached_body(robot, att)
+    r = body_radii(robot, F, a, frame, frame_T_box[:3, 3], float(np.linalg.norm(h)), cap)
+    att_unmoved = ~_ancestors(robot, frame)
+    box_links = np.einsum("mj,mjl->ml", a, r[:, :, None] * unmoved[None] + rho * att_unmoved[None, :, None])
+    return Pads(_grow(links), _grow(pairs), _grow(np.einsum("mj,mj->m", a, r)), _grow(box_links))
 
 
 def certify_segments(
@@ -236,9 +310,10 @@ def _attached_kernel_args(world: CollisionWorld, attached: Attachment) -> tuple[
         return hit
     base_radii = _kernel_args(world)[4]
     a = world.attached_args(attached)
-    r_att, r_att_links = attached_radii(world.robot, attached)
+    frame, _, _, r_att = _attached_body(world.robot, attached)
     att = (a.tcp_frame, a.frame_T_box, a.half_extents, a.ignore, world._arm_links)
-    radii = (base_radii[0], base_radii[1], np.ascontiguousarray(r_att), np.ascontiguousarray(r_att_links))
+    unmoved = (~_ancestors(world.robot, frame)).astype(np.float64)
+    radii = (base_radii[0], base_radii[1], np.ascontiguousarray(r_att), unmoved, *base_radii[4:])
     if len(cache) > 64:
         cache.clear()
     cache[key] = (att, radii)
@@ -254,6 +329,20 @@ def _attachment_key(att: Attachment) -> tuple:
     )
 
 
+def _pair_terms(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """The joints that move both links of each self-collision pair, in CSR form (ptr [P+1], joint
+    [E]): a pair's pad is the sum of its two link pads less these joints' terms (they turn or shift
+    the two links together, which leaves their distance unchanged)."""
+    m = sphere_model(robot)
+    A = link_ancestors(robot)
+    ptr: list[int] = [0]
+    js: list[int] = []
+    for i, k in m.pairs:
+        js.extend(int(j) for j in np.flatnonzero(A[:, i] & A[:, k]))
+        ptr.append(len(js))
+    return np.array(ptr, dtype=np.int64), np.array(js, dtype=np.int64)
+
+
 def _kernel_args(world: CollisionWorld) -> tuple:
     """The kernel's fixed tuples for ``world`` (robots._certify_kernel), built once per world."""
     if world._certify_args is not None:
@@ -265,8 +354,14 @@ def _kernel_args(world: CollisionWorld) -> tuple:
     geom = tuple(np.ascontiguousarray(getattr(g, f.name)) for f in dataclasses.fields(g))
     boxes = (world.box_c, world.box_R, world.box_h)
     no_att = (0, np.eye(4), np.zeros(3), np.zeros(len(world.object_ids), dtype=np.bool_), np.zeros(0, dtype=np.int64))
-    L = len(m.links)
-    radii = (link_radii(robot), np.ascontiguousarray(pair_radii(robot)), np.zeros(robot.dof), np.zeros((robot.dof, L)))
+    unmoved = np.ascontiguousarray((~link_ancestors(robot)).astype(np.float64))
+    radii = (
+        np.ascontiguousarray(link_radii(robot)),
+        unmoved,
+        np.zeros(robot.dof),
+        np.zeros(robot.dof),
+        *_pair_terms(robot),
+    )
     out = (
         tuple(np.ascontiguousarray(x) for x in fk),
         geom,
@@ -308,7 +403,7 @@ def certify_segments_reference(
     while len(seg):
         dq = b - a
         mid = 0.5 * (a + b)
-        hit = hits(mid, segment_pads(robot, dq, attached))
+        hit = hits(mid, segment_pads(robot, dq, attached, mid))
         hit &= out[seg] != Segment.COLLIDES  # a segment proven colliding needs no more work
         if not hit.any():
             break
