@@ -149,6 +149,11 @@ class BiTRRT:
         # bit, without its per-call argument broadcasting
         self.sample = sample if sample is not None else (lambda rng: self.lower + span * rng.random(len(span)))
         self.distance = distance if distance is not None else euclidean
+        # the numba iterations (planning._bitrrt_kernel) reproduce the default cost, sampler and
+        # distance only; a check over a CollisionWorld supplies the kernel's edge test
+        world = getattr(getattr(checker, "_check", None), "world", None)
+        native = cost is None and sample is None and distance is None and hasattr(world, "edge_kernel_args")
+        self._world = world if native else None
         self.temperature = config.init_temperature
         self.best_cost = math.inf
         self.worst_cost = -math.inf
@@ -189,6 +194,8 @@ class BiTRRT:
         # The direct edge first: in free space this answers in one batched check.
         if self.checker.edge_valid(start, goal, self.resolution):
             return np.stack([start, goal])
+        if self._world is not None:
+            return self._solve_kernel(start, goal, c_start, c_goal, deadline, rng)
         trees = [_Tree(start, c_start, self.distance), _Tree(goal, c_goal, self.distance)]
         a = 0  # index of the tree extended this iteration (0 = start tree)
         while self.iterations < self.config.max_iterations:
@@ -223,3 +230,74 @@ class BiTRRT:
                     return path
             a = 1 - a
         return None
+
+    #: iterations per kernel call; the CPU clock is read between calls (a multiple of 8, so at a
+    #: subset of the Python loop's reading points)
+    CHUNK = 64
+
+    def _solve_kernel(
+        self,
+        start: np.ndarray,
+        goal: np.ndarray,
+        c_start: float,
+        c_goal: float,
+        deadline: float,
+        rng: np.random.Generator,
+    ) -> np.ndarray | None:
+        """:meth:`solve`'s loop in numba (planning._bitrrt_kernel.grow), CHUNK iterations a call:
+        the same iterations, nodes, verdict, configurations checked and random draws (the chunk's
+        draws are taken at once; on a connection or the cap, the generator is set back and moved
+        on by exactly the draws used), so the generator's later draws are unchanged too."""
+        from grnfactory.planning._bitrrt_kernel import CAPPED, CONNECTED, grow
+
+        assert self._world is not None
+        dof = len(start)
+        cap = self.config.max_iterations - self.iterations + 1
+        nodes = [np.empty((cap, dof)), np.empty((cap, dof))]
+        parent = [np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)]
+        cost = [np.empty(cap), np.empty(cap)]
+        for t, (q, c) in enumerate(((start, c_start), (goal, c_goal))):
+            nodes[t][0], parent[t][0], cost[t][0] = q, -1, c
+        fstate = np.array([self.temperature, self.best_cost, self.worst_cost])
+        istate = np.array([self.iterations, 0, 1, 1, 0, -1, -1], dtype=np.int64)
+        mid = (self.lower + self.upper) / 2.0
+        half = np.maximum((self.upper - self.lower) / 2.0, 1e-12)
+        span = self.upper - self.lower
+        world_args = self._world.edge_kernel_args()
+        status = CAPPED
+        while istate[0] < self.config.max_iterations:
+            if time.thread_time() >= deadline:
+                break
+            before = int(istate[0])
+            saved = rng.bit_generator.state
+            draws = rng.random((self.CHUNK, dof))
+            status = grow(
+                draws, nodes[0], parent[0], cost[0], nodes[1], parent[1], cost[1], fstate, istate, self.lower, span,
+                mid, half, float(self.range), float(self.connect_range), int(self.config.max_iterations),
+                float(self.config.temp_change_factor), float(self.config.cost_threshold), float(self.resolution), 4,
+                *world_args,
+            )  # fmt: skip
+            used = int(istate[0]) - before
+            if used < self.CHUNK:  # give back the draws of iterations that did not run
+                rng.bit_generator.state = saved
+                rng.random((used, dof))
+            if status != 0:
+                break
+        self.iterations = int(istate[0])
+        self.temperature, self.best_cost, self.worst_cost = (float(x) for x in fstate)
+        self.checker.n_checks += int(istate[4])
+        if status != CONNECTED:
+            return None
+        a, i_new, j_near = int(istate[1]), int(istate[5]), int(istate[6])
+        pa = _branch(nodes[a], parent[a], i_new)
+        pb = _branch(nodes[1 - a], parent[1 - a], j_near)[::-1]
+        return np.concatenate([pa, pb], axis=0) if a == 0 else np.concatenate([pb[::-1], pa[::-1]], axis=0)
+
+
+def _branch(nodes: np.ndarray, parent: np.ndarray, i: int) -> np.ndarray:
+    """Root -> node i of a tree in arrays, [k, dof] (as _Tree.branch)."""
+    idx = []
+    while i >= 0:
+        idx.append(i)
+        i = int(parent[i])
+    return nodes[idx[::-1]].copy()

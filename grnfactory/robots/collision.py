@@ -418,14 +418,21 @@ class CollisionWorld:
         (nothing may touch) in one kernel call (robots._certify_kernel.edge_free): the same
         states, batches, verdict and count, without a Python round trip per batch."""
         from grnfactory.robots._certify_kernel import edge_free
+
+        ok, n = edge_free(
+            np.ascontiguousarray(a, dtype=np.float64), np.ascontiguousarray(b, dtype=np.float64), float(resolution),
+            int(coarse_every), *self.edge_kernel_args(),
+        )  # fmt: skip
+        return bool(ok), int(n)
+
+    def edge_kernel_args(self) -> tuple:
+        """The world's arguments of robots._certify_kernel.edge_free after (a, b, resolution,
+        coarse_every): (fk, geom, allowed, boxes, exact, no_att), nothing may touch; for kernels
+        that test edges themselves (planning._bitrrt_kernel)."""
         from grnfactory.robots.certify import _kernel_args
 
         fk, geom, boxes, no_att, _ = _kernel_args(self)
-        ok, n = edge_free(
-            np.ascontiguousarray(a, dtype=np.float64), np.ascontiguousarray(b, dtype=np.float64), float(resolution),
-            int(coarse_every), fk, geom, self._allowed, boxes, self.narrow_phase, no_att,
-        )  # fmt: skip
-        return bool(ok), int(n)
+        return fk, geom, self._allowed, boxes, self.narrow_phase, no_att
 
     def _run_kernel(
         self, q: np.ndarray, allow_touch: str | None, first_hit: bool, pads: Pads | None = None
