@@ -237,3 +237,17 @@ def test_dedupe_keeps_the_first_of_each_rounded_row_in_order():
         keys = np.round(q / 1e-6).astype(np.int64)
         _, first = np.unique(keys, axis=0, return_index=True)  # the definition
         np.testing.assert_array_equal(_dedupe(q), q[np.sort(first)] if n >= 2 else q)
+
+
+def test_exact_unique_drops_exactly_equal_rows_first_kept():
+    """The relaxed graph's exact dedupe equals np.unique(axis=0)'s rows (first occurrence, in order),
+    with 0.0 and -0.0 equal as numbers are."""
+    from grnfactory.annotate.straight_relaxed import _exact_unique
+
+    rng = np.random.default_rng(9)
+    for _ in range(300):
+        n = int(rng.integers(0, 30))
+        q = rng.integers(-2, 3, (n, 4)).astype(float) * rng.choice([1.0, -1.0], (1, 4))
+        q[rng.random(q.shape) < 0.1] *= -0.0
+        _, first = np.unique(q, axis=0, return_index=True)  # the definition
+        np.testing.assert_array_equal(_exact_unique(q), q[np.sort(first)] if n >= 2 else q)

@@ -85,8 +85,15 @@ def _exact_unique(q: np.ndarray) -> np.ndarray:
     must keep every row the layered search might keep)."""
     if len(q) < 2:
         return q
-    _, first = np.unique(q, axis=0, return_index=True)
-    return q[np.sort(first)]
+    rows = np.ascontiguousarray(q + 0.0)  # -0.0 -> 0.0: equal bytes exactly when the rows are equal
+    seen: set[bytes] = set()
+    keep = []
+    for i, row in enumerate(rows):
+        b = row.tobytes()
+        if b not in seen:
+            seen.add(b)
+            keep.append(i)
+    return q if len(keep) == len(q) else q[keep]
 
 
 def _near(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -27,6 +27,7 @@ def warm_up(robot_name: str = "panda") -> None:
     world.collides(q, allow_touch=oid)
     world.check_gripper(robot.tcp_pose(q), allow_touch=oid)
     world.edge_free(q[0], q[1], 0.05)  # the planners' one-call edge test (robots._certify_kernel)
+    warm_up_bitrrt(world, q[0], q[1])
     att = Attachment(np.eye(4), np.full(3, 0.02), (oid,))
     world.tcp_blocked(robot.tcp_pose(q), allow_touch=oid, attached=att)
     world.collides(q, attached=att, allow_touch=oid)  # the held-box kernel (robots._attached_kernel)
@@ -37,6 +38,18 @@ def warm_up(robot_name: str = "panda") -> None:
     warm_up_joint_sets(robot.dof)
     warm_up_dls(robot_name)
     warm_up_ik(robot_name)
+
+
+def warm_up_bitrrt(world, start: np.ndarray, goal: np.ndarray) -> None:
+    """Run one BiTRRT iteration through its numba kernel (planning._bitrrt_kernel)."""
+    from grnfactory.planning.bitrrt import BiTRRT, BiTRRTConfig
+    from grnfactory.planning.path import CountingChecker
+    from grnfactory.robots.collision import StateValidity
+
+    robot = world.robot
+    checker = CountingChecker(StateValidity(world))
+    planner = BiTRRT(robot.lower, robot.upper, checker, 0.05, BiTRRTConfig(max_iterations=1))
+    planner._solve_kernel(start, goal, 0.0, 0.0, float("inf"), np.random.default_rng(0))
 
 
 def warm_up_joint_sets(dof: int) -> None:
