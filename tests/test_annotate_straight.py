@@ -71,15 +71,20 @@ def test_truly_blocked_approach_is_still_approach_and_proven(panda):
         assert ann.straight.search(scene.get("object0"), c.pose, c.pregrasp).outcome is Outcome.APPROACH
 
 
-def test_an_undecided_straight_motion_is_written_undecided_never_infeasible(panda):
+def test_an_undecided_straight_motion_is_written_undecided_never_infeasible(panda, monkeypatch):
     # The follower held to an impossible 1e-9 m line tolerance never succeeds, so the complete
-    # search decides every candidate; its certification stopped at a coarse 0.5 rad step cannot
-    # certify the edges near the target and support, nor prove them colliding: undecided.
+    # search decides every candidate. With waypoints 2 cm apart (joint steps large enough for the
+    # midpoint pads to reach the target and its support) and no bisection at all (a segment whose
+    # padded midpoint check hits is at once below the 10 rad minimum step), certification can
+    # neither certify those edges nor prove them colliding: undecided.
     from dataclasses import replace
 
+    import grnfactory.annotate.straight as straight
+
+    monkeypatch.setattr(straight, "WAYPOINT_STEP", 0.02)
     scene = S.free_object()
     ann = ObjectAnnotator(panda, scene, replace(default_params("panda"), line_pos_tol=1e-9))
-    ann.straight.min_step = 0.5
+    ann.straight.min_step = 10.0
     a = ann.annotate("object0", task_rng(panda.name, scene.split, scene.scene_id, "object0"))
     a.validate()
     und = [t for t in a.types if t.count(Outcome.APPROACH_UNDECIDED) or t.count(Outcome.LIFT_UNDECIDED)]

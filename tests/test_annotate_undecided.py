@@ -255,3 +255,43 @@ def test_a_candidates_follower_line_does_not_depend_on_its_batch(panda):
     mixed, longer = dc_replace(c, approach={}), dc_replace(c, pregrasp=far, approach={})
     ann._approach("object0", [(mixed, s), (longer, s)])
     assert np.array_equal(mixed.approach[s], alone.approach[s])
+
+
+def test_a_refuted_motion_with_a_depth_first_approach_is_lift_as_the_layered_search_says(panda):
+    # the wall 0.5 m up blocks the side grasps' lifts: the relaxed graph refutes every straight
+    # motion but reaches the grasp. The depth-first search over its approach part then finds a
+    # certified approach (an exact replay on the mesh checker is free), so the candidate is `lift`,
+    # the verdict of the exhaustive layered pass run on its own.
+    from grnfactory.annotate.straight import _CountingWorld
+    from grnfactory.annotate.straight_relaxed import approach_part, certified_dfs
+    from grnfactory.annotate.verify import REPLAY_RESOLUTION
+    from grnfactory.robots.exact import ExactChecker
+
+    scene = S.walled_object(bottom=0.5)
+    obj = scene.get("object0")
+    ann, live = _live(panda, scene)
+    s = ann.straight
+    exact = ExactChecker(panda, scene)
+    found = 0
+    for c in live:
+        g, poses, n_a = s.relaxed(obj, c.pose, c.pregrasp)
+        if not g.refutes_motion or g.refutes_approach:
+            continue
+        part = approach_part(g, n_a)
+        assert len(part.layers) == n_a + 1 and not part.refutes_motion
+        world, s.world = s.world, _CountingWorld(s.world, s.max_checks)  # as inside a search call
+        try:
+            r = certified_dfs(s, obj, c.pose, poses[: n_a + 1], n_a, part, (), s.dfs_checks)
+        finally:
+            s.world = world
+        assert s.search(obj, c.pose, c.pregrasp).outcome is Outcome.LIFT
+        assert s.search(obj, c.pose, c.pregrasp, method="layered").outcome is Outcome.LIFT
+        if r is None:
+            continue
+        found += 1
+        assert len(r.approach) == n_a + 1
+        assert np.allclose(panda.tcp_pose(r.approach)[:, :3, 3], poses[: n_a + 1, :3, 3], atol=1e-3)
+        assert certify_path(ann.world, r.approach, allow_touch=obj.id) is Segment.FREE
+        dense = densify(r.approach, REPLAY_RESOLUTION)
+        assert not np.asarray(exact.check(dense, allow_touch=obj.id).in_collision).any()
+    assert found >= 1

@@ -29,8 +29,10 @@ covers the IK states' pose tolerance): a hit empties that layer, so a blocked ap
 seeds, a depth-first probe
 (nearest next states, FREE edges only) may return a path at once; then the relaxed graph
 (annotate.straight_relaxed: no edge checks; it contains this graph) proves ``approach``, or that
-no straight motion exists (then only the approach question is searched: ``approach`` if refuted,
-else ``lift``, also when the budget runs out on it); else its depth-first certified search may
+no straight motion exists (then only the approach question is searched: a certified approach
+found depth-first over the relaxed graph's approach part is ``lift`` at once; else the layered
+pass until the grasp: ``approach`` if refuted, else ``lift``, also when the budget runs out on
+it); else its depth-first certified search may
 return a path; only then the exhaustive layered pass decides. Every state, continuation and edge
 verdict is computed once per call and counts once against the ``MAX_CHECKS`` budget.
 """
@@ -42,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grnfactory.annotate.straight_relaxed import RelaxedGraph, certified_dfs, relaxed_graph
+from grnfactory.annotate.straight_relaxed import RelaxedGraph, approach_part, certified_dfs, relaxed_graph
 from grnfactory.labels import Outcome
 from grnfactory.robots._joint_kernels import max_abs_diff, nearest_max_abs_diff, nearest_sources
 from grnfactory.robots.certify import MIN_STEP, Segment, certify_checks, certify_segments
@@ -358,6 +360,9 @@ class StraightSearch:
             # (also when the budget runs out on that question, see :meth:`search`)
             self._motion_refuted = True
             if seeds:
+                return StraightResult(Outcome.LIFT)
+            # a certified approach found depth-first answers it (`lift`); else the layered pass
+            if certified_dfs(self, obj, grasp, poses[: n_a + 1], n_a, approach_part(g, n_a), (), self.dfs_checks):
                 return StraightResult(Outcome.LIFT)
             return self._search(obj, grasp, pregrasp, seeds, until_grasp=True)
         dfs = certified_dfs(self, obj, grasp, poses, n_a, g, seeds, self.dfs_checks)

@@ -27,7 +27,9 @@ R reaching the end proves nothing; then a depth-first search over R (nearest nex
 only through states that can still reach the end in R, each edge certified FREE by robots.certify,
 dead states remembered) looks for a certified path; any path it returns has its states on the
 waypoints, joint changes <= MAX_JOINT_JUMP and every segment FREE: a straight motion at the stated
-resolution, whatever graph it came from.
+resolution, whatever graph it came from. Where R has refuted every straight motion but reaches
+the grasp, the same search over R's waypoints up to the grasp (:func:`approach_part`) looks for a
+certified approach, which settles approach-vs-lift as ``lift``.
 """
 
 from __future__ import annotations
@@ -145,6 +147,23 @@ def relaxed_graph(
             nxt = layers[k + 1][coreach[k + 1]]
             coreach[k] = reach[k] & _near(layers[k], nxt).any(axis=1)
     return RelaxedGraph(layers, reach, coreach, dead_at, grasp_reached)
+
+
+def approach_part(g: RelaxedGraph, n_a: int) -> RelaxedGraph:
+    """g's waypoints up to the grasp (index n_a) as a graph of their own, whose last waypoint is the
+    grasp: its coreach leads to the grasp layer's reachable states. A path :func:`certified_dfs`
+    finds in it (called with the waypoints up to the grasp) is a certified approach: used when g
+    has refuted every straight motion and only approach-vs-lift is open. g's grasp layer holds the
+    states valid under both rules (the lift rules at rise 0 filter it), so this finds a subset of
+    the approaches; finding none proves nothing."""
+    layers, reach = g.layers[: n_a + 1], g.reach[: n_a + 1]
+    coreach = [np.zeros(len(x), dtype=bool) for x in layers]
+    if len(layers) == n_a + 1:
+        coreach[-1] = reach[-1].copy()
+        for k in range(n_a - 1, -1, -1):
+            coreach[k] = reach[k] & _near(layers[k], layers[k + 1][coreach[k + 1]]).any(axis=1)
+    dead_at = None if len(layers) == n_a + 1 and coreach[-1].any() else n_a
+    return RelaxedGraph(layers, reach, coreach, dead_at, g.grasp_reached)
 
 
 def certified_dfs(
