@@ -257,7 +257,7 @@ def test_a_candidates_follower_line_does_not_depend_on_its_batch(panda):
     assert np.array_equal(mixed.approach[s], alone.approach[s])
 
 
-def test_a_refuted_motion_with_a_depth_first_approach_is_lift_as_the_layered_search_says(panda):
+def test_a_refuted_motion_with_a_depth_first_approach_is_lift_as_the_layered_search_says(panda, monkeypatch):
     # the wall 0.5 m up blocks the side grasps' lifts: the relaxed graph refutes every straight
     # motion but reaches the grasp. The depth-first search over its approach part then finds a
     # certified approach (an exact replay on the mesh checker is free), so the candidate is `lift`,
@@ -281,13 +281,16 @@ def test_a_refuted_motion_with_a_depth_first_approach_is_lift_as_the_layered_sea
         assert len(part.layers) == n_a + 1 and not part.refutes_motion
         world, s.world = s.world, _CountingWorld(s.world, s.max_checks)  # as inside a search call
         try:
-            r = certified_dfs(s, obj, c.pose, poses[: n_a + 1], n_a, part, (), s.dfs_checks)
+            r = certified_dfs(s, obj, c.pose, poses[: n_a + 1], n_a, part, (), s.approach_dfs_checks)
         finally:
             s.world = world
-        assert s.search(obj, c.pose, c.pregrasp).outcome is Outcome.LIFT
         assert s.search(obj, c.pose, c.pregrasp, method="layered").outcome is Outcome.LIFT
         if r is None:
+            assert s.search(obj, c.pose, c.pregrasp).outcome is Outcome.LIFT
             continue
+        with monkeypatch.context() as m:  # the depth-first approach decides: no layered pass runs
+            m.setattr(type(s), "_search", lambda *a, **k: pytest.fail("the layered pass ran"))
+            assert s.search(obj, c.pose, c.pregrasp).outcome is Outcome.LIFT
         found += 1
         assert len(r.approach) == n_a + 1
         assert np.allclose(panda.tcp_pose(r.approach)[:, :3, 3], poses[: n_a + 1, :3, 3], atol=1e-3)

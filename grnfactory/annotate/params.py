@@ -56,7 +56,7 @@ class AnnotateParams:
     lift_support_allowance: float = 0.01
     max_ik: int = 8
     max_plans_per_candidate: int = 2
-    plan_escalation: float = 4.0
+    plan_escalation: float = 10.0
     max_timeouts_per_type: int = 2
     line_pos_tol: float = 0.003
     line_rot_tol: float = 0.02

@@ -30,9 +30,10 @@ seeds, a depth-first probe
 (nearest next states, FREE edges only) may return a path at once; then the relaxed graph
 (annotate.straight_relaxed: no edge checks; it contains this graph) proves ``approach``, or that
 no straight motion exists (then only the approach question is searched: a certified approach
-found depth-first over the relaxed graph's approach part is ``lift`` at once; else the layered
-pass until the grasp: ``approach`` if refuted, else ``lift``, also when the budget runs out on
-it); else its depth-first certified search may
+found depth-first over the relaxed graph's approach part is ``lift`` at once, within
+``approach_dfs_checks`` configurations not charged to what follows; else the layered pass until
+the grasp: ``approach`` if refuted, else ``lift``, also when the budget runs out on it); else
+its depth-first certified search may
 return a path; only then the exhaustive layered pass decides. Every state, continuation and edge
 verdict is computed once per call and counts once against the ``MAX_CHECKS`` budget.
 """
@@ -183,6 +184,9 @@ class StraightSearch:
         self.min_step = MIN_STEP  # certification: smallest sub-segment before UNCERTAIN (rad or m)
         self.max_checks = MAX_CHECKS
         self.dfs_checks = DFS_CHECKS
+        #: the approach-only depth-first step's own budget (verify keeps it: the step then ends where
+        #: the annotator's did, and the layered pass after it decides as before)
+        self.approach_dfs_checks = DFS_CHECKS
 
     def _rules(self, obj, grasp: np.ndarray, k: int, n_a: int) -> dict:
         """Collision rules of the segment starting at waypoint k (and of the states of layer k)."""
@@ -361,8 +365,17 @@ class StraightSearch:
             self._motion_refuted = True
             if seeds:
                 return StraightResult(Outcome.LIFT)
-            # a certified approach found depth-first answers it (`lift`); else the layered pass
-            if certified_dfs(self, obj, grasp, poses[: n_a + 1], n_a, approach_part(g, n_a), (), self.dfs_checks):
+            # a certified approach found depth-first answers it (`lift`); else the layered pass, with
+            # the budget it would have had without this step (its checks are not charged to it)
+            w = self.world
+            start, cap = w.n, w._cap
+            w._cap = math.inf  # the step stops at its own budget
+            try:
+                part = approach_part(g, n_a)
+                found = certified_dfs(self, obj, grasp, poses[: n_a + 1], n_a, part, (), self.approach_dfs_checks)
+            finally:
+                w._cap = cap + (w.n - start)
+            if found is not None:
                 return StraightResult(Outcome.LIFT)
             return self._search(obj, grasp, pregrasp, seeds, until_grasp=True)
         dfs = certified_dfs(self, obj, grasp, poses, n_a, g, seeds, self.dfs_checks)

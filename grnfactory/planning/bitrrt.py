@@ -150,10 +150,15 @@ class BiTRRT:
         self.sample = sample if sample is not None else (lambda rng: self.lower + span * rng.random(len(span)))
         self.distance = distance if distance is not None else euclidean
         # the numba iterations (planning._bitrrt_kernel) reproduce the default cost, sampler and
-        # distance only; a check over a CollisionWorld supplies the kernel's edge test
-        world = getattr(getattr(checker, "_check", None), "world", None)
-        native = cost is None and sample is None and distance is None and hasattr(world, "edge_kernel_args")
-        self._world = world if native else None
+        # distance only, and the edge test of robots.collision.StateValidity (nothing may touch)
+        from grnfactory.robots.collision import StateValidity
+
+        check = getattr(checker, "_check", None)
+        native = cost is None and sample is None and distance is None
+        # exactly StateValidity: a subclass may test states or edges by other rules
+        self._world = (
+            check.world if native and isinstance(check, StateValidity) and type(check) is StateValidity else None
+        )
         self.temperature = config.init_temperature
         self.best_cost = math.inf
         self.worst_cost = -math.inf
@@ -247,7 +252,9 @@ class BiTRRT:
         """:meth:`solve`'s loop in numba (planning._bitrrt_kernel.grow), CHUNK iterations a call:
         the same iterations, nodes, verdict, configurations checked and random draws (the chunk's
         draws are taken at once; on a connection or the cap, the generator is set back and moved
-        on by exactly the draws used), so the generator's later draws are unchanged too."""
+        on by exactly the draws used), so the generator's later draws are unchanged too. All of
+        this while the CPU-time deadline does not bind: it is read every CHUNK iterations, not
+        every 8th, so a search ended by the backstop may run up to CHUNK - 1 more iterations."""
         from grnfactory.planning._bitrrt_kernel import CAPPED, CONNECTED, grow
 
         assert self._world is not None
