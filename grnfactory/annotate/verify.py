@@ -13,7 +13,8 @@ For each sampled object row:
 - approach / lift: the candidates that pass stages 1-3 (recomputed) are searched again by the
   complete straight-path search (annotate.straight), run for every one of them whatever the fast
   follower does, through the IK states only (the rigid-part shortcut off) and with 4x the
-  annotator's check budget; per type, the stored ``approach`` count must not exceed the candidates it proves
+  annotator's check budget (the approach-only depth-first step keeps its own, so it ends where the
+  annotator's did); per type, the stored ``approach`` count must not exceed the candidates it proves
   ``approach``, and ``approach`` + ``lift`` not those it proves ``approach`` or ``lift``;
 - IK: every candidate the annotator's exhaustive search leaves unsolved is re-solved by an
   independent search (:func:`exhaustive_ik_solved`: our closed forms at
