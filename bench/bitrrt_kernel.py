@@ -28,9 +28,7 @@ from grnfactory.robots.testing import random_box_scene  # noqa: E402
 
 def solve(world, robot, start, goal, seed: int, config: BiTRRTConfig, kernel: bool) -> tuple:
     checker = CountingChecker(StateValidity(world))
-    planner = BiTRRT(robot.lower, robot.upper, checker, 0.05, config)
-    if not kernel:
-        planner._world = None  # the Python loop
+    planner = BiTRRT(robot.lower, robot.upper, checker, 0.05, config, kernel=kernel)
     rng = np.random.default_rng(seed)
     path = planner.solve(start, goal, float("inf"), rng)
     return path, planner.iterations, checker.n_checks, rng.random(2)

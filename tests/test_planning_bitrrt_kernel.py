@@ -21,9 +21,7 @@ def _free(world: CollisionWorld, robot, rng: np.random.Generator, n: int) -> np.
 
 def _run(world, robot, start, goal, seed: int, config: BiTRRTConfig, kernel: bool):
     checker = CountingChecker(StateValidity(world))
-    planner = BiTRRT(robot.lower, robot.upper, checker, 0.05, config)
-    if not kernel:
-        planner._world = None  # the Python loop
+    planner = BiTRRT(robot.lower, robot.upper, checker, 0.05, config, kernel=kernel)
     rng = np.random.default_rng(seed)
     path = planner.solve(start, goal, float("inf"), rng)
     return path, planner.iterations, checker.n_checks, planner.temperature, rng.random(4)

@@ -41,11 +41,19 @@ verdict is computed once per call and counts once against the ``MAX_CHECKS`` bud
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 
-from grnfactory.annotate.straight_relaxed import RelaxedGraph, approach_part, certified_dfs, relaxed_graph
+from grnfactory.annotate.straight_relaxed import (
+    RelaxedGraph,
+    approach_part,
+    certified_dfs,
+    first_rows,
+    relaxed_graph,
+)
 from grnfactory.labels import Outcome
 from grnfactory.robots._joint_kernels import max_abs_diff, nearest_max_abs_diff, nearest_sources
 from grnfactory.robots.certify import MIN_STEP, Segment, certify_checks, certify_segments
@@ -94,7 +102,8 @@ class _CountingWorld:
     """A CollisionWorld that counts the configurations it checks and stops at a cap."""
 
     def __init__(self, world, cap: int) -> None:
-        self._w, self._cap, self.n = world, cap, 0
+        self._w, self.n = world, 0
+        self._cap: float = cap
         self.robot = world.robot
 
     def collides(self, q: np.ndarray, **kw) -> np.ndarray:
@@ -102,6 +111,17 @@ class _CountingWorld:
         if self.n > self._cap:
             raise _BudgetSpent
         return self._w.collides(q, **kw)
+
+    @contextmanager
+    def uncharged(self) -> Iterator[None]:
+        """A block whose checks do not count against the cap (they are still counted in ``n``): the
+        block must bound its own work; afterwards the cap is what it was before the block."""
+        start, cap = self.n, self._cap
+        self._cap = math.inf
+        try:
+            yield
+        finally:
+            self._cap = cap + (self.n - start)
 
     def tcp_blocked(self, tcp_poses: np.ndarray, **kw) -> np.ndarray:
         """CollisionWorld.tcp_blocked (TCP poses, not configurations: not charged)."""
@@ -120,15 +140,7 @@ def _dedupe(q: np.ndarray, tol: float = 1e-6) -> np.ndarray:
     """q [K, dof] without near-duplicates (equal after rounding to tol), first occurrence kept."""
     if len(q) < 2:
         return q
-    keys = np.round(q / tol).astype(np.int64)
-    seen: set[bytes] = set()
-    keep = []
-    for i, k in enumerate(keys):
-        b = k.tobytes()
-        if b not in seen:
-            seen.add(b)
-            keep.append(i)
-    return q[keep]
+    return q[first_rows(np.round(q / tol).astype(np.int64))]
 
 
 def far_from(cont: np.ndarray, grid: np.ndarray) -> np.ndarray:
@@ -367,14 +379,9 @@ class StraightSearch:
                 return StraightResult(Outcome.LIFT)
             # a certified approach found depth-first answers it (`lift`); else the layered pass, with
             # the budget it would have had without this step (its checks are not charged to it)
-            w = self.world
-            start, cap = w.n, w._cap
-            w._cap = math.inf  # the step stops at its own budget
-            try:
+            with self.world.uncharged():  # the step stops at its own budget
                 part = approach_part(g, n_a)
                 found = certified_dfs(self, obj, grasp, poses[: n_a + 1], n_a, part, (), self.approach_dfs_checks)
-            finally:
-                w._cap = cap + (w.n - start)
             if found is not None:
                 return StraightResult(Outcome.LIFT)
             return self._search(obj, grasp, pregrasp, seeds, until_grasp=True)

@@ -82,19 +82,24 @@ class RelaxedGraph:
         return self.dead_at is not None
 
 
+def first_rows(keys: np.ndarray) -> list[int]:
+    """Indices of the first occurrence of each distinct row of keys [K, ...] (byte-equal rows), in order."""
+    seen: set[bytes] = set()
+    keep = []
+    for i, row in enumerate(np.ascontiguousarray(keys)):
+        b = row.tobytes()
+        if b not in seen:
+            seen.add(b)
+            keep.append(i)
+    return keep
+
+
 def _exact_unique(q: np.ndarray) -> np.ndarray:
     """q [K, dof] without exactly equal rows, first occurrence kept (no tolerance: a relaxed layer
     must keep every row the layered search might keep)."""
     if len(q) < 2:
         return q
-    rows = np.ascontiguousarray(q + 0.0)  # -0.0 -> 0.0: equal bytes exactly when the rows are equal
-    seen: set[bytes] = set()
-    keep = []
-    for i, row in enumerate(rows):
-        b = row.tobytes()
-        if b not in seen:
-            seen.add(b)
-            keep.append(i)
+    keep = first_rows(q + 0.0)  # -0.0 -> 0.0: equal bytes exactly when the rows are equal
     return q if len(keep) == len(q) else q[keep]
 
 

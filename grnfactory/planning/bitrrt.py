@@ -122,7 +122,9 @@ class BiTRRT:
     """Bidirectional T-RRT over small callables: ``sample(rng) -> [dof]``, ``cost(q[B]) -> [B]``,
     ``distance(q, nodes[n]) -> [n]`` (default Euclidean; used for nearest neighbours, and ``range``
     is in its units) and a :class:`CountingChecker` wrapping ``check_batch`` for edges.
-    Interpolation is linear in the joint box (every planning joint has finite bounds)."""
+    Interpolation is linear in the joint box (every planning joint has finite bounds). With the
+    defaults and a ``robots.collision.StateValidity`` check, the iterations run in numba
+    (:meth:`_solve_kernel`, the same search bit for bit); ``kernel=False`` keeps the Python loop."""
 
     def __init__(
         self,
@@ -134,6 +136,7 @@ class BiTRRT:
         cost: CostFn | None = None,
         sample: SampleFn | None = None,
         distance: DistanceFn | None = None,
+        kernel: bool = True,
     ) -> None:
         self.lower = np.asarray(lower, dtype=np.float64)
         self.upper = np.asarray(upper, dtype=np.float64)
@@ -153,12 +156,11 @@ class BiTRRT:
         # distance only, and the edge test of robots.collision.StateValidity (nothing may touch)
         from grnfactory.robots.collision import StateValidity
 
+        # (exactly StateValidity: a subclass may test states or edges by other rules); kernel=False
+        # keeps the Python loop (the reference the kernel is tested against)
         check = getattr(checker, "_check", None)
-        native = cost is None and sample is None and distance is None
-        # exactly StateValidity: a subclass may test states or edges by other rules
-        self._world = (
-            check.world if native and isinstance(check, StateValidity) and type(check) is StateValidity else None
-        )
+        native = kernel and cost is None and sample is None and distance is None
+        self._world = check.world if native and type(check) is StateValidity else None
         self.temperature = config.init_temperature
         self.best_cost = math.inf
         self.worst_cost = -math.inf
