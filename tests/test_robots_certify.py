@@ -10,7 +10,7 @@ import pytest
 from grnfactory.annotate.motion import analytic_jacobian
 from grnfactory.planning import densify
 from grnfactory.robots import get_robot
-from grnfactory.robots.certify import Segment, certify_path, certify_segments, link_radii
+from grnfactory.robots.certify import Segment, certify_path, certify_segments, link_radii, split_polyline
 from grnfactory.robots.collision import CollisionWorld, Pads, sphere_model
 from grnfactory.robots.exact import ExactChecker
 from grnfactory.scene import ObjectKind, Pose, Scene, SceneObject
@@ -67,6 +67,7 @@ def test_thin_plate_between_dense_states_is_caught(name: str) -> None:
     assert world.collides(q_mid[None])[0]  # ... but a configuration between two dense states collides
     assert certify_path(world, np.stack([qa, qb])) is Segment.COLLIDES
     assert certify_path(world, dense) is Segment.COLLIDES
+    assert certify_path(world, np.stack([qa, qb]), piece=0.012) is Segment.COLLIDES  # cut into 5 pieces
     # the same plate 0.3 m higher: the segment is certified free
     plate = scene.objects[0].abs_pose
     up = Pose(plate.x, plate.y, plate.z + 0.3, plate.yaw)
@@ -80,6 +81,24 @@ def test_thin_plate_between_dense_states_is_caught(name: str) -> None:
         (SceneObject("obstacle0", ObjectKind.OBSTACLE, (0.002, 0.006, 0.006), up, up, "world", True, False),),
     )
     assert certify_path(CollisionWorld(robot, far), np.stack([qa, qb])) is Segment.FREE
+    assert certify_path(CollisionWorld(robot, far), np.stack([qa, qb]), piece=0.012) is Segment.FREE
+
+
+def test_split_polyline_keeps_the_vertices_and_bounds_the_pieces() -> None:
+    path = np.array([[0.0, 0.0], [0.3, -0.1], [0.3, -0.1], [0.31, 0.0], [-1.0, 2.0]])
+    cut = split_polyline(path, 0.05)
+    assert np.max(np.abs(np.diff(cut, axis=0))) <= 0.05 + 1e-12
+    # ceil(0.3 / 0.05) pieces, the zero segment, ceil(0.1 / 0.05), ceil(2.0 / 0.05), plus the start
+    assert len(cut) == 1 + 6 + 1 + 2 + 40
+    # the path's vertices are rows of the cut path, in order
+    at = [0, 6, 7, 9, 49]
+    np.testing.assert_array_equal(cut[at], path)
+    # every cut point lies on its segment
+    for i in range(len(at) - 1):
+        a, b = path[i], path[i + 1]
+        for q in cut[at[i] : at[i + 1] + 1]:
+            assert np.allclose(np.cross(np.append(q - a, 0), np.append(b - a, 0)), 0, atol=1e-12)
+    np.testing.assert_array_equal(split_polyline(path[:2], 1.0), path[:2])  # short enough: unchanged
 
 
 def test_radii_bound_point_speeds() -> None:

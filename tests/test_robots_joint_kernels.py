@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from grnfactory.robots._joint_kernels import max_abs_diff, nearest_max_abs_diff, nearest_sources
+from grnfactory.robots._joint_kernels import max_abs_diff, near_any, nearest_max_abs_diff, nearest_sources
 
 
 def _sets(rng: np.random.Generator, ka: int, kb: int, dof: int) -> tuple[np.ndarray, np.ndarray]:
@@ -23,6 +23,9 @@ def test_max_abs_diff_and_nearest(dof: int) -> None:
         ref = np.max(np.abs(a[:, None, :] - b[None, :, :]), axis=2)
         np.testing.assert_array_equal(max_abs_diff(a, b), ref)
         np.testing.assert_array_equal(nearest_max_abs_diff(a, b), ref.min(axis=1))
+        for thr in (0.0, 0.1, 0.2, 0.25):  # 0.1 and 0.2 lie on the grid: ties at the threshold
+            np.testing.assert_array_equal(near_any(a, b, thr), (ref <= thr).any(axis=0))
+            np.testing.assert_array_equal(near_any(b, a, thr), (ref <= thr).any(axis=1))
 
 
 def test_nearest_sources_matches_numpy_round() -> None:

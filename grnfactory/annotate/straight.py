@@ -64,7 +64,11 @@ WAYPOINT_STEP = 0.005  # m between consecutive waypoints (at most)
 #: so labels do not depend on the machine's load)
 MAX_CHECKS = 50_000
 #: configurations the depth-first certified search may check before the layered pass takes over
-DFS_CHECKS = MAX_CHECKS // 2
+#: (where it finds a path it needs few: at most 6 700 on 320 bench objects; where none exists it
+#: certifies every out-edge of every reachable state, which the layered pass does not need)
+DFS_CHECKS = MAX_CHECKS // 5
+#: the approach-only depth-first step's own budget (not charged to the layered pass after it)
+APPROACH_DFS_CHECKS = 25_000
 MAX_JOINT_JUMP = 0.2  # rad (m for prismatic joints) per joint between consecutive waypoints
 #: a continuation state within this max-norm distance (rad or m) of a grid state is represented by it
 CONTINUATION_MERGE = 0.02
@@ -198,7 +202,7 @@ class StraightSearch:
         self.dfs_checks = DFS_CHECKS
         #: the approach-only depth-first step's own budget (verify keeps it: the step then ends where
         #: the annotator's did, and the layered pass after it decides as before)
-        self.approach_dfs_checks = DFS_CHECKS
+        self.approach_dfs_checks = APPROACH_DFS_CHECKS
 
     def _rules(self, obj, grasp: np.ndarray, k: int, n_a: int) -> dict:
         """Collision rules of the segment starting at waypoint k (and of the states of layer k)."""

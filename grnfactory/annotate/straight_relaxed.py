@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from grnfactory.labels import Outcome
-from grnfactory.robots._joint_kernels import max_abs_diff
+from grnfactory.robots._joint_kernels import near_any
 from grnfactory.robots.certify import Segment, certify_segments
 
 if TYPE_CHECKING:
@@ -104,12 +104,15 @@ def _exact_unique(q: np.ndarray) -> np.ndarray:
 
 
 def _near(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """[Ka, Kb] bool: max-norm joint change <= MAX_JOINT_JUMP between states a [Ka, dof], b [Kb, dof]."""
+    """[Kb] bool: some state of a [Ka, dof] within MAX_JOINT_JUMP (max-norm joint change) of each
+    state of b [Kb, dof]."""
     from grnfactory.annotate.straight import MAX_JOINT_JUMP
 
     if not len(a) or not len(b):
-        return np.zeros((len(a), len(b)), dtype=bool)
-    return max_abs_diff(a, b) <= MAX_JOINT_JUMP
+        return np.zeros(len(b), dtype=bool)
+    return near_any(
+        np.ascontiguousarray(a, dtype=np.float64), np.ascontiguousarray(b, dtype=np.float64), MAX_JOINT_JUMP
+    )
 
 
 def relaxed_graph(
@@ -132,7 +135,7 @@ def relaxed_graph(
         seeds = seed_q if k == n_a else np.zeros((0, dof))
         q = _exact_unique(np.concatenate([seeds, grid, cont]))
         q = q[s._valid(obj, grasp, q, k, n_a)]
-        r = np.ones(len(q), dtype=bool) if k == 0 else np.asarray(_near(prev, q).any(axis=0), dtype=bool)
+        r = np.ones(len(q), dtype=bool) if k == 0 else _near(prev, q)
         if k == n_a:
             if len(seed_q):  # a valid seed is reachable (its own certified approach)
                 r |= (q[:, None, :] == seed_q[None]).all(axis=2).any(axis=1)
@@ -150,7 +153,7 @@ def relaxed_graph(
         coreach[-1] = reach[-1].copy()
         for k in range(len(layers) - 2, -1, -1):
             nxt = layers[k + 1][coreach[k + 1]]
-            coreach[k] = reach[k] & _near(layers[k], nxt).any(axis=1)
+            coreach[k] = reach[k] & _near(nxt, layers[k])
     return RelaxedGraph(layers, reach, coreach, dead_at, grasp_reached)
 
 
@@ -166,7 +169,7 @@ def approach_part(g: RelaxedGraph, n_a: int) -> RelaxedGraph:
     if len(layers) == n_a + 1:
         coreach[-1] = reach[-1].copy()
         for k in range(n_a - 1, -1, -1):
-            coreach[k] = reach[k] & _near(layers[k], layers[k + 1][coreach[k + 1]]).any(axis=1)
+            coreach[k] = reach[k] & _near(layers[k + 1][coreach[k + 1]], layers[k])
     dead_at = None if len(layers) == n_a + 1 and coreach[-1].any() else n_a
     return RelaxedGraph(layers, reach, coreach, dead_at, g.grasp_reached)
 

@@ -30,6 +30,27 @@ def max_abs_diff(a, b):
 
 
 @njit(cache=True)
+def near_any(a, b, thr):
+    """[Kb] bool = ``(np.max(np.abs(a[:, None, :] - b[None, :, :]), axis=2) <= thr).any(axis=0)``
+    for a [Ka, n], b [Kb, n]: some row of a within max-norm ``thr`` of each row of b (a row of a
+    is given up at its first coordinate farther than thr, b's row at its first near a)."""
+    ka, n = a.shape
+    kb = b.shape[0]
+    out = np.zeros(kb, dtype=np.bool_)
+    for j in range(kb):
+        for i in range(ka):
+            near = True
+            for d in range(n):
+                if abs(a[i, d] - b[j, d]) > thr:
+                    near = False
+                    break
+            if near:
+                out[j] = True
+                break
+    return out
+
+
+@njit(cache=True)
 def nearest_max_abs_diff(a, b):
     """[Ka] = ``np.abs(a[:, None, :] - b[None]).max(axis=2).min(axis=1)`` (Kb >= 1)."""
     ka, n = a.shape

@@ -437,17 +437,74 @@ def _tri_tri_within(A, B, pad, EA, EB, nA, nB, ax):
 @njit(cache=True)
 def _sets_near(GA, GC, GR, na, GB, HC, HR, nb, pad, EA, EB, nA, nB, ax):
     """Some triangle of GA[:na] (world; centroids GC, bounding radii GR) lies within ``pad`` of some
-    triangle of GB[:nb] (bounding-ball prefilter, then the exact triangle distance)?"""
+    triangle of GB[:nb] (bounding-ball prefilter, then the exact triangle distance)? First each
+    set's triangles against the other set's bounding box grown by the pad (a triangle farther than
+    that along one axis is farther than the pad from all of them), then a bounding-box test per
+    pair; every growth has a margin over the rounding of _tri_tri_within, so the answer is the
+    one of the full double loop)."""
+    if na == 0 or nb == 0:
+        return False
+    grow = pad * (1.0 + 1e-6) + _AABB_PAD
+    lo = np.empty(3)
+    hi = np.empty(3)
+    _set_box(GB, 0, nb, lo, hi)
+    for d in range(3):
+        lo[d] -= grow
+        hi[d] += grow
+    keep_a = np.empty(na, dtype=np.int64)
+    nak = 0
     for a in range(na):
-        for c in range(nb):
+        if not _tri_outside(GA[a], lo, hi):
+            keep_a[nak] = a
+            nak += 1
+    if nak == 0:
+        return False
+    for d in range(3):
+        lo[d] = 1e300
+        hi[d] = -1e300
+    for k in range(nak):
+        for i in range(3):
+            for d in range(3):
+                x = GA[keep_a[k], i, d]
+                lo[d] = min(lo[d], x)
+                hi[d] = max(hi[d], x)
+    for d in range(3):
+        lo[d] -= grow
+        hi[d] += grow
+    keep_b = np.empty(nb, dtype=np.int64)
+    nbk = 0
+    for c in range(nb):
+        if not _tri_outside(GB[c], lo, hi):
+            keep_b[nbk] = c
+            nbk += 1
+    if nbk == 0:
+        return False
+    for ka in range(nak):
+        a = keep_a[ka]
+        for kb in range(nbk):
+            c = keep_b[kb]
             rr = GR[a] + HR[c] + pad
             dx = GC[a, 0] - HC[c, 0]
             dy = GC[a, 1] - HC[c, 1]
             dz = GC[a, 2] - HC[c, 2]
             if dx * dx + dy * dy + dz * dz > rr * rr:
                 continue
+            if _tris_apart(GA[a], GB[c], grow):
+                continue
             if _tri_tri_within(GA[a], GB[c], pad, EA, EB, nA, nB, ax):
                 return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def _tris_apart(A, B, grow):
+    """Triangles A, B [3,3] are farther apart than ``grow`` along some coordinate axis (their
+    bounding boxes, one grown by ``grow``, do not overlap)."""
+    for d in range(3):
+        if min(A[0, d], A[1, d], A[2, d]) > max(B[0, d], B[1, d], B[2, d]) + grow:
+            return True
+        if max(A[0, d], A[1, d], A[2, d]) < min(B[0, d], B[1, d], B[2, d]) - grow:
+            return True
     return False
 
 

@@ -37,6 +37,8 @@ from grnfactory.robots.robot import Robot
 
 #: Smallest sub-segment (largest per-joint step, rad or m) before a segment is called UNCERTAIN.
 MIN_STEP = 2e-4
+#: certify_path's longest piece (rad or m, max norm): longer segments are cut into equal pieces
+PATH_PIECE = 0.05
 _ROUND = 1e-9  # relative and absolute margin on every pad (rounding of the bound itself)
 
 
@@ -422,20 +424,41 @@ def certify_segments_reference(
     return out
 
 
+def split_polyline(path: np.ndarray, piece: float) -> np.ndarray:
+    """path [S, dof] with each segment cut into the fewest equal pieces of max-norm joint change
+    <= ``piece`` (the path's own vertices kept, in order)."""
+    n = np.maximum(1, np.ceil(np.max(np.abs(np.diff(path, axis=0)), axis=1) / piece - 1e-12).astype(np.int64))
+    if (n == 1).all():
+        return path
+    rows = [path[:1]]
+    for a, b, k in zip(path[:-1], path[1:], n, strict=True):
+        t = np.arange(1, k + 1, dtype=np.float64)[:, None] / k
+        rows.append(a + t * (b - a))
+        rows[-1][-1] = b
+    return np.concatenate(rows)
+
+
 def certify_path(
     world: CollisionWorld,
     path: np.ndarray,
     allow_touch: str | None = None,
     attached: Attachment | None = None,
     min_step: float = MIN_STEP,
+    piece: float = PATH_PIECE,
 ) -> Segment:
     """The verdict of a polyline path [S, dof]: COLLIDES if any segment collides, else UNCERTAIN
-    if any is uncertain, else FREE (a single state: its exact check)."""
+    if any is uncertain, else FREE (a single state: its exact check). Segments longer than
+    ``piece`` (max-norm joint change) are certified as equal pieces of at most that: a planner's
+    long edges would otherwise start the bisection with pads so large that its first rounds
+    always hit (and are the costliest checks); every state of the cut path is checked once."""
     path = np.atleast_2d(np.asarray(path, dtype=np.float64))
     if len(path) == 1:
         bad = world.collides(path, allow_touch=allow_touch, attached=attached)[0]
         return Segment.COLLIDES if bad else Segment.FREE
-    v = certify_segments(world, path[:-1], path[1:], allow_touch, attached, min_step)
+    path = split_polyline(path, piece)
+    if np.any(world.collides(path, allow_touch=allow_touch, attached=attached)):
+        return Segment.COLLIDES
+    v = certify_segments(world, path[:-1], path[1:], allow_touch, attached, min_step, endpoints_checked=True)
     if (v == Segment.COLLIDES).any():
         return Segment.COLLIDES
     return Segment.UNCERTAIN if (v == Segment.UNCERTAIN).any() else Segment.FREE
