@@ -138,12 +138,23 @@ class ObjectAnnotator:
 
         if not paths:
             return np.zeros(0, dtype=bool)
-        owner = np.concatenate([np.full(len(p) - 1, i) for i, p in enumerate(paths)])
-        v = certify_segments(
-            self.world, np.concatenate([p[:-1] for p in paths]), np.concatenate([p[1:] for p in paths]), **check_kw
-        )
-        bad = v != Segment.FREE
-        return ~np.bincount(owner, weights=bad, minlength=len(paths)).astype(bool)
+        # every state once (consecutive segments share one), then the segments of the paths whose
+        # states are all free, their endpoints known free: the verdicts of certifying them directly
+        v_owner = np.concatenate([np.full(len(p), i) for i, p in enumerate(paths)])
+        hit = np.asarray(self.world.collides(np.concatenate(paths), **check_kw), dtype=bool)
+        ok = ~np.bincount(v_owner, weights=hit, minlength=len(paths)).astype(bool)
+        live = [i for i in range(len(paths)) if ok[i] and len(paths[i]) > 1]
+        if live:
+            owner = np.concatenate([np.full(len(paths[i]) - 1, i) for i in live])
+            v = certify_segments(
+                self.world,
+                np.concatenate([paths[i][:-1] for i in live]),
+                np.concatenate([paths[i][1:] for i in live]),
+                endpoints_checked=True,
+                **check_kw,
+            )
+            ok &= ~np.bincount(owner, weights=v != Segment.FREE, minlength=len(paths)).astype(bool)
+        return ok
 
     # --- stage 4 and 6 for a batch of (candidate, solution) pairs -------------------------------
     def _lines(self, q0: np.ndarray, delta: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
@@ -203,7 +214,22 @@ class ObjectAnnotator:
             for mask, ignore in ((low, (obj.id, obj.frame_id)), (~low, (obj.id,))):
                 if mask.any() and good:
                     att = _attachment(obj, c.pose, ignore)
-                    v = certify_segments(self.world, line[:-1][mask], line[1:][mask], allow_touch=obj.id, attached=att)
+                    # the states of these segments once each (neighbours share one), then the
+                    # segments with their endpoints known free
+                    states = np.zeros(len(line), dtype=bool)
+                    states[:-1] |= mask
+                    states[1:] |= mask
+                    if np.any(self.world.collides(line[states], allow_touch=obj.id, attached=att)):
+                        good = False
+                        break
+                    v = certify_segments(
+                        self.world,
+                        line[:-1][mask],
+                        line[1:][mask],
+                        allow_touch=obj.id,
+                        attached=att,
+                        endpoints_checked=True,
+                    )
                     good = bool(np.all(v == Segment.FREE))
             if good:
                 c.lift[s] = line.copy()

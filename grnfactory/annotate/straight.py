@@ -182,6 +182,8 @@ class StraightSearch:
         self.robot, self.world, self.attachment = robot, world, attachment
         self.lift_height, self.allowance = lift_height, lift_support_allowance
         self.free = free_parameters(robot)
+        self._lo = np.ascontiguousarray(robot.lower, dtype=np.float64)
+        self._hi = np.ascontiguousarray(robot.upper, dtype=np.float64)
         self._jac = analytic_jacobian(robot)
         self._grid_key: tuple[bytes, bytes] | None = None  # IK sets of the last candidate's waypoints
         self._grid: dict[int, np.ndarray] = {}
@@ -242,22 +244,26 @@ class StraightSearch:
         few damped least-squares steps on the robot's FK, kept if FK-verified in limits (robots.ik
         verify_solutions) within MAX_JOINT_JUMP. It follows each branch through regions where the
         free-parameter grid's solutions jump (near singularities of that parameterisation).
-        The steps run in one numba call (robots._dls_kernel.continue_to; equal to
-        :meth:`_continue_rows_reference` to rounding).
+        The steps and the checks run in one numba call (robots._dls_kernel.continue_verified; equal
+        to :meth:`_continue_rows_reference` to rounding).
         Returns (continued states [M, dof] clipped to the limits, kept [M] bool)."""
         if not self._jac.kernel:
             return self._continue_rows_reference(q, target)
         from grnfactory.annotate.motion import _DAMPING
-        from grnfactory.robots._dls_kernel import continue_to
+        from grnfactory.planning.result import JOINT_LIMIT_TOL
+        from grnfactory.robots._dls_kernel import continue_verified
+        from grnfactory.robots.ik import POS_TOL, ROT_TOL
 
         if not len(q):
             return q.copy(), np.zeros(0, dtype=bool)
         x = np.empty_like(q, dtype=np.float64)
-        continue_to(
+        ok = np.empty(len(q), dtype=np.bool_)
+        continue_verified(
             np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(target, dtype=np.float64),
-            CONTINUATION_STEPS, _DAMPING, self._jac.geom, x,
+            CONTINUATION_STEPS, _DAMPING, self._jac.geom, self._lo, self._hi, JOINT_LIMIT_TOL, POS_TOL, ROT_TOL,
+            MAX_JOINT_JUMP, x, ok,
         )  # fmt: skip
-        return self._continue_check(q, x, target)
+        return x, ok
 
     def _continue_rows_reference(self, q: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`_continue_rows` in numpy (the kernel's reference)."""

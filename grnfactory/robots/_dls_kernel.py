@@ -205,6 +205,48 @@ def continue_to(q, target, iters, damping, geom, out):
 
 
 @njit(cache=True)
+def continue_verified(q, target, iters, damping, geom, lower, upper, limit_tol, pos_tol, rot_tol, max_jump, out, ok):
+    """:func:`continue_to`, then each row's checks (annotate.straight.StraightSearch._continue_check
+    in one call): ok [M] = its FK (the DLS's own pose) within pos_tol (m) / rot_tol (rad) of target
+    (robots.ik.verify_solutions' norms: position distance, arccos((tr(Ra^T Rb) - 1) / 2)), every
+    joint within the limits +- limit_tol and within max_jump of its start; out [M, dof] clipped onto
+    the limits (after the checks, as there)."""
+    m, dof = q.shape
+    F = np.empty((1, dof + 1, 4, 4))
+    pose = np.empty((4, 4))
+    J = np.empty((6, dof))
+    err = np.empty(6)
+    dq = np.empty(dof)
+    x = np.empty(dof)
+    for b in range(m):
+        for j in range(dof):
+            x[j] = q[b, j]
+        for _ in range(iters):
+            pose_jacobian(x, geom, F, pose, J)
+            pose_error(target, pose, err)
+            dls_step(J, err, damping, dq)
+            for j in range(dof):
+                x[j] = x[j] + dq[j]
+        pose_jacobian(x, geom, F, pose, J)
+        d2 = 0.0
+        tr = 0.0
+        for i in range(3):
+            d = pose[i, 3] - target[i, 3]
+            d2 += d * d
+            for j in range(3):
+                tr += pose[i, j] * target[i, j]
+        c = min(max((tr - 1.0) / 2.0, -1.0), 1.0)
+        good = math.sqrt(d2) <= pos_tol and math.acos(c) <= rot_tol
+        for j in range(dof):  # the comparisons fail on NaN, as numpy's do
+            if not (x[j] >= lower[j] - limit_tol and x[j] <= upper[j] + limit_tol):
+                good = False
+            if not (abs(x[j] - q[b, j]) <= max_jump):
+                good = False
+            out[b, j] = _clip(x[j], lower[j], upper[j])
+        ok[b] = good
+
+
+@njit(cache=True)
 def polish_steps(q, targets, live, n, damping, max_step, lower, upper, geom):
     """``n`` polish iterations (robots.ik._polish_reference) of the rows ``live`` of q [K, dof]
     towards targets [K, 4, 4], in place: each step clipped to +-max_step per joint, then q clipped
