@@ -100,11 +100,13 @@ def test_an_undecided_straight_motion_is_written_undecided_never_infeasible(pand
 
 
 def test_a_spent_check_budget_leaves_the_candidate_undecided(panda):
-    # the wall 0.5 m up blocks the side grasps' lifts (a proof that needs many checks); with a
-    # budget too small to finish the search the same candidates are undecided, never infeasible
+    # the wall 0.5 m up blocks the side grasps' lifts; through the IK states (the rigid-part check
+    # off) that is a proof that needs many checks: with a budget too small to finish the search the
+    # same candidates are undecided, never infeasible
     scene = S.walled_object(bottom=0.5)
     ann, cands = _stage4(panda, scene)
     obj = scene.get("object0")
+    ann.straight.rigid_check = False
     lifted = [
         c for c in cands if c.outcome is None and ann.straight.search(obj, c.pose, c.pregrasp).outcome is Outcome.LIFT
     ]
@@ -113,6 +115,13 @@ def test_a_spent_check_budget_leaves_the_candidate_undecided(panda):
     for c in lifted:
         got = ann.straight.search(obj, c.pose, c.pregrasp).outcome
         assert got in (Outcome.APPROACH_UNDECIDED, Outcome.LIFT_UNDECIDED)
+    # the held box against the wall at the lifted poses proves the lift blocked with no state
+    # checked; only the approach question is left, and a spent budget on it leaves `lift`
+    ann.straight.rigid_check = True
+    blocked = [c for c in lifted if ann.straight._rigid_blocked(obj, c.pose, c.pregrasp) is Outcome.LIFT]
+    assert blocked
+    for c in blocked:
+        assert ann.straight.search(obj, c.pose, c.pregrasp).outcome is Outcome.LIFT
 
 
 def test_a_search_call_rechecks_no_state(panda):
@@ -149,6 +158,30 @@ def test_a_search_call_rechecks_no_state(panda):
             break
     else:
         pytest.fail("no lift proof among the side grasps")
+
+
+def test_every_layer_state_is_within_its_layer_margin(panda):
+    # the rigid-part check's margin at a waypoint (StraightSearch._layer_margin: its grid states'
+    # FK misses, the continuations' acceptance tolerance) must cover every state the relaxed graph
+    # (which contains the layered search's) holds there, continuations included
+    from grnfactory.annotate.straight import CONTINUATION_POS_TOL
+    from grnfactory.robots.ik import rotation_angle
+
+    scene = S.free_object()
+    ann, cands = _stage4(panda, scene)
+    obj = scene.get("object0")
+    n_cont = 0
+    for c in [c for c in cands if c.outcome is None][:3]:
+        g, poses, n_a = ann.straight.relaxed(obj, c.pose, c.pregrasp)
+        assert g.dead_at is None
+        for k, q in enumerate(g.layers):
+            pos, rot = ann.straight._layer_margin(poses, k, None)
+            T = panda.tcp_pose(q)
+            assert np.all(np.linalg.norm(T[:, :3, 3] - poses[k][None, :3, 3], axis=1) <= pos)
+            assert np.all(rotation_angle(T[:, :3, :3], poses[k][None, :3, :3]) <= rot)
+            n_cont += len(q) - len(ann.straight.grid_at(poses, k))
+        assert pos >= CONTINUATION_POS_TOL
+    assert n_cont > 0  # continuations were there to be covered
 
 
 def test_the_depth_first_probe_finds_a_certified_lift_from_a_seed(panda):

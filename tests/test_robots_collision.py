@@ -187,7 +187,7 @@ def test_the_one_call_edge_test_is_the_batched_one(name: str, recipe: str) -> No
 @pytest.mark.parametrize("name,recipe", [("panda", "panda-3d-4"), ("pr2_right", "pr2-3d-4")])
 def test_a_blocked_tcp_pose_blocks_every_configuration_within_tolerance(name: str, recipe: str) -> None:
     # tcp_blocked (the straight search's rigid-part refutation) claims: every configuration whose
-    # TCP is within 1 mm / 0.5 deg of a blocked pose collides. Checked on configurations near the
+    # TCP is within the tolerances (default 1 mm / 0.5 deg) of a blocked pose collides. Checked on configurations near the
     # scene's objects, at their own TCP pose moved by a random error within that tolerance, with and
     # without a held box
     from grnfactory.generate import generate_scene
@@ -200,25 +200,27 @@ def test_a_blocked_tcp_pose_blocks_every_configuration_within_tolerance(name: st
     oid = scene.movable[0].id
     q = near_obstacle_configurations(robot, scene, 2000, rng)
     T = robot.tcp_pose(q)
-    err = T.copy()
-    axis = rng.normal(size=(len(q), 3))
-    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    ang = rng.uniform(0, np.radians(0.5), len(q))
-    K = np.zeros((len(q), 3, 3))  # Rodrigues: rotations by ang about axis
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
-    K -= K.transpose(0, 2, 1)
-    rot = np.eye(3) + np.sin(ang)[:, None, None] * K + (1 - np.cos(ang))[:, None, None] * (K @ K)
-    err[:, :3, :3] = T[:, :3, :3] @ rot
-    step = rng.normal(size=(len(q), 3))
-    err[:, :3, 3] += step / np.linalg.norm(step, axis=1, keepdims=True) * rng.uniform(0, 1e-3, (len(q), 1))
     att = Attachment(
         np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.03], [0, 0, 0, 1.0]]), np.array([0.03, 0.04, 0.05]), (oid,)
     )
-    for kw in ({"allow_touch": oid}, {"allow_touch": oid, "attached": att}):
-        blocked = world.tcp_blocked(err, **kw)
-        assert blocked.sum() >= 10, int(blocked.sum())  # the claim is exercised
-        assert world.collides(q[blocked], **kw).all()
-        assert not blocked[~world.collides(q, **kw)].any()
+    # the IK tolerance (the default) and the straight search's continuation tolerance
+    for p_tol, r_tol in ((1e-3, np.radians(0.5)), (1e-4, 1e-4)):
+        err = T.copy()
+        axis = rng.normal(size=(len(q), 3))
+        axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+        ang = rng.uniform(0, r_tol, len(q))
+        K = np.zeros((len(q), 3, 3))  # Rodrigues: rotations by ang about axis
+        K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+        K -= K.transpose(0, 2, 1)
+        rot = np.eye(3) + np.sin(ang)[:, None, None] * K + (1 - np.cos(ang))[:, None, None] * (K @ K)
+        err[:, :3, :3] = T[:, :3, :3] @ rot
+        step = rng.normal(size=(len(q), 3))
+        err[:, :3, 3] += step / np.linalg.norm(step, axis=1, keepdims=True) * rng.uniform(0, p_tol, (len(q), 1))
+        for kw in ({"allow_touch": oid}, {"allow_touch": oid, "attached": att}):
+            blocked = world.tcp_blocked(err, pos_tol=p_tol, rot_tol=r_tol, **kw)
+            assert blocked.sum() >= 10, int(blocked.sum())  # the claim is exercised
+            assert world.collides(q[blocked], **kw).all()
+            assert not blocked[~world.collides(q, **kw)].any()
     # the margin only removes hits: nothing blocked with the tolerance is free without it
     assert (
         world.tcp_blocked(T, allow_touch=oid) <= world.tcp_blocked(T, allow_touch=oid, pos_tol=0.0, rot_tol=0.0)

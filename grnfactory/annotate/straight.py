@@ -24,9 +24,11 @@ reaches the grasp) or ``lift_undecided``.
 Order of work (a returned path is always certified, a returned proof always holds for the
 layered graph defined above): first the parts rigid in the TCP frame (hand and fingers, during
 the lift the held box) at the waypoint poses (CollisionWorld.tcp_blocked, with a margin that
-covers the IK states' pose tolerance): a hit empties that layer, so a blocked approach is
-``approach`` and, with seeds, a blocked lift is ``lift``, with no IK state computed; then, with
-seeds, a depth-first probe
+covers how far the layer's states can miss the pose: the continuations' CONTINUATION_POS_TOL /
+CONTINUATION_ROT_TOL, the FK misses of the layer's grid states and seeds): a hit empties that
+layer, so a blocked approach is ``approach`` and, with seeds, a blocked lift is ``lift``, with no
+IK state computed (without seeds a blocked lift leaves only the approach question: the relaxed
+graph below is then built up to the grasp alone); then, with seeds, a depth-first probe
 (nearest next states, FREE edges only) may return a path at once; then the relaxed graph
 (annotate.straight_relaxed: no edge checks; it contains this graph) proves ``approach``, or that
 no straight motion exists (then only the approach question is searched: a certified approach
@@ -70,6 +72,11 @@ DFS_CHECKS = MAX_CHECKS // 5
 #: the approach-only depth-first step's own budget (not charged to the layered pass after it)
 APPROACH_DFS_CHECKS = 25_000
 MAX_JOINT_JUMP = 0.2  # rad (m for prismatic joints) per joint between consecutive waypoints
+#: a continuation state is kept only if its TCP is this close to the waypoint pose (m, rad: tighter
+#: than IK's 1 mm / 0.5 deg; the damped steps land within 6e-5 of it on every bench object), so
+#: the rigid-part check needs only this margin for them (see StraightSearch._rigid_blocked)
+CONTINUATION_POS_TOL = 1e-4
+CONTINUATION_ROT_TOL = 1e-4
 #: a continuation state within this max-norm distance (rad or m) of a grid state is represented by it
 CONTINUATION_MERGE = 0.02
 CONTINUATION_STEPS = 3  # damped least-squares steps of a continuation
@@ -241,8 +248,8 @@ class StraightSearch:
 
     def _continue_rows(self, q: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Local continuation of states q [M, dof] to the next waypoint's pose ``target`` [4,4]: a
-        few damped least-squares steps on the robot's FK, kept if FK-verified in limits (robots.ik
-        verify_solutions) within MAX_JOINT_JUMP. It follows each branch through regions where the
+        few damped least-squares steps on the robot's FK, kept if in limits, within MAX_JOINT_JUMP
+        and within CONTINUATION_POS_TOL / CONTINUATION_ROT_TOL of the pose (tighter than IK's). It follows each branch through regions where the
         free-parameter grid's solutions jump (near singularities of that parameterisation).
         The steps and the checks run in one numba call (robots._dls_kernel.continue_verified; equal
         to :meth:`_continue_rows_reference` to rounding).
@@ -252,7 +259,6 @@ class StraightSearch:
         from grnfactory.annotate.motion import _DAMPING
         from grnfactory.planning.result import JOINT_LIMIT_TOL
         from grnfactory.robots._dls_kernel import continue_verified
-        from grnfactory.robots.ik import POS_TOL, ROT_TOL
 
         if not len(q):
             return q.copy(), np.zeros(0, dtype=bool)
@@ -260,8 +266,8 @@ class StraightSearch:
         ok = np.empty(len(q), dtype=np.bool_)
         continue_verified(
             np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(target, dtype=np.float64),
-            CONTINUATION_STEPS, _DAMPING, self._jac.geom, self._lo, self._hi, JOINT_LIMIT_TOL, POS_TOL, ROT_TOL,
-            MAX_JOINT_JUMP, x, ok,
+            CONTINUATION_STEPS, _DAMPING, self._jac.geom, self._lo, self._hi, JOINT_LIMIT_TOL, CONTINUATION_POS_TOL,
+            CONTINUATION_ROT_TOL, MAX_JOINT_JUMP, x, ok,
         )  # fmt: skip
         return x, ok
 
@@ -279,11 +285,15 @@ class StraightSearch:
         return self._continue_check(q, x, target)
 
     def _continue_check(self, q: np.ndarray, x: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(x clipped to the limits, kept [M]): continuations x [M, dof] of q FK-verified at target."""
-        from grnfactory.robots.ik import verify_solutions
+        """(x clipped to the limits, kept [M]): continuations x [M, dof] of q whose FK is within
+        CONTINUATION_POS_TOL / CONTINUATION_ROT_TOL of target, in limits, within MAX_JOINT_JUMP of q."""
+        from grnfactory.robots.ik import rotation_angle
 
         lo, hi = np.asarray(self.robot.lower), np.asarray(self.robot.upper)
-        ok = verify_solutions(self.robot, x, target) & (np.max(np.abs(x - q), axis=1) <= MAX_JOINT_JUMP)
+        T = self.robot.tcp_pose(x)
+        ok = np.linalg.norm(T[:, :3, 3] - target[None, :3, 3], axis=1) <= CONTINUATION_POS_TOL
+        ok &= rotation_angle(T[:, :3, :3], target[None, :3, :3]) <= CONTINUATION_ROT_TOL
+        ok &= self.robot.in_limits(x) & (np.max(np.abs(x - q), axis=1) <= MAX_JOINT_JUMP)
         return np.clip(x, lo, hi), ok
 
     def continued(self, q: np.ndarray, poses: np.ndarray, k: int) -> np.ndarray:
@@ -364,10 +374,11 @@ class StraightSearch:
         # layer at once, with no IK. With seeds (an approach exists) a blocked lift is `lift`; without,
         # a blocked approach is `approach`, and a blocked lift alone is left to the relaxed graph,
         # whose state checks may also refute the approach (cheaper than the layered pass on it)
-        blocked = self._rigid_blocked(obj, grasp, pregrasp, not seeds, bool(seeds)) if self.rigid_check else None
+        seed_q = self._seed_states(seeds)
+        blocked = self._rigid_blocked(obj, grasp, pregrasp, not seeds, True, seed_q) if self.rigid_check else None
         if blocked is Outcome.APPROACH:
             return StraightResult(Outcome.APPROACH)
-        if blocked is Outcome.LIFT:  # only tested with seeds
+        if blocked is Outcome.LIFT and seeds:
             return StraightResult(Outcome.LIFT)
         # with seeds (stage 6: the follower's approach exists, its lift failed) a lift from a seed's
         # grasp state is usually there, and the probe finds it without the layered passes
@@ -375,13 +386,16 @@ class StraightSearch:
         if probe is not None:
             return probe
         poses, n_a = self._waypoints(grasp, pregrasp)
-        seed_q = self._seed_states(seeds)
         # the relaxed graph (annotate.straight_relaxed): a dead end there is a proof from state
-        # checks alone; else its depth-first certified search usually finds the path cheaply
-        g = relaxed_graph(self, obj, grasp, poses, n_a, seed_q)
+        # checks alone; else its depth-first certified search usually finds the path cheaply. When
+        # the rigid parts already block the lift, only its approach part is open (built alone)
+        lift_blocked = blocked is Outcome.LIFT
+        if lift_blocked:
+            self._motion_refuted = True
+        g = relaxed_graph(self, obj, grasp, poses[: n_a + 1] if lift_blocked else poses, n_a, seed_q)
         if g.refutes_approach:
             return StraightResult(Outcome.APPROACH)
-        if g.refutes_motion:
+        if lift_blocked or g.refutes_motion:
             # no straight motion: `approach` if the approach alone is proven impossible, else `lift`
             # (also when the budget runs out on that question, see :meth:`search`)
             self._motion_refuted = True
@@ -401,7 +415,13 @@ class StraightSearch:
         return self._search(obj, grasp, pregrasp, seeds)
 
     def _rigid_blocked(
-        self, obj, grasp: np.ndarray, pregrasp: np.ndarray, approach: bool = True, lift: bool = True
+        self,
+        obj,
+        grasp: np.ndarray,
+        pregrasp: np.ndarray,
+        approach: bool = True,
+        lift: bool = True,
+        seed_q: np.ndarray | None = None,
     ) -> Outcome | None:
         """What the parts rigid in the TCP frame prove alone (CollisionWorld.tcp_blocked: the hand
         and fingers, during the lift also the held box, at the waypoint poses under each layer's
@@ -411,10 +431,14 @@ class StraightSearch:
         hit at a waypoint up to the grasp, approach rules (not tested with seeds: they already
         certify an approach); LIFT: a hit at the grasp waypoint under the lift rules or at a lift
         waypoint, i.e. no straight motion exists (a ``lift`` verdict once an approach exists);
-        None: no hit, nothing proven."""
+        None: no hit, nothing proven. seed_q [S, dof]: the seeds' grasp states (in the grasp layer).
+
+        The margin of each waypoint is what its states can miss its pose by (:meth:`_layer_margin`):
+        first every waypoint at the continuations' tolerance, then each hit confirmed with its
+        layer's own margin (its grid states' FK misses; the seeds' at the grasp)."""
         poses, n_a = self._waypoints(grasp, pregrasp)
-        world = self.world
-        if approach and np.any(world.tcp_blocked(poses[: n_a + 1], allow_touch=obj.id)):
+        seed_q = np.zeros((0, self.robot.dof)) if seed_q is None else seed_q
+        if approach and self._blocked_at(obj, poses, list(range(n_a + 1)), {"allow_touch": obj.id}, n_a, seed_q):
             return Outcome.APPROACH
         if not lift:
             return None
@@ -423,9 +447,38 @@ class StraightSearch:
             rules = self._rules(obj, grasp, k, n_a)
             groups.setdefault(rules["attached"].ignore, (rules, []))[1].append(k)
         for rules, ks in groups.values():
-            if np.any(world.tcp_blocked(poses[ks], **rules)):
+            if self._blocked_at(obj, poses, ks, rules, n_a, seed_q):
                 return Outcome.LIFT
         return None
+
+    def _blocked_at(self, obj, poses: np.ndarray, ks: list[int], rules: dict, n_a: int, seed_q: np.ndarray) -> bool:
+        """Some waypoint of ks whose rigid parts collide under ``rules`` at every pose its layer's
+        states can have (tcp_blocked with the layer's margin)."""
+        world = self.world
+        tight = world.tcp_blocked(poses[ks], pos_tol=CONTINUATION_POS_TOL, rot_tol=CONTINUATION_ROT_TOL, **rules)
+        for k in np.asarray(ks)[np.asarray(tight, dtype=bool)]:
+            pos, rot = self._layer_margin(poses, int(k), seed_q if k == n_a else None)
+            if pos <= CONTINUATION_POS_TOL and rot <= CONTINUATION_ROT_TOL:
+                return True
+            if world.tcp_blocked(poses[k : k + 1], pos_tol=pos, rot_tol=rot, **rules)[0]:
+                return True
+        return False
+
+    def _layer_margin(self, poses: np.ndarray, k: int, seed_q: np.ndarray | None) -> tuple[float, float]:
+        """(m, rad): the farthest the TCP of a state of waypoint k's layer can be from its pose: the
+        continuations' acceptance tolerances, the FK misses of its grid states, at the grasp
+        waypoint those of the seeds' grasp states ``seed_q`` (the only other states a layer gets)."""
+        from grnfactory.robots.ik import rotation_angle
+
+        rows = self.grid_at(poses, k)
+        if seed_q is not None and len(seed_q):
+            rows = np.concatenate([rows, seed_q])
+        pos, rot = CONTINUATION_POS_TOL, CONTINUATION_ROT_TOL
+        if len(rows):
+            T = self.robot.tcp_pose(rows)
+            pos = max(pos, float(np.max(np.linalg.norm(T[:, :3, 3] - poses[k][None, :3, 3], axis=1))))
+            rot = max(rot, float(np.max(rotation_angle(T[:, :3, :3], poses[k][None, :3, :3]))))
+        return pos, rot
 
     def relaxed(
         self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...] = ()
