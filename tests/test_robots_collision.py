@@ -204,7 +204,7 @@ def test_a_blocked_tcp_pose_blocks_every_configuration_within_tolerance(name: st
         np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.03], [0, 0, 0, 1.0]]), np.array([0.03, 0.04, 0.05]), (oid,)
     )
     # the IK tolerance (the default) and the straight search's continuation tolerance
-    for p_tol, r_tol in ((1e-3, np.radians(0.5)), (1e-4, 1e-4)):
+    for p_tol, r_tol in ((1e-3, np.radians(0.5)), (1e-5, 1e-5)):
         err = T.copy()
         axis = rng.normal(size=(len(q), 3))
         axis /= np.linalg.norm(axis, axis=1, keepdims=True)

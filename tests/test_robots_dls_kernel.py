@@ -90,7 +90,7 @@ def test_continuation_kernel_matches_reference(robot_name: str) -> None:
         xr, okr = s._continue_rows_reference(q, target)
         np.testing.assert_array_equal(ok, okr)
         assert np.abs(x[ok] - xr[ok]).max(initial=0.0) <= TOL  # the kept states (rejected ones far off may
-        assert np.abs(x - xr).max() <= 1e-6  # amplify rounding through ill-conditioned steps)
+        assert np.abs(x - xr).max() <= 1e-5  # amplify rounding through their ill-conditioned extra steps)
         n_kept += int(ok.sum())
     assert n_kept > 50
     x, ok = s._continue_rows(np.zeros((0, robot.dof)), target)

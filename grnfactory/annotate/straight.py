@@ -72,14 +72,16 @@ DFS_CHECKS = MAX_CHECKS // 5
 #: the approach-only depth-first step's own budget (not charged to the layered pass after it)
 APPROACH_DFS_CHECKS = 25_000
 MAX_JOINT_JUMP = 0.2  # rad (m for prismatic joints) per joint between consecutive waypoints
-#: a continuation state is kept only if its TCP is this close to the waypoint pose (m, rad: tighter
-#: than IK's 1 mm / 0.5 deg; the damped steps land within 6e-5 of it on every bench object), so
-#: the rigid-part check needs only this margin for them (see StraightSearch._rigid_blocked)
-CONTINUATION_POS_TOL = 1e-4
-CONTINUATION_ROT_TOL = 1e-4
+#: a continuation state is kept only if its TCP is this close to the waypoint pose (m, rad: far
+#: tighter than IK's 1 mm / 0.5 deg), so the rigid-part check needs only this margin for them (see
+#: StraightSearch._rigid_blocked); CONTINUATION_STEPS damped steps land within it for 99.97 % of
+#: the continuations of the bench objects, up to CONTINUATION_EXTRA_STEPS more for the others
+CONTINUATION_POS_TOL = 1e-5
+CONTINUATION_ROT_TOL = 1e-5
 #: a continuation state within this max-norm distance (rad or m) of a grid state is represented by it
 CONTINUATION_MERGE = 0.02
 CONTINUATION_STEPS = 3  # damped least-squares steps of a continuation
+CONTINUATION_EXTRA_STEPS = 2  # at most this many more where it is not yet within the tolerances
 
 
 @dataclass(frozen=True)
@@ -248,8 +250,9 @@ class StraightSearch:
 
     def _continue_rows(self, q: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Local continuation of states q [M, dof] to the next waypoint's pose ``target`` [4,4]: a
-        few damped least-squares steps on the robot's FK, kept if in limits, within MAX_JOINT_JUMP
-        and within CONTINUATION_POS_TOL / CONTINUATION_ROT_TOL of the pose (tighter than IK's). It follows each branch through regions where the
+        few damped least-squares steps on the robot's FK (CONTINUATION_STEPS, then up to
+        CONTINUATION_EXTRA_STEPS more while not within CONTINUATION_POS_TOL / CONTINUATION_ROT_TOL
+        of the pose), kept if in limits, within MAX_JOINT_JUMP and within those tolerances. It follows each branch through regions where the
         free-parameter grid's solutions jump (near singularities of that parameterisation).
         The steps and the checks run in one numba call (robots._dls_kernel.continue_verified; equal
         to :meth:`_continue_rows_reference` to rounding).
@@ -266,8 +269,8 @@ class StraightSearch:
         ok = np.empty(len(q), dtype=np.bool_)
         continue_verified(
             np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(target, dtype=np.float64),
-            CONTINUATION_STEPS, _DAMPING, self._jac.geom, self._lo, self._hi, JOINT_LIMIT_TOL, CONTINUATION_POS_TOL,
-            CONTINUATION_ROT_TOL, MAX_JOINT_JUMP, x, ok,
+            CONTINUATION_STEPS, CONTINUATION_EXTRA_STEPS, _DAMPING, self._jac.geom, self._lo, self._hi,
+            JOINT_LIMIT_TOL, CONTINUATION_POS_TOL, CONTINUATION_ROT_TOL, MAX_JOINT_JUMP, x, ok,
         )  # fmt: skip
         return x, ok
 
@@ -282,17 +285,27 @@ class StraightSearch:
         for _ in range(CONTINUATION_STEPS):
             pose, jm = self._jac(x)
             x = x + dls_step(jm, pose_error(tgt, pose))
+        for _ in range(CONTINUATION_EXTRA_STEPS):  # the rows not yet within the tolerances
+            pose, jm = self._jac(x)
+            far = ~self._near_pose(pose, target)
+            if not far.any():
+                break
+            x[far] = x[far] + dls_step(jm[far], pose_error(tgt[far], pose[far]))
         return self._continue_check(q, x, target)
+
+    @staticmethod
+    def _near_pose(T: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """[M] bool: poses T [M, 4, 4] within CONTINUATION_POS_TOL / CONTINUATION_ROT_TOL of target."""
+        from grnfactory.robots.ik import rotation_angle
+
+        ok = np.linalg.norm(T[:, :3, 3] - target[None, :3, 3], axis=1) <= CONTINUATION_POS_TOL
+        return ok & (rotation_angle(T[:, :3, :3], target[None, :3, :3]) <= CONTINUATION_ROT_TOL)
 
     def _continue_check(self, q: np.ndarray, x: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(x clipped to the limits, kept [M]): continuations x [M, dof] of q whose FK is within
         CONTINUATION_POS_TOL / CONTINUATION_ROT_TOL of target, in limits, within MAX_JOINT_JUMP of q."""
-        from grnfactory.robots.ik import rotation_angle
-
         lo, hi = np.asarray(self.robot.lower), np.asarray(self.robot.upper)
-        T = self.robot.tcp_pose(x)
-        ok = np.linalg.norm(T[:, :3, 3] - target[None, :3, 3], axis=1) <= CONTINUATION_POS_TOL
-        ok &= rotation_angle(T[:, :3, :3], target[None, :3, :3]) <= CONTINUATION_ROT_TOL
+        ok = self._near_pose(self.robot.tcp_pose(x), target)
         ok &= self.robot.in_limits(x) & (np.max(np.abs(x - q), axis=1) <= MAX_JOINT_JUMP)
         return np.clip(x, lo, hi), ok
 

@@ -204,13 +204,31 @@ def continue_to(q, target, iters, damping, geom, out):
         out[b] = x
 
 
+@njit(cache=True, inline="always")
+def _near_pose(pose, target, pos_tol, rot_tol):
+    """pose [4,4] within pos_tol (m) / rot_tol (rad) of target (position distance; rotation angle
+    arccos((tr(Ra^T Rb) - 1) / 2), clipped as robots.ik.rotation_angle)."""
+    d2 = 0.0
+    tr = 0.0
+    for i in range(3):
+        d = pose[i, 3] - target[i, 3]
+        d2 += d * d
+        for j in range(3):
+            tr += pose[i, j] * target[i, j]
+    c = min(max((tr - 1.0) / 2.0, -1.0), 1.0)
+    return math.sqrt(d2) <= pos_tol and math.acos(c) <= rot_tol
+
+
 @njit(cache=True)
-def continue_verified(q, target, iters, damping, geom, lower, upper, limit_tol, pos_tol, rot_tol, max_jump, out, ok):
-    """:func:`continue_to`, then each row's checks (annotate.straight.StraightSearch._continue_check
-    in one call): ok [M] = its FK (the DLS's own pose) within pos_tol (m) / rot_tol (rad) of target
-    (robots.ik.verify_solutions' norms: position distance, arccos((tr(Ra^T Rb) - 1) / 2)), every
-    joint within the limits +- limit_tol and within max_jump of its start; out [M, dof] clipped onto
-    the limits (after the checks, as there)."""
+def continue_verified(
+    q, target, iters, extra, damping, geom, lower, upper, limit_tol, pos_tol, rot_tol, max_jump, out, ok
+):  # fmt: skip
+    """:func:`continue_to`, then up to ``extra`` more steps while a row's FK (the DLS's own pose)
+    is not within pos_tol (m) / rot_tol (rad) of target (robots.ik.verify_solutions' norms: position
+    distance, arccos((tr(Ra^T Rb) - 1) / 2)), then its checks (annotate.straight.StraightSearch
+    ._continue_rows_reference in one call): ok [M] = within those tolerances, every joint within the
+    limits +- limit_tol and within max_jump of its start; out [M, dof] clipped onto the limits
+    (after the checks, as there)."""
     m, dof = q.shape
     F = np.empty((1, dof + 1, 4, 4))
     pose = np.empty((4, 4))
@@ -228,15 +246,16 @@ def continue_verified(q, target, iters, damping, geom, lower, upper, limit_tol, 
             for j in range(dof):
                 x[j] = x[j] + dq[j]
         pose_jacobian(x, geom, F, pose, J)
-        d2 = 0.0
-        tr = 0.0
-        for i in range(3):
-            d = pose[i, 3] - target[i, 3]
-            d2 += d * d
-            for j in range(3):
-                tr += pose[i, j] * target[i, j]
-        c = min(max((tr - 1.0) / 2.0, -1.0), 1.0)
-        good = math.sqrt(d2) <= pos_tol and math.acos(c) <= rot_tol
+        good = _near_pose(pose, target, pos_tol, rot_tol)
+        for _ in range(extra):
+            if good:
+                break
+            pose_error(target, pose, err)
+            dls_step(J, err, damping, dq)
+            for j in range(dof):
+                x[j] = x[j] + dq[j]
+            pose_jacobian(x, geom, F, pose, J)
+            good = _near_pose(pose, target, pos_tol, rot_tol)
         for j in range(dof):  # the comparisons fail on NaN, as numpy's do
             if not (x[j] >= lower[j] - limit_tol and x[j] <= upper[j] + limit_tol):
                 good = False
