@@ -262,6 +262,38 @@ def test_the_hand_and_held_box_refute_a_lift_as_the_ik_states_do(panda):
     assert fc and all(ann2.straight._rigid_blocked(fobj, c.pose, c.pregrasp) is None for c in fc)
 
 
+def test_a_blocked_lift_is_answered_by_a_probed_approach(panda):
+    # low_ceiling(0.1): the held box meets the board at the top of the lift (the rigid parts prove
+    # it), the side approaches are free: only approach-vs-lift is open, and the approach probe's
+    # certified approach answers `lift` before any relaxed graph is built; the search through the
+    # IK states (rigid check off) and the exhaustive layered pass agree
+    import grnfactory.annotate.straight as straight_mod
+
+    scene = S.low_ceiling(0.1)
+    obj = scene.get("object0")
+    ann = ObjectAnnotator(panda, scene, default_params("panda"))
+    cands = ann._stages_1_to_3(obj, np.random.default_rng(0), dict.fromkeys(STAGES, 0.0))
+    search = ann.straight
+    blocked = [c for c in cands if c.outcome is None and search._rigid_blocked(obj, c.pose, c.pregrasp) is Outcome.LIFT]
+    built: list[int] = []
+    real = straight_mod.relaxed_graph
+    by_probe = []
+    try:
+        straight_mod.relaxed_graph = lambda *a, **k: built.append(1) or real(*a, **k)
+        for c in blocked:
+            built.clear()
+            if search.search(obj, c.pose, c.pregrasp).outcome is Outcome.LIFT and not built:
+                by_probe.append(c)
+    finally:
+        straight_mod.relaxed_graph = real
+    assert by_probe, len(blocked)
+    search.rigid_check = False
+    for c in by_probe:
+        assert search.search(obj, c.pose, c.pregrasp).outcome is Outcome.LIFT
+        assert search.search(obj, c.pose, c.pregrasp, method="layered").outcome is Outcome.LIFT
+    search.rigid_check = True
+
+
 def test_dedupe_keeps_the_first_of_each_rounded_row_in_order():
     from grnfactory.annotate.straight import _dedupe
 

@@ -71,6 +71,9 @@ MAX_CHECKS = 50_000
 DFS_CHECKS = MAX_CHECKS // 5
 #: the approach-only depth-first step's own budget (not charged to the layered pass after it)
 APPROACH_DFS_CHECKS = 25_000
+#: where the rigid parts block the lift, the approach probe's next states per waypoint and starts
+APPROACH_PROBE_TRIES = 2
+APPROACH_PROBE_STARTS = 3
 MAX_JOINT_JUMP = 0.2  # rad (m for prismatic joints) per joint between consecutive waypoints
 #: a continuation state is kept only if its TCP is this close to the waypoint pose (m, rad: far
 #: tighter than IK's 1 mm / 0.5 deg), so the rigid-part check needs only this margin for them (see
@@ -405,6 +408,11 @@ class StraightSearch:
         lift_blocked = blocked is Outcome.LIFT
         if lift_blocked:
             self._motion_refuted = True
+            # only approach-vs-lift is open: a certified approach found by the probe answers `lift`
+            # (its few checks are not charged: the passes after it keep the budget they had)
+            with self.world.uncharged():
+                if self._probe_path(obj, grasp, poses, n_a, (), APPROACH_PROBE_TRIES, APPROACH_PROBE_STARTS, n_a):
+                    return StraightResult(Outcome.LIFT)
         g = relaxed_graph(self, obj, grasp, poses[: n_a + 1] if lift_blocked else poses, n_a, seed_q)
         if g.refutes_approach:
             return StraightResult(Outcome.APPROACH)
@@ -539,18 +547,46 @@ class StraightSearch:
         (a failed probe is pure overhead: it is kept short). A path found is
         a feasible straight motion; None proves nothing (the layered passes decide)."""
         poses, n_a = self._waypoints(grasp, pregrasp)
+        found = self._probe_path(obj, grasp, poses, n_a, seeds, tries, starts_max, len(poses) - 1)
+        if found is None:
+            return None
+        prefix, k0, full = found
+        if k0 == n_a:
+            return StraightResult(Outcome.FEASIBLE, prefix.copy(), full)
+        return StraightResult(Outcome.FEASIBLE, full[: n_a + 1], full[n_a:])
+
+    def _probe_path(
+        self,
+        obj,
+        grasp: np.ndarray,
+        poses: np.ndarray,
+        n_a: int,
+        seeds: tuple[np.ndarray, ...],
+        tries: int,
+        starts_max: int,
+        end: int,
+    ) -> tuple[np.ndarray, int, np.ndarray] | None:
+        """:meth:`_probe`'s pass up to waypoint ``end``: (the start's prefix, its waypoint, the
+        states from it to ``end``), or None. The grasp state must meet the lift rules too."""
         if seeds:
             starts = [(np.asarray(sd, dtype=np.float64), n_a) for sd in seeds[:starts_max]]
         else:
             grid0 = self.grid_at(poses, 0)
             q0 = grid0[self._valid(obj, grasp, grid0, 0, n_a)]
+            if end == n_a and len(q0) > starts_max:
+                # an approach alone: first the pre-grasp states nearest a valid grasp state of the grid
+                ga = self.grid_at(poses, n_a)
+                ga = ga[self._valid(obj, grasp, ga, n_a, n_a)]
+                ga = ga[self._valid(obj, grasp, ga, n_a, n_a, lift_rules=True)]
+                if len(ga):
+                    q0 = q0[np.argsort(nearest_max_abs_diff(q0, ga), kind="stable")]
             starts = [(x[None], 0) for x in q0[:starts_max]]
         for prefix, k0 in starts:
             x = prefix[-1]
             if k0 == n_a and not self._valid(obj, grasp, x[None], n_a, n_a, lift_rules=True)[0]:
                 continue
             path = [x]
-            for k in range(k0, len(poses) - 1):
+            for k in range(k0, end):
                 nxt = self._layer_states(poses, k + 1, path[-1])[:tries]
                 ok = self._valid(obj, grasp, nxt, k + 1, n_a)
                 if k + 1 == n_a:
@@ -572,10 +608,7 @@ class StraightSearch:
                     break
                 path.append(nxt[free[0]])
             else:
-                full = np.stack(path)
-                if k0 == n_a:
-                    return StraightResult(Outcome.FEASIBLE, prefix.copy(), full)
-                return StraightResult(Outcome.FEASIBLE, full[: n_a + 1], full[n_a:])
+                return prefix, k0, np.stack(path)
         return None
 
     def _search(
