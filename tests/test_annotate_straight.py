@@ -179,7 +179,8 @@ def test_every_layer_state_is_within_its_layer_margin(panda):
             T = panda.tcp_pose(q)
             assert np.all(np.linalg.norm(T[:, :3, 3] - poses[k][None, :3, 3], axis=1) <= pos)
             assert np.all(rotation_angle(T[:, :3, :3], poses[k][None, :3, :3]) <= rot)
-            n_cont += len(q) - len(ann.straight.grid_at(poses, k))
+            grid = ann.straight.grid_at(poses, k)
+            n_cont += int(sum(not (grid == row).all(axis=1).any() for row in q))  # rows not from the grid
         assert pos >= CONTINUATION_POS_TOL
     assert n_cont > 0  # continuations were there to be covered
 

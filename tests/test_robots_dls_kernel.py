@@ -89,6 +89,7 @@ def test_continuation_kernel_matches_reference(robot_name: str) -> None:
         x, ok = s._continue_rows(q, target)
         xr, okr = s._continue_rows_reference(q, target)
         np.testing.assert_array_equal(ok, okr)
+        assert s._near_pose(robot.tcp_pose(x[ok]), target).all()  # kept: within the continuation tolerances
         assert np.abs(x[ok] - xr[ok]).max(initial=0.0) <= TOL  # the kept states (rejected ones far off may
         assert np.abs(x - xr).max() <= 1e-5  # amplify rounding through their ill-conditioned extra steps)
         n_kept += int(ok.sum())
@@ -114,3 +115,26 @@ def test_polish_kernel_matches_reference(robot_name: str) -> None:
     np.testing.assert_array_equal(ok, okr)
     assert 10 < ok.sum() < len(ok)
     assert np.abs(qk - qr).max() <= TOL
+
+
+@pytest.mark.parametrize("robot_name", ROBOTS)
+def test_fk_check_kernel_matches_reference(robot_name: str) -> None:
+    # robots.ik._fk_ok (numba, the DLS geometry's FK) against _fk_ok_reference (robot.tcp_pose):
+    # the same verdicts on targets moved by 0.5 to 1.5 times the tolerances
+    from grnfactory.robots.ik import POS_TOL, ROT_TOL, _fk_ok, _fk_ok_reference
+
+    robot = get_robot(robot_name)
+    rng = np.random.default_rng(7)
+    q = robot.sample_configurations(2000, rng)
+    T = robot.tcp_pose(q)
+    step = rng.normal(size=(len(q), 3))
+    T[:, :3, 3] += step / np.linalg.norm(step, axis=1, keepdims=True) * rng.uniform(0.5, 1.5, (len(q), 1)) * POS_TOL
+    ang = rng.uniform(0.5, 1.5, len(q)) * ROT_TOL * (rng.random(len(q)) < 0.5)
+    c, s = np.cos(ang), np.sin(ang)
+    Rz = np.zeros((len(q), 3, 3))
+    Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = c, -s, s, c, 1.0
+    T[:, :3, :3] = T[:, :3, :3] @ Rz
+    got, ref = _fk_ok(robot, q, T), _fk_ok_reference(robot, q, T)
+    np.testing.assert_array_equal(got, ref)
+    assert 0.2 < ref.mean() < 0.8  # both verdicts exercised
+    assert _fk_ok(robot, q[:0], T[:0]).shape == (0,)

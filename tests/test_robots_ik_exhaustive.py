@@ -185,54 +185,23 @@ def test_boundary_target_needs_the_polish(monkeypatch):
     assert len(ik.solve_ik(panda, T)) == 0
 
 
-def test_cell_rule_prunes_clamped_branches_that_cannot_reach_the_tolerance():
-    """Rule (d): a branch evaluated clamped (domain margin < 0) at every corner of a cell is refined
-    only where its FK miss (in units of the tolerances) could come down to 1 inside the cell, by the
-    same continuity rule as the others (best corner <= 1 + 2 x the spread over the corners); a cell
-    where the exact branch exists at some corner keeps rule (a)."""
+def test_polish_seeds_come_from_the_finest_level_of_clamped_cells(monkeypatch):
+    """A Panda target 14.5 mm beyond the pose of a straight elbow (a cold review's sweep): no exact
+    branch, the clamped branches miss by 5.15 mm at the coarse levels and 4.60 mm only at the
+    finest one, and only the polish from those finest near misses reaches a configuration within
+    0.94 mm. A rule that stopped refining cells where a clamped branch misses by more than the
+    tolerance (tried: it lost 40 of 300 such targets) must not come back: the target is solved, and
+    only through the polish."""
     panda = get_robot("panda")
-    P = 2
-    q = np.full((P, ik.N_BRANCHES, panda.dof), np.nan)
-    v = np.full((P, ik.N_BRANCHES), np.inf)
-    m = np.full((P, ik.N_BRANCHES), -1.0)  # absent
-    e = np.full((P, ik.N_BRANCHES), np.inf)
-    q[:, 0] = np.asarray(panda.home)  # branch 0 exists (clamped) at both corners, in limits
-    v[:, 0] = 0.0
-    m[:, 0] = -0.004
-    idx = np.array([[0, 1]])
-
-    def refined(miss: tuple[float, float], margin: tuple[float, float] = (-0.004, -0.004)) -> bool:
-        e[:, 0], m[:, 0] = miss, margin
-        return bool(ik._cell_rule(panda, idx, q, v, m, e, 0.01)[0])
-
-    assert not refined((2.5, 2.6))  # 2.5 mm off at both corners, nearly constant: no solution inside
-    assert refined((1.2, 1.4))  # 1.2 <= 1 + 2 x 0.2: the miss may reach the tolerance inside
-    assert refined((3.0, 6.0))  # a large spread: inside is unknown
-    assert refined((2.5, 2.6), margin=(-0.004, 0.001))  # exact at one corner (a fold): rule (a)
-
-
-def test_target_beyond_reach_by_more_than_the_tolerance_is_pruned_early(monkeypatch):
-    """pr2-3d-4 test scene_14/object2 (bench scenes), a Front candidate ~2.5 mm beyond the arm's
-    reach: no solution within the 1 mm tolerance, but inside the reach proof's margin, so it is
-    searched. Its clamped branches miss by 2.5-3 mm everywhere: rule (d) stops their cells early
-    (6 687 branch evaluations; 30 877 without rule (d), which bisected them to the finest level)."""
-    pr2 = get_robot("pr2_right")
     T = np.array(
         [
-            [0.0, 0.922534184804, -0.385915376562, 0.694416681807],
-            [0.0, 0.385915376562, 0.922534184804, 0.103685801127],
-            [1.0, 0.0, 0.0, 0.909131726543],
+            [-0.49295679410843, 0.608605772686545, -0.621765721630706, -0.380674621166264],
+            [-0.71504641398733, 0.123744047209554, 0.688037816274701, -0.380174771586577],
+            [0.49568359362218, 0.783764265728422, 0.374180906489078, 0.973357388143763],
             [0.0, 0.0, 0.0, 1.0],
         ]
     )
-    calls = []
-    orig = ik.branches
-
-    def counting(robot, targets, tidx, free):
-        calls.append(len(tidx))
-        return orig(robot, targets, tidx, free)
-
-    monkeypatch.setattr(ik, "branches", counting)
-    assert not ik.reach_excluded(pr2, T[None])[0]
-    assert len(ik.solve_ik(pr2, T)) == 0
-    assert sum(calls) < 10_000, calls
+    s = ik.solve_ik(panda, T)
+    assert len(s) >= 1 and ik.verify_solutions(panda, s, T).all()
+    monkeypatch.setattr(ik, "POLISH_SEEDS", 0)
+    assert len(ik.solve_ik(panda, T)) == 0

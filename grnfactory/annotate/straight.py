@@ -27,8 +27,10 @@ the lift the held box) at the waypoint poses (CollisionWorld.tcp_blocked, with a
 covers how far the layer's states can miss the pose: the continuations' CONTINUATION_POS_TOL /
 CONTINUATION_ROT_TOL, the FK misses of the layer's grid states and seeds): a hit empties that
 layer, so a blocked approach is ``approach`` and, with seeds, a blocked lift is ``lift``, with no
-IK state computed (without seeds a blocked lift leaves only the approach question: the relaxed
-graph below is then built up to the grasp alone); then, with seeds, a depth-first probe
+IK state computed (without seeds a blocked lift leaves only the approach question: a short
+approach probe, ``APPROACH_PROBE_STARTS`` starts x ``APPROACH_PROBE_TRIES`` next states, its checks
+not charged, answers ``lift`` when it finds a certified approach; else the relaxed graph below is
+built up to the grasp alone); then, with seeds, a depth-first probe
 (nearest next states, FREE edges only) may return a path at once; then the relaxed graph
 (annotate.straight_relaxed: no edge checks; it contains this graph) proves ``approach``, or that
 no straight motion exists (then only the approach question is searched: a certified approach
@@ -37,7 +39,8 @@ found depth-first over the relaxed graph's approach part is ``lift`` at once, wi
 the grasp: ``approach`` if refuted, else ``lift``, also when the budget runs out on it); else
 its depth-first certified search may
 return a path; only then the exhaustive layered pass decides. Every state, continuation and edge
-verdict is computed once per call and counts once against the ``MAX_CHECKS`` budget.
+verdict is computed once per call and counts once against the ``MAX_CHECKS`` budget (the two
+uncharged steps above bound their own work; their verdicts are reused by what follows).
 """
 
 from __future__ import annotations
@@ -388,8 +391,7 @@ class StraightSearch:
             return found or StraightResult(Outcome.APPROACH_UNDECIDED)
         # the hand (and the held box) at the waypoint poses: a hit there refutes every state of that
         # layer at once, with no IK. With seeds (an approach exists) a blocked lift is `lift`; without,
-        # a blocked approach is `approach`, and a blocked lift alone is left to the relaxed graph,
-        # whose state checks may also refute the approach (cheaper than the layered pass on it)
+        # a blocked approach is `approach`, and a blocked lift leaves approach-vs-lift (below)
         seed_q = self._seed_states(seeds)
         blocked = self._rigid_blocked(obj, grasp, pregrasp, not seeds, True, seed_q) if self.rigid_check else None
         if blocked is Outcome.APPROACH:

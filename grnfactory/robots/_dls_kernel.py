@@ -220,6 +220,22 @@ def _near_pose(pose, target, pos_tol, rot_tol):
 
 
 @njit(cache=True)
+def fk_within(q, targets, pos_tol, rot_tol, geom, out):
+    """out [K] = the TCP pose of q[k] [K, dof] (the DLS geometry's FK) within pos_tol (m) / rot_tol
+    (rad) of targets[k] [K, 4, 4] (robots.ik._fk_ok's norms)."""
+    k_n, dof = q.shape
+    F = np.empty((1, dof + 1, 4, 4))
+    pose = np.empty((4, 4))
+    J = np.empty((6, dof))
+    x = np.empty(dof)
+    for k in range(k_n):
+        for j in range(dof):
+            x[j] = q[k, j]
+        pose_jacobian(x, geom, F, pose, J)
+        out[k] = _near_pose(pose, targets[k], pos_tol, rot_tol)
+
+
+@njit(cache=True)
 def continue_verified(
     q, target, iters, extra, damping, geom, lower, upper, limit_tol, pos_tol, rot_tol, max_jump, out, ok
 ):  # fmt: skip

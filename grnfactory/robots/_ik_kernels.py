@@ -300,21 +300,17 @@ def finish(q, m, lo, hi, wrap, limited, tol, v_out):  # pragma: no cover - compi
 
 
 @njit(cache=True)
-def cell_rule(idx, q, v, m, e, limited, siblings, h, floor, out):  # pragma: no cover - compiled
-    """out[c] = refine cell c (corners idx[c] into the point arrays); see ik._refine. e [P, 8]: a
-    clamped branch's (m < 0) FK miss over the tolerances, max(position / POS_TOL, rotation / ROT_TOL)."""
+def cell_rule(idx, q, v, m, limited, siblings, h, floor, out):  # pragma: no cover - compiled
+    """out[c] = refine cell c (corners idx[c] into the point arrays); see ik._refine."""
     C, K = idx.shape
     nb, dof = q.shape[1], q.shape[2]
     for c in range(C):
         ref = False
         for b in range(nb):
             nfin = 0
-            nclamp = 0
             vmin = math.inf
             mmax = -math.inf
             mmin = math.inf
-            emax = -math.inf
-            emin = math.inf
             span = 0.0
             for j in range(dof):
                 if not limited[j]:
@@ -332,19 +328,11 @@ def cell_rule(idx, q, v, m, e, limited, siblings, h, floor, out):  # pragma: no 
                 pk = idx[c, k]
                 if math.isfinite(q[pk, b, 1]):
                     nfin += 1
-                    if m[pk, b] < 0.0:
-                        nclamp += 1
-                        emax = max(emax, e[pk, b])
-                        emin = min(emin, e[pk, b])
                 vmin = min(vmin, v[pk, b])
                 mmax = max(mmax, m[pk, b])
                 mmin = min(mmin, m[pk, b])
             thr = 2.0 * span + h
-            if nclamp == K:
-                # clamped at every corner: the exact branch does not exist there, and the clamped
-                # one reaches the target only where its miss could come within the tolerances
-                ref = vmin <= thr and emin <= 1.0 + 2.0 * (emax - emin)
-            elif nfin == K:
+            if nfin == K:
                 ref = vmin <= thr
             elif nfin == 0:
                 ref = mmax >= -(2.0 * (mmax - mmin) + floor)

@@ -26,18 +26,13 @@ Exhaustive search (:func:`solve_ik_batch`, the annotator's stage 2; a pure funct
    exists at no corner but its domain margin (acos / discriminant argument, smooth in the free
    parameters) could reach 0 inside by the same rule, or (c) it exists at some corners only (a
    fold, where two sibling branches meet) and its violation there is within (a)'s bound plus the
-   distance to its sibling branches. Branches whose domain argument is out of range by < CLAMP
-   (2 %) are evaluated clamped (near a fold they can reach the target within the FK tolerances);
-   (d) a branch evaluated clamped at every corner (no exact branch there) refines its cell only
-   where its FK miss in units of the tolerances, max(position / 1 mm, rotation / 0.5 deg), at the
-   best corner is <= 1 + 2 x its spread over the corners (a target a few mm beyond reach is then
-   not bisected to the finest cells, where its clamped branches all miss by those mm). A target
-   is solved as soon as one corner is. Still unsolved: the 16 nearest misses (violation +
+   distance to its sibling branches. A target is solved as soon as one corner is. Branches whose
+   domain argument is out of range by < CLAMP (2 %) are evaluated clamped (near a fold they can
+   reach the target within the FK tolerances). Still unsolved: the 16 nearest misses (violation +
    domain overshoot < 0.05) are polished by damped least squares on our FK within the limits.
    Guarantee (stated resolution): a candidate is labelled no_ik only if no in-limit FK-verified
    solution exists at any sample of the search, every free-parameter cell in which a branch
-   could reach the limits (or a clamped one the tolerances) under the bounds above was bisected
-   down to the resolution above, and
+   could reach the limits under the bounds above was bisected down to the resolution above, and
    the polish found nothing; a solution set narrower than one finest cell in the free parameters,
    away from every near miss, can be missed. The reach proof (1) is the only step that proves.
 4. At most ``max_solutions`` distinct solutions (:func:`select_distinct`: greedy farthest-point
@@ -243,7 +238,26 @@ def _in_limit(robot: Robot, tidx: np.ndarray, q: np.ndarray, v: np.ndarray) -> t
 
 
 def _fk_ok(robot: Robot, q: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    """[K] bool: tcp_pose(q [K,dof]) matches targets [K,4,4] (POS_TOL, ROT_TOL)."""
+    """[K] bool: tcp_pose(q [K,dof]) matches targets [K,4,4] (POS_TOL, ROT_TOL); in one numba call
+    (robots._dls_kernel.fk_within, the same FK and norms as :func:`_fk_ok_reference`)."""
+    from grnfactory.annotate.motion import analytic_jacobian
+    from grnfactory.robots._dls_kernel import fk_within
+
+    if len(q) == 0:
+        return np.zeros(0, dtype=bool)
+    jac = analytic_jacobian(robot)
+    if not jac.kernel:
+        return _fk_ok_reference(robot, q, targets)
+    out = np.empty(len(q), dtype=np.bool_)
+    fk_within(
+        np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(targets, dtype=np.float64), POS_TOL, ROT_TOL,
+        jac.geom, out,
+    )  # fmt: skip
+    return out
+
+
+def _fk_ok_reference(robot: Robot, q: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """:func:`_fk_ok` in numpy (robot.tcp_pose)."""
     if len(q) == 0:
         return np.zeros(0, dtype=bool)
     T = robot.tcp_pose(q)
@@ -330,30 +344,14 @@ def reach_excluded(robot: Robot, targets: np.ndarray) -> np.ndarray:
 
 
 # --- adaptive refinement ------------------------------------------------------------------------------
-def _clamped_miss(robot: Robot, targets: np.ndarray, tidx: np.ndarray, q: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """[P,8]: for each clamped branch (finite, domain margin m < 0) its FK miss of targets[tidx]
-    relative to the tolerances, max(position / POS_TOL, rotation / ROT_TOL) (<= 1: it verifies);
-    inf elsewhere (unused there)."""
-    e = np.full(m.shape, np.inf)
-    pi, bi = np.nonzero((m < 0.0) & np.isfinite(q[:, :, 1]))
-    if len(pi):
-        T = robot.tcp_pose(q[pi, bi])
-        tg = targets[tidx[pi]]
-        pos = np.linalg.norm(T[:, :3, 3] - tg[:, :3, 3], axis=1) / POS_TOL
-        e[pi, bi] = np.maximum(pos, rotation_angle(T[:, :3, :3], tg[:, :3, :3]) / ROT_TOL)
-    return e
-
-
-def _cell_rule(
-    robot: Robot, idx: np.ndarray, q: np.ndarray, v: np.ndarray, m: np.ndarray, e: np.ndarray, h: float
-) -> np.ndarray:
+def _cell_rule(robot: Robot, idx: np.ndarray, q: np.ndarray, v: np.ndarray, m: np.ndarray, h: float) -> np.ndarray:
     """[C] bool: refine cell c, whose corners are idx[c] [C, corners] into the evaluated points
-    q [P,8,dof], v / m / e [P,8] (e: :func:`_clamped_miss`); h: the cell size weighted by
-    REFINE_SLOPE (rad). The rules (a), (b), (c), (d) of the module docstring."""
+    q [P,8,dof], v / m [P,8]; h: the cell size weighted by REFINE_SLOPE (rad). The rules (a), (b),
+    (c) of the module docstring."""
     g = _geometry(robot)
     out = np.zeros(len(idx), dtype=np.bool_)
     sib = np.array(g.siblings, dtype=np.int64)
-    _kernels().cell_rule(np.ascontiguousarray(idx), q, v, m, e, g.limited, sib, h, MARGIN_FLOOR, out)
+    _kernels().cell_rule(np.ascontiguousarray(idx), q, v, m, g.limited, sib, h, MARGIN_FLOOR, out)
     return out
 
 
@@ -409,8 +407,7 @@ def _refine(robot: Robot, targets: np.ndarray, todo: np.ndarray) -> list[np.ndar
             break
         keep = ~solved[ct]
         h = float(np.sum(size * step * slope))
-        e = _clamped_miss(robot, targets[todo], rest, q, m)
-        refine = keep & _cell_rule(robot, inv.reshape(len(ct), len(offs)), q, v, m, e, h)
+        refine = keep & _cell_rule(robot, inv.reshape(len(ct), len(offs)), q, v, m, h)
         ct, cl = ct[refine], cl[refine]
         size //= 2
         # children: 2^nd per cell
