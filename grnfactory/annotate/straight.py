@@ -526,10 +526,14 @@ class StraightSearch:
             self._grid_key, self._grid, self._att = key, {}, {}
         return poses, n_a
 
-    def _layer_states(self, poses: np.ndarray, k: int, x: np.ndarray) -> np.ndarray:
+    def _layer_states(self, poses: np.ndarray, k: int, x: np.ndarray, in_graph: bool = False) -> np.ndarray:
         """The states of waypoint k next to x [dof] (the grid's IK set and x's continuation),
-        within MAX_JOINT_JUMP of x, nearest first (not yet collision-checked)."""
-        q = _dedupe(np.concatenate([self.continued(x[None], poses, k), self.grid_at(poses, k)]))
+        within MAX_JOINT_JUMP of x, nearest first (not yet collision-checked). ``in_graph``: x's
+        continuation only if the graphs keep it (``far_from`` the grid), so that a path through
+        these states from a reachable one is a path of the relaxed graph."""
+        grid = self.grid_at(poses, k)
+        cont = self.continued(x[None], poses, k)
+        q = _dedupe(np.concatenate([far_from(cont, grid) if in_graph else cont, grid]))
         jump = np.max(np.abs(q - x[None]), axis=1)
         order = np.argsort(jump, kind="stable")
         return q[order[jump[order] <= MAX_JOINT_JUMP]]
@@ -569,7 +573,9 @@ class StraightSearch:
         end: int,
     ) -> tuple[np.ndarray, int, np.ndarray] | None:
         """:meth:`_probe`'s pass up to waypoint ``end``: (the start's prefix, its waypoint, the
-        states from it to ``end``), or None. The grasp state must meet the lift rules too."""
+        states from it to ``end``), or None. The grasp state must meet the lift rules too. An
+        approach alone (``end`` the grasp) keeps to the relaxed graph's states (the approach
+        depth-first step and ``verify``'s re-run then find an approach there too)."""
         if seeds:
             starts = [(np.asarray(sd, dtype=np.float64), n_a) for sd in seeds[:starts_max]]
         else:
@@ -589,7 +595,7 @@ class StraightSearch:
                 continue
             path = [x]
             for k in range(k0, end):
-                nxt = self._layer_states(poses, k + 1, path[-1])[:tries]
+                nxt = self._layer_states(poses, k + 1, path[-1], in_graph=end == n_a)[:tries]
                 ok = self._valid(obj, grasp, nxt, k + 1, n_a)
                 if k + 1 == n_a:
                     ok &= self._valid(obj, grasp, nxt, n_a, n_a, lift_rules=True)
