@@ -54,12 +54,13 @@ def warm_up_bitrrt(world, start: np.ndarray, goal: np.ndarray) -> None:
 
 def warm_up_joint_sets(dof: int) -> None:
     """Call the straight search's joint-set kernels (robots._joint_kernels) with their run-time types."""
-    from grnfactory.robots._joint_kernels import max_abs_diff, nearest_max_abs_diff, nearest_sources
+    from grnfactory.robots._joint_kernels import max_abs_diff, near_any, nearest_max_abs_diff, nearest_sources
 
     a = np.zeros((2, dof))
     b = np.ones((3, dof))
     jump = max_abs_diff(a, b)
     nearest_max_abs_diff(a, b)
+    near_any(a, b, 0.2)
     near = jump <= 0.2
     flags = np.zeros(3, dtype=bool)
     nearest_sources(jump, near, flags, flags, np.ones(2, dtype=bool))
