@@ -258,10 +258,11 @@ class StraightSearch:
         """Local continuation of states q [M, dof] to the next waypoint's pose ``target`` [4,4]: a
         few damped least-squares steps on the robot's FK (CONTINUATION_STEPS, then up to
         CONTINUATION_EXTRA_STEPS more while not within CONTINUATION_POS_TOL / CONTINUATION_ROT_TOL
-        of the pose), kept if in limits, within MAX_JOINT_JUMP and within those tolerances. It follows each branch through regions where the
-        free-parameter grid's solutions jump (near singularities of that parameterisation).
-        The steps and the checks run in one numba call (robots._dls_kernel.continue_verified; equal
-        to :meth:`_continue_rows_reference` to rounding).
+        of the pose), kept if in limits, within MAX_JOINT_JUMP and within those tolerances. It
+        follows each branch through regions where the free-parameter grid's solutions jump (near
+        singularities of that parameterisation). The steps and the checks run in one numba call
+        (robots._dls_kernel.continue_verified; equal to :meth:`_continue_rows_reference` to
+        rounding).
         Returns (continued states [M, dof] clipped to the limits, kept [M] bool)."""
         if not self._jac.kernel:
             return self._continue_rows_reference(q, target)
@@ -302,18 +303,17 @@ class StraightSearch:
     @staticmethod
     def _near_pose(T: np.ndarray, target: np.ndarray) -> np.ndarray:
         """[M] bool: poses T [M, 4, 4] within CONTINUATION_POS_TOL / CONTINUATION_ROT_TOL of target."""
-        from grnfactory.robots.ik import rotation_angle
+        from grnfactory.robots.ik import pose_misses
 
-        ok = np.linalg.norm(T[:, :3, 3] - target[None, :3, 3], axis=1) <= CONTINUATION_POS_TOL
-        return ok & (rotation_angle(T[:, :3, :3], target[None, :3, :3]) <= CONTINUATION_ROT_TOL)
+        pos, rot = pose_misses(T, target)
+        return (pos <= CONTINUATION_POS_TOL) & (rot <= CONTINUATION_ROT_TOL)
 
     def _continue_check(self, q: np.ndarray, x: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(x clipped to the limits, kept [M]): continuations x [M, dof] of q whose FK is within
         CONTINUATION_POS_TOL / CONTINUATION_ROT_TOL of target, in limits, within MAX_JOINT_JUMP of q."""
-        lo, hi = np.asarray(self.robot.lower), np.asarray(self.robot.upper)
         ok = self._near_pose(self.robot.tcp_pose(x), target)
         ok &= self.robot.in_limits(x) & (np.max(np.abs(x - q), axis=1) <= MAX_JOINT_JUMP)
-        return np.clip(x, lo, hi), ok
+        return np.clip(x, self._lo, self._hi), ok
 
     def continued(self, q: np.ndarray, poses: np.ndarray, k: int) -> np.ndarray:
         """:meth:`_continue_rows` of the rows of q [M, dof] to waypoint k, memoised per row within one
@@ -491,17 +491,15 @@ class StraightSearch:
         """(m, rad): the farthest the TCP of a state of waypoint k's layer can be from its pose: the
         continuations' acceptance tolerances, the FK misses of its grid states, at the grasp
         waypoint those of the seeds' grasp states ``seed_q`` (the only other states a layer gets)."""
-        from grnfactory.robots.ik import rotation_angle
+        from grnfactory.robots.ik import pose_misses
 
         rows = self.grid_at(poses, k)
         if seed_q is not None and len(seed_q):
             rows = np.concatenate([rows, seed_q])
-        pos, rot = CONTINUATION_POS_TOL, CONTINUATION_ROT_TOL
-        if len(rows):
-            T = self.robot.tcp_pose(rows)
-            pos = max(pos, float(np.max(np.linalg.norm(T[:, :3, 3] - poses[k][None, :3, 3], axis=1))))
-            rot = max(rot, float(np.max(rotation_angle(T[:, :3, :3], poses[k][None, :3, :3]))))
-        return pos, rot
+        if not len(rows):
+            return CONTINUATION_POS_TOL, CONTINUATION_ROT_TOL
+        pos, rot = pose_misses(self.robot.tcp_pose(rows), poses[k])
+        return max(CONTINUATION_POS_TOL, float(pos.max())), max(CONTINUATION_ROT_TOL, float(rot.max()))
 
     def relaxed(
         self, obj, grasp: np.ndarray, pregrasp: np.ndarray, seeds: tuple[np.ndarray, ...] = ()

@@ -35,19 +35,27 @@ def _clip(v, lo, hi):
     return v
 
 
-@njit(cache=True)
-def pose_jacobian(x, geom, F, pose, J):
-    """TCP pose [4,4] and geometric Jacobian [6,dof] of one configuration x [dof] into pose, J;
-    F [1, dof+1, 4, 4] is scratch (the moving frames)."""
-    prismatic, fk_axes, offsets, parent, tcp_frame, tcp_off, axes, active = geom
-    dof = x.shape[0]
-    fk_frames(x.reshape(1, dof), prismatic, fk_axes, offsets, parent, F)
+@njit(cache=True, inline="always")
+def tcp_pose(x, geom, F, pose):
+    """TCP pose [4,4] of one configuration x [dof] into pose; F [1, dof+1, 4, 4] receives the
+    moving frames."""
+    prismatic, fk_axes, offsets, parent, tcp_frame, tcp_off = geom[:6]
+    fk_frames(x.reshape(1, x.shape[0]), prismatic, fk_axes, offsets, parent, F)
     for i in range(4):
         for j in range(4):
             acc = 0.0
             for m in range(4):
                 acc += F[0, tcp_frame, i, m] * tcp_off[m, j]
             pose[i, j] = acc
+
+
+@njit(cache=True)
+def pose_jacobian(x, geom, F, pose, J):
+    """TCP pose [4,4] and geometric Jacobian [6,dof] of one configuration x [dof] into pose, J;
+    F [1, dof+1, 4, 4] is scratch (the moving frames)."""
+    prismatic, axes, active = geom[0], geom[6], geom[7]
+    dof = x.shape[0]
+    tcp_pose(x, geom, F, pose)
     px, py, pz = pose[0, 3], pose[1, 3], pose[2, 3]
     for k in range(dof):
         if not active[k]:
@@ -181,29 +189,6 @@ def follow_line(
         ok[b] = good
 
 
-@njit(cache=True)
-def continue_to(q, target, iters, damping, geom, out):
-    """out [M, dof]: ``iters`` DLS steps of each q [M, dof] towards the pose target [4,4]
-    (annotate.straight.StraightSearch._continue_rows_reference before its checks and clip)."""
-    m, dof = q.shape
-    F = np.empty((1, dof + 1, 4, 4))
-    pose = np.empty((4, 4))
-    J = np.empty((6, dof))
-    err = np.empty(6)
-    dq = np.empty(dof)
-    x = np.empty(dof)
-    for b in range(m):
-        for j in range(dof):
-            x[j] = q[b, j]
-        for _ in range(iters):
-            pose_jacobian(x, geom, F, pose, J)
-            pose_error(target, pose, err)
-            dls_step(J, err, damping, dq)
-            for j in range(dof):
-                x[j] = x[j] + dq[j]
-        out[b] = x
-
-
 @njit(cache=True, inline="always")
 def _near_pose(pose, target, pos_tol, rot_tol):
     """pose [4,4] within pos_tol (m) / rot_tol (rad) of target (position distance; rotation angle
@@ -226,12 +211,11 @@ def fk_within(q, targets, pos_tol, rot_tol, geom, out):
     k_n, dof = q.shape
     F = np.empty((1, dof + 1, 4, 4))
     pose = np.empty((4, 4))
-    J = np.empty((6, dof))
     x = np.empty(dof)
     for k in range(k_n):
         for j in range(dof):
             x[j] = q[k, j]
-        pose_jacobian(x, geom, F, pose, J)
+        tcp_pose(x, geom, F, pose)
         out[k] = _near_pose(pose, targets[k], pos_tol, rot_tol)
 
 
@@ -239,7 +223,8 @@ def fk_within(q, targets, pos_tol, rot_tol, geom, out):
 def continue_verified(
     q, target, iters, extra, damping, geom, lower, upper, limit_tol, pos_tol, rot_tol, max_jump, out, ok
 ):  # fmt: skip
-    """:func:`continue_to`, then up to ``extra`` more steps while a row's FK (the DLS's own pose)
+    """out [M, dof]: ``iters`` DLS steps of each q [M, dof] towards the pose target [4,4], then up
+    to ``extra`` more steps while a row's FK (the DLS's own pose)
     is not within pos_tol (m) / rot_tol (rad) of target (robots.ik.verify_solutions' norms: position
     distance, arccos((tr(Ra^T Rb) - 1) / 2)), then its checks (annotate.straight.StraightSearch
     ._continue_rows_reference in one call): ok [M] = within those tolerances, every joint within the

@@ -447,36 +447,15 @@ def _sets_near(GA, GC, GR, na, GB, HC, HR, nb, pad, EA, EB, nA, nB, ax):
     grow = pad * (1.0 + 1e-6) + _AABB_PAD
     lo = np.empty(3)
     hi = np.empty(3)
-    _set_box(GB, 0, nb, lo, hi)
-    for d in range(3):
-        lo[d] -= grow
-        hi[d] += grow
+    all_b = np.arange(nb)
     keep_a = np.empty(na, dtype=np.int64)
-    nak = 0
-    for a in range(na):
-        if not _tri_outside(GA[a], lo, hi):
-            keep_a[nak] = a
-            nak += 1
+    keep_b = np.empty(nb, dtype=np.int64)
+    _grown_box(GB, all_b, nb, grow, lo, hi)
+    nak = _not_outside(GA, np.arange(na), na, lo, hi, keep_a)
     if nak == 0:
         return False
-    for d in range(3):
-        lo[d] = 1e300
-        hi[d] = -1e300
-    for k in range(nak):
-        for i in range(3):
-            for d in range(3):
-                x = GA[keep_a[k], i, d]
-                lo[d] = min(lo[d], x)
-                hi[d] = max(hi[d], x)
-    for d in range(3):
-        lo[d] -= grow
-        hi[d] += grow
-    keep_b = np.empty(nb, dtype=np.int64)
-    nbk = 0
-    for c in range(nb):
-        if not _tri_outside(GB[c], lo, hi):
-            keep_b[nbk] = c
-            nbk += 1
+    _grown_box(GA, keep_a, nak, grow, lo, hi)
+    nbk = _not_outside(GB, all_b, nb, lo, hi, keep_b)
     if nbk == 0:
         return False
     for ka in range(nak):
@@ -494,6 +473,35 @@ def _sets_near(GA, GC, GR, na, GB, HC, HR, nb, pad, EA, EB, nA, nB, ax):
             if _tri_tri_within(GA[a], GB[c], pad, EA, EB, nA, nB, ax):
                 return True
     return False
+
+
+@njit(cache=True, inline="always")
+def _grown_box(G, idx, n, grow, lo, hi):
+    """[lo, hi]: the bounding box of the triangles G[idx[:n]] grown by ``grow`` on every side."""
+    for d in range(3):
+        lo[d] = 1e300
+        hi[d] = -1e300
+    for k in range(n):
+        for i in range(3):
+            for d in range(3):
+                x = G[idx[k], i, d]
+                lo[d] = min(lo[d], x)
+                hi[d] = max(hi[d], x)
+    for d in range(3):
+        lo[d] -= grow
+        hi[d] += grow
+
+
+@njit(cache=True, inline="always")
+def _not_outside(G, idx, n, lo, hi, keep):
+    """keep[:count] = the rows of idx[:n] whose triangle G[row] is not clearly outside [lo, hi];
+    returns count."""
+    count = 0
+    for k in range(n):
+        if not _tri_outside(G[idx[k]], lo, hi):
+            keep[count] = idx[k]
+            count += 1
+    return count
 
 
 @njit(cache=True, inline="always")

@@ -260,9 +260,8 @@ def _fk_ok_reference(robot: Robot, q: np.ndarray, targets: np.ndarray) -> np.nda
     """:func:`_fk_ok` in numpy (robot.tcp_pose)."""
     if len(q) == 0:
         return np.zeros(0, dtype=bool)
-    T = robot.tcp_pose(q)
-    ok = np.linalg.norm(T[:, :3, 3] - targets[:, :3, 3], axis=1) <= POS_TOL
-    return ok & (rotation_angle(T[:, :3, :3], targets[:, :3, :3]) <= ROT_TOL)
+    pos, rot = pose_misses(robot.tcp_pose(q), targets)
+    return (pos <= POS_TOL) & (rot <= ROT_TOL)
 
 
 def _verified(
@@ -495,14 +494,19 @@ def rotation_angle(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0))
 
 
+def pose_misses(T: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(position distance (m) [K], rotation angle (rad) [K]) of poses T [K,4,4] from targets
+    [K,4,4] or one target [4,4]: the norms of every FK check here and of the straight search."""
+    targets = np.broadcast_to(targets, T.shape)
+    return np.linalg.norm(T[:, :3, 3] - targets[:, :3, 3], axis=1), rotation_angle(T[:, :3, :3], targets[:, :3, :3])
+
+
 def verify_solutions(robot: Robot, q: np.ndarray, target: np.ndarray) -> np.ndarray:
     """[K] bool: FK of each q [K,dof] matches target [4,4] within POS_TOL / ROT_TOL and in limits."""
     if len(q) == 0:
         return np.zeros(0, dtype=bool)
-    T = robot.tcp_pose(q)
-    pos_ok = np.linalg.norm(T[:, :3, 3] - target[None, :3, 3], axis=1) <= POS_TOL
-    rot_ok = rotation_angle(T[:, :3, :3], target[None, :3, :3]) <= ROT_TOL
-    return pos_ok & rot_ok & robot.in_limits(q)
+    pos, rot = pose_misses(robot.tcp_pose(q), target)
+    return (pos <= POS_TOL) & (rot <= ROT_TOL) & robot.in_limits(q)
 
 
 def _distinct_index(q: np.ndarray, reference: np.ndarray, max_solutions: int, min_dist: float) -> list[int]:
